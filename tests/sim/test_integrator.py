@@ -1,0 +1,35 @@
+"""RK4 at dt = 0.01 converges; the implicit integrators and Euler at that step do not.
+
+The reference is RK4 at dt = 0.001, itself within 4e-7 of dt = 0.0001."""
+
+import numpy as np
+import pytest
+
+from torchreal.sim import SpaceStation
+
+
+def _relative_error(response, reference, time):
+    after = time >= 1.0
+    return np.linalg.norm(response[after] - reference[after]) / np.linalg.norm(reference[after])
+
+
+@pytest.fixture(scope="module")
+def case():
+    station = SpaceStation(duration=20.0, nthread=1)
+    theta = station.parameter_space.sample(1, np.random.default_rng(11))[0]
+    reference = SpaceStation(duration=20.0, substeps=10, nthread=1).simulate(theta)
+    return station, theta, reference
+
+
+def test_rk4_at_dt_0_01_is_within_5e_3_of_dt_0_001(case):
+    station, theta, reference = case
+    assert _relative_error(station.simulate(theta), reference, station.time) < 5e-3
+
+
+@pytest.mark.parametrize("integrator", ["implicitfast", "implicit", "Euler"])
+def test_other_integrators_at_dt_0_01_are_far_worse(case, integrator):
+    """Measured: RK4 8e-4, implicit and implicitfast 5.6e-2, Euler 9.9e-2."""
+    station, theta, reference = case
+    rk4 = _relative_error(station.simulate(theta), reference, station.time)
+    other = SpaceStation(duration=20.0, integrator=integrator, nthread=1).simulate(theta)
+    assert _relative_error(other, reference, station.time) > 5 * rk4
