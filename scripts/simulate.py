@@ -9,6 +9,7 @@ import argparse
 import time
 
 import numpy as np
+import yaml
 
 from torchreal._io import save_npz
 from torchreal.sim import SpaceStation, modal_analysis
@@ -16,13 +17,22 @@ from torchreal.sim import SpaceStation, modal_analysis
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument(
+        "--config", default="configs/station.yaml", help="YAML of SpaceStation keywords"
+    )
     parser.add_argument("--num-random", type=int, default=6, help="random patterns to add")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--output-dir", default="outputs/simulate")
     parser.add_argument("--no-plot", action="store_true", help="skip the figure")
     args = parser.parse_args()
 
-    station = SpaceStation()
+    with open(args.config) as file:
+        options = yaml.safe_load(file) or {}
+    if not isinstance(options, dict):
+        raise SystemExit(f"{args.config}: expected a mapping of SpaceStation keywords")
+    if "damping_bounds" in options:
+        options["damping_bounds"] = tuple(options["damping_bounds"])
+    station = SpaceStation(**options)
     space = station.parameter_space
     torques = np.vstack([space.lower, space.upper, space.sample(args.num_random, args.seed)])
     names = ["lower bound", "upper bound"] + [f"random {i}" for i in range(args.num_random)]

@@ -38,8 +38,9 @@ def plot_responses(
     space = structure.parameter_space
     rates = np.linspace(0.0, 1.05 * structure.knots[-1], 200)
     fig, (left, right) = plt.subplots(1, 2, figsize=(12, 4.2), width_ratios=(1, 2))
+    milli = 1e3 * rates  # rates in mrad/s keep the axis readable
     left.fill_between(
-        rates,
+        milli,
         space.curve(space.lower, rates),
         space.curve(space.upper, rates),
         color="0.85",
@@ -47,10 +48,10 @@ def plot_responses(
     )
     names = labels or [f"pattern {i}" for i in range(torques.shape[0])]
     for theta, response, name in zip(torques, responses, names, strict=True):
-        (line,) = left.plot(rates, space.curve(theta, rates), label=name)
+        (line,) = left.plot(milli, space.curve(theta, rates), label=name)
         right.plot(structure.time, response, lw=0.6, color=line.get_color(), label=name)
-    left.plot(structure.knots, np.zeros_like(structure.knots), "k|", ms=12, label="knots")
-    left.set(xlabel="gimbal rate (rad/s)", ylabel="damping torque (N m)", title="unknown f(w)")
+    left.plot(1e3 * structure.knots, np.zeros_like(structure.knots), "k|", ms=12, label="knots")
+    left.set(xlabel="gimbal rate (mrad/s)", ylabel="damping torque (N m)", title="unknown f(w)")
     left.legend(fontsize=8)
     right.set(
         xlabel="time after servo shut-off (s)",
