@@ -1,0 +1,17 @@
+"""Classifier layers: Fisher projection, Hamming similarity, maxnet (paper sections II.B-C)."""
+
+from torchreal.nn.fisher import FisherProjection, fisher_directions, scatter_matrices
+from torchreal.nn.hamming import HammingSimilarity, class_scores, hamming_similarity
+from torchreal.nn.maxnet import MaxNet, MaxNetResult, maxnet
+
+__all__ = [
+    "FisherProjection",
+    "HammingSimilarity",
+    "MaxNet",
+    "MaxNetResult",
+    "class_scores",
+    "fisher_directions",
+    "hamming_similarity",
+    "maxnet",
+    "scatter_matrices",
+]
