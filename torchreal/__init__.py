@@ -5,6 +5,32 @@ parameter space, simulate the structure, extract log-power decay features, and c
 measured response with a Fisher projection, a Hamming-net similarity layer and a maxnet.
 """
 
+from torchreal.features import LogPowerDecay, log_power_decay
+from torchreal.nn import (
+    FisherProjection,
+    HammingSimilarity,
+    MaxNet,
+    RealizationClassifier,
+    fisher_directions,
+    hamming_similarity,
+    init_exemplars,
+    maxnet,
+)
+from torchreal.optim import LVQ
+
 __version__ = "0.1.0"
 
-__all__ = ["__version__"]
+__all__ = [
+    "LVQ",
+    "FisherProjection",
+    "HammingSimilarity",
+    "LogPowerDecay",
+    "MaxNet",
+    "RealizationClassifier",
+    "__version__",
+    "fisher_directions",
+    "hamming_similarity",
+    "init_exemplars",
+    "log_power_decay",
+    "maxnet",
+]

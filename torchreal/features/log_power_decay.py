@@ -6,8 +6,6 @@ logarithm, smooths it with a centred moving average (:math:`L = R = 25`) and sam
 256 points. This file is that pipeline as batched tensor ops.
 """
 
-from __future__ import annotations
-
 import torch
 import torch.nn.functional as F
 from torch import Tensor, nn

@@ -1,5 +1,7 @@
 """Classifier layers: Fisher projection, Hamming similarity, maxnet (paper sections II.B-C)."""
 
+from torchreal.nn.classifier import RealizationClassifier
+from torchreal.nn.exemplars import init_exemplars
 from torchreal.nn.fisher import FisherProjection, fisher_directions, scatter_matrices
 from torchreal.nn.hamming import HammingSimilarity, class_scores, hamming_similarity
 from torchreal.nn.maxnet import MaxNet, MaxNetResult, maxnet
@@ -9,9 +11,11 @@ __all__ = [
     "HammingSimilarity",
     "MaxNet",
     "MaxNetResult",
+    "RealizationClassifier",
     "class_scores",
     "fisher_directions",
     "hamming_similarity",
+    "init_exemplars",
     "maxnet",
     "scatter_matrices",
 ]

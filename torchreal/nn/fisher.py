@@ -5,8 +5,6 @@ The feature extractor is the linear map whose rows are the leading eigenvectors 
 whose weight lives in the ``state_dict`` as a buffer and takes no gradient.
 """
 
-from __future__ import annotations
-
 import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
@@ -234,7 +232,7 @@ class FisherProjection(nn.Module):
         num_components: int | None = None,
         shrinkage: float = 0.0,
         num_classes: int | None = None,
-    ) -> FisherProjection:
+    ) -> "FisherProjection":
         """Fit the directions with :func:`fisher_directions`; the buffers take the data's dtype.
 
         Args:

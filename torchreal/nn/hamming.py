@@ -6,8 +6,6 @@ The nearest exemplar in Euclidean distance (eq. 6) is the one maximising
 layer with weights :math:`w_{ij} = Q_{ij}` and bias :math:`-\tfrac12 |Q_i|^2` (eq. 8).
 """
 
-from __future__ import annotations
-
 import torch
 from torch import Tensor, nn
 

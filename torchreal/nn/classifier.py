@@ -1,0 +1,94 @@
+"""The whole realization classifier: features -> Fisher projection -> Hamming layer -> maxnet."""
+
+import torch
+from torch import Tensor, nn
+
+from torchreal.features.log_power_decay import LogPowerDecay
+from torchreal.nn.fisher import FisherProjection
+from torchreal.nn.hamming import HammingSimilarity
+from torchreal.nn.maxnet import MaxNet
+
+__all__ = ["RealizationClassifier"]
+
+
+class RealizationClassifier(nn.Module):
+    """Classify vibration responses into the pattern classes of damping-torque curves (Fig. 3).
+
+    The stages are the paper's: log-power decay features (eqs. 15-16), the frozen Fisher
+    projection (eq. 5), the Hamming similarity to every exemplar (eq. 8) and the maxnet
+    winner-take-all (eqs. 9-11); the class is the winning exemplar's label. The forward pass
+    answers with class indices; :meth:`scores` gives differentiable per-class scores for use
+    inside a larger model. Both TorchScript (``torch.jit.script``, with :meth:`scores` exported)
+    and ``torch.export`` compile it.
+
+    The maxnet returns exactly ``argmax`` of the exemplar similarities (lowest exemplar index on
+    ties), so ``forward(x)`` equals ``scores(x).argmax(-1)`` except when two classes tie exactly
+    (then the class of the lower-indexed exemplar wins, not the lower class index).
+
+    Args:
+        features: the feature extractor, ``(..., T)`` -> ``(..., d)``.
+        projection: a fitted Fisher projection, ``(..., d)`` -> ``(..., m)``.
+        similarity: the Hamming layer over ``m``-dimensional exemplars.
+        maxnet: the winner-take-all layer. With ``strict=False`` rows whose maxnet does not
+            converge are labelled ``-1``.
+
+    Shape:
+        - Input: ``(..., T)`` responses, e.g. ``(B, 5000)``.
+        - Output: ``(...)`` int64 class indices.
+
+    Raises:
+        ValueError: if the stages' dimensions do not chain.
+    """
+
+    def __init__(
+        self,
+        features: LogPowerDecay,
+        projection: FisherProjection,
+        similarity: HammingSimilarity,
+        maxnet: MaxNet,
+    ) -> None:
+        super().__init__()
+        if projection.in_features != features.num_points:
+            raise ValueError(
+                f"projection.in_features must equal features.num_points = {features.num_points}, "
+                f"received {projection.in_features} (is the projection fitted?)"
+            )
+        if similarity.exemplars.shape[1] != projection.num_components:
+            raise ValueError(
+                f"similarity exemplars must have projection.num_components = "
+                f"{projection.num_components} columns, received shape "
+                f"{list(similarity.exemplars.shape)}"
+            )
+        self.features = features
+        self.projection = projection
+        self.similarity = similarity
+        self.maxnet = maxnet
+        self.num_classes = similarity.num_classes
+
+    def embed(self, responses: Tensor) -> Tensor:
+        """Projected features Y ``(..., m)`` of ``responses`` ``(..., T)``."""
+        return self.projection(self.features(responses))
+
+    @torch.jit.export
+    def exemplar_similarities(self, responses: Tensor) -> Tensor:
+        """Similarity u ``(..., n)`` of ``responses`` ``(..., T)`` to every exemplar (eq. 8)."""
+        return self.similarity(self.embed(responses))
+
+    @torch.jit.export
+    def scores(self, responses: Tensor) -> Tensor:
+        """Best-exemplar score of each class, ``(..., T)`` -> ``(..., num_classes)``.
+
+        Differentiable with respect to ``responses`` and the exemplars (the gradient reaches the
+        best exemplar of each class); larger is more similar, in squared feature units.
+        """
+        return self.similarity.class_scores(self.embed(responses))
+
+    def forward(self, responses: Tensor) -> Tensor:
+        """Class index ``(...)`` int64 of each response ``(..., T)``."""
+        winners = self.maxnet(self.exemplar_similarities(responses))
+        labels = self.similarity.exemplar_labels[winners.clamp_min(0)]
+        return torch.where(winners >= 0, labels, torch.full_like(labels, -1))
+
+    def extra_repr(self) -> str:
+        """Options shown in the module's ``repr``."""
+        return f"num_classes={self.num_classes}"
