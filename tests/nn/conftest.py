@@ -1,0 +1,3 @@
+"""Fixtures for the nn tests."""
+
+from tests._torch_threads import _one_thread  # noqa: F401

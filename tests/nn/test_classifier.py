@@ -1,0 +1,51 @@
+import pytest
+import torch
+
+from tests.problems import damped_responses, small_classifier
+from torchreal import LogPowerDecay, MaxNet, RealizationClassifier
+
+
+@pytest.fixture(scope="module")
+def classifier():
+    torch.set_num_threads(1)
+    return small_classifier()
+
+
+def test_forward_is_label_of_argmax_exemplar_and_classifies(classifier):
+    x, y = damped_responses(64, seed=1)
+    classes = classifier(x)
+    assert classes.shape == (64,) and classes.dtype == torch.int64
+    u = classifier.exemplar_similarities(x)
+    assert torch.equal(classes, classifier.similarity.exemplar_labels[u.argmax(-1)])
+    assert torch.equal(classes, classifier.scores(x).argmax(-1))
+    assert classifier.num_classes == 4
+    assert (classes == y).float().mean() > 0.9
+
+
+def test_leading_batch_shape(classifier):
+    x, _ = damped_responses(6, seed=2)
+    out = classifier(x.reshape(2, 3, -1))
+    assert out.shape == (2, 3) and torch.equal(out.flatten(), classifier(x))
+    assert classifier.scores(x.reshape(2, 3, -1)).shape == (2, 3, 4)
+
+
+def test_gradcheck_scores_float64():
+    features = LogPowerDecay(dt=0.01, window=0.1, left=2, right=2, num_points=8)
+    clf = small_classifier(dtype=torch.float64, features=features, length=60, num_train=80)
+    x, _ = damped_responses(2, length=60, dtype=torch.float64, seed=3)
+    x.requires_grad_(True)
+    assert torch.autograd.gradcheck(clf.scores, (x,))
+    # The exemplars receive gradients too (for embedding in a trained model).
+    clf.scores(x.detach()).sum().backward()
+    assert clf.similarity.exemplars.grad is not None and clf.projection.weight.grad is None
+
+
+def test_bad_input(classifier):
+    with pytest.raises(ValueError, match="at least"):
+        classifier(torch.randn(2, 300))
+    with pytest.raises(ValueError, match="finite"):
+        classifier(torch.full((2, 5000), float("nan")))
+    with pytest.raises(ValueError, match="at least one dimension"):
+        classifier(torch.tensor(0.0))
+    with pytest.raises(ValueError, match="num_points"):
+        RealizationClassifier(LogPowerDecay(num_points=100), classifier.projection, classifier.similarity, MaxNet())

@@ -1,0 +1,44 @@
+"""Synthetic test problems: damped responses whose class is the decay rate, and a fitted classifier."""
+
+import math
+
+import torch
+
+from torchreal import (
+    LVQ,
+    FisherProjection,
+    HammingSimilarity,
+    LogPowerDecay,
+    MaxNet,
+    RealizationClassifier,
+    init_exemplars,
+)
+
+
+def damped_responses(batch, num_classes=4, length=5000, dtype=torch.float32, seed=0):
+    """(batch, length) decaying 1.47 Hz oscillations; class k decays at rate 0.05 (k + 1) 1/s."""
+    g = torch.Generator().manual_seed(seed)
+    t = torch.arange(length, dtype=torch.float64) * 0.01
+    labels = torch.arange(batch) % num_classes
+    rate = 0.05 * (labels[:, None] + 1).double() * (1 + 0.05 * torch.randn(batch, 1, generator=g, dtype=torch.float64))
+    amplitude = 0.005 * (1 + 0.1 * torch.randn(batch, 1, generator=g, dtype=torch.float64))
+    phase = 2 * math.pi * torch.rand(batch, 1, generator=g, dtype=torch.float64)
+    a = amplitude * torch.exp(-rate * t) * torch.sin(2 * math.pi * 1.47 * t + phase)
+    a = a + 1e-6 * torch.randn(batch, length, generator=g, dtype=torch.float64)
+    return a.to(dtype), labels
+
+
+def small_classifier(dtype=torch.float32, exemplars_per_class=2, num_train=200, features=None, length=5000):
+    """A classifier fitted on ``num_train`` synthetic responses (Fisher + a few LVQ epochs)."""
+    features = LogPowerDecay() if features is None else features
+    x, y = damped_responses(num_train, length=length, dtype=dtype)
+    f = features(x)
+    projection = FisherProjection().fit(f, y, shrinkage=1e-3)
+    z = projection(f)
+    q, ql = init_exemplars(z, y, exemplars_per_class, generator=torch.Generator().manual_seed(0))
+    similarity = HammingSimilarity(q, ql)
+    opt = LVQ([similarity.exemplars], ql, lr=0.05, attract_epochs=1, mode="vectorized")
+    for _ in range(3):
+        opt.step(z, y)
+        opt.end_epoch()
+    return RealizationClassifier(features, projection, similarity, MaxNet())
