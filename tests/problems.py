@@ -20,7 +20,11 @@ def damped_responses(batch, num_classes=4, length=5000, dtype=torch.float32, see
     g = torch.Generator().manual_seed(seed)
     t = torch.arange(length, dtype=torch.float64) * 0.01
     labels = torch.arange(batch) % num_classes
-    rate = 0.05 * (labels[:, None] + 1).double() * (1 + 0.05 * torch.randn(batch, 1, generator=g, dtype=torch.float64))
+    rate = (
+        0.05
+        * (labels[:, None] + 1).double()
+        * (1 + 0.05 * torch.randn(batch, 1, generator=g, dtype=torch.float64))
+    )
     amplitude = 0.005 * (1 + 0.1 * torch.randn(batch, 1, generator=g, dtype=torch.float64))
     phase = 2 * math.pi * torch.rand(batch, 1, generator=g, dtype=torch.float64)
     a = amplitude * torch.exp(-rate * t) * torch.sin(2 * math.pi * 1.47 * t + phase)
@@ -28,7 +32,9 @@ def damped_responses(batch, num_classes=4, length=5000, dtype=torch.float32, see
     return a.to(dtype), labels
 
 
-def small_classifier(dtype=torch.float32, exemplars_per_class=2, num_train=200, features=None, length=5000):
+def small_classifier(
+    dtype=torch.float32, exemplars_per_class=2, num_train=200, features=None, length=5000
+):
     """A classifier fitted on ``num_train`` synthetic responses (Fisher + a few LVQ epochs)."""
     features = LogPowerDecay() if features is None else features
     x, y = damped_responses(num_train, length=length, dtype=dtype)

@@ -59,14 +59,18 @@ def test_no_cancellation_in_a_long_decay():
     t = torch.arange(5000, dtype=torch.float64) * 0.01
     a = torch.exp(-3.3 * t) * torch.cos(2 * math.pi * 1.47 * t)
     out = log_power_decay(a[None])
-    torch.testing.assert_close(out, torch.from_numpy(reference(a[None].numpy())), rtol=1e-12, atol=1e-9)
+    torch.testing.assert_close(
+        out, torch.from_numpy(reference(a[None].numpy())), rtol=1e-12, atol=1e-9
+    )
 
 
 def test_floor_on_silence():
     zeros = torch.zeros(2, 600)
     out = log_power_decay(zeros, num_points=16)
     assert torch.equal(out, torch.full((2, 16), math.log(torch.finfo(torch.float32).tiny)))
-    assert torch.allclose(log_power_decay(zeros, num_points=16, floor=1e-3), torch.tensor(math.log(1e-3)))
+    assert torch.allclose(
+        log_power_decay(zeros, num_points=16, floor=1e-3), torch.tensor(math.log(1e-3))
+    )
 
 
 def test_sample_indices_spread_over_the_whole_valid_part():
@@ -94,10 +98,17 @@ def test_any_leading_shape_equals_row_by_row(batch, extra, num_points, dtype):
     rows = [layer(row) for row in flat]
     if rows:
         torch.testing.assert_close(out.reshape(-1, num_points), torch.stack(rows), rtol=0, atol=0)
-        expected = reference(flat.double().numpy(), w=10, left=2, right=3, num_points=num_points,
-                             floor=torch.finfo(dtype).tiny)
-        torch.testing.assert_close(out.reshape(-1, num_points).double(), torch.from_numpy(expected),
-                                   **TOL[dtype])
+        expected = reference(
+            flat.double().numpy(),
+            w=10,
+            left=2,
+            right=3,
+            num_points=num_points,
+            floor=torch.finfo(dtype).tiny,
+        )
+        torch.testing.assert_close(
+            out.reshape(-1, num_points).double(), torch.from_numpy(expected), **TOL[dtype]
+        )
 
 
 def test_gradcheck_float64():
@@ -144,4 +155,6 @@ def test_cuda_matches_cpu():
     if not torch.cuda.is_available():
         pytest.skip("needs a CUDA device")
     x = decaying(4, dtype=torch.float64)
-    torch.testing.assert_close(log_power_decay(x.cuda()).cpu(), log_power_decay(x), rtol=1e-12, atol=1e-12)
+    torch.testing.assert_close(
+        log_power_decay(x.cuda()).cpu(), log_power_decay(x), rtol=1e-12, atol=1e-12
+    )

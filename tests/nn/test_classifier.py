@@ -48,4 +48,6 @@ def test_bad_input(classifier):
     with pytest.raises(ValueError, match="at least one dimension"):
         classifier(torch.tensor(0.0))
     with pytest.raises(ValueError, match="num_points"):
-        RealizationClassifier(LogPowerDecay(num_points=100), classifier.projection, classifier.similarity, MaxNet())
+        RealizationClassifier(
+            LogPowerDecay(num_points=100), classifier.projection, classifier.similarity, MaxNet()
+        )

@@ -32,7 +32,9 @@ def test_same_subspace_and_directions_as_sklearn_eigen_lda(dtype):
     tol = 1e-5 if dtype == torch.float32 else 1e-10
     np.testing.assert_allclose(projector(directions.double().T.numpy()), projector(ref), atol=tol)
     # Distinct eigenvalues: each direction matches sklearn's column up to sign.
-    cosines = np.abs(np.sum(directions.double().numpy() * (ref / np.linalg.norm(ref, axis=0)).T, axis=1))
+    cosines = np.abs(
+        np.sum(directions.double().numpy() * (ref / np.linalg.norm(ref, axis=0)).T, axis=1)
+    )
     np.testing.assert_allclose(cosines, 1.0, atol=tol)
     ratio = (eigenvalues / eigenvalues.sum()).double().numpy()
     np.testing.assert_allclose(ratio, lda.explained_variance_ratio_[:3], rtol=tol * 10)

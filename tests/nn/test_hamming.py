@@ -13,7 +13,9 @@ def test_similarity_is_half_squared_distance_gap_numpy():
     expected = -0.5 * ((y[:, None, :] - q[None]) ** 2).sum(-1) + 0.5 * (y**2).sum(-1)[:, None]
     out = hamming_similarity(torch.from_numpy(y), torch.from_numpy(q))
     np.testing.assert_allclose(out.numpy(), expected, rtol=1e-12, atol=1e-12)
-    assert torch.equal(out.argmax(-1), torch.cdist(torch.from_numpy(y), torch.from_numpy(q)).argmin(-1))
+    assert torch.equal(
+        out.argmax(-1), torch.cdist(torch.from_numpy(y), torch.from_numpy(q)).argmin(-1)
+    )
 
 
 @settings(max_examples=25, deadline=None)
@@ -44,7 +46,9 @@ def test_gradcheck_of_class_scores_float64():
     y = torch.randn(3, 4, dtype=torch.float64, requires_grad=True)
     q = torch.randn(6, 4, dtype=torch.float64, requires_grad=True)
     labels = torch.tensor([0, 1, 2, 0, 1, 2])
-    assert torch.autograd.gradcheck(lambda a, b: class_scores(hamming_similarity(a, b), labels, 3), (y, q))
+    assert torch.autograd.gradcheck(
+        lambda a, b: class_scores(hamming_similarity(a, b), labels, 3), (y, q)
+    )
 
 
 def test_exemplars_are_a_parameter_and_labels_a_buffer():
@@ -75,4 +79,6 @@ def test_cuda_matches_cpu():
         pytest.skip("needs a CUDA device")
     layer = HammingSimilarity(torch.randn(6, 3), torch.tensor([0, 1, 2, 0, 1, 2]))
     y = torch.randn(5, 3)
-    torch.testing.assert_close(layer.cuda().class_scores(y.cuda()).cpu(), layer.cpu().class_scores(y))
+    torch.testing.assert_close(
+        layer.cuda().class_scores(y.cuda()).cpu(), layer.cpu().class_scores(y)
+    )

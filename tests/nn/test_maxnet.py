@@ -27,12 +27,17 @@ def test_plain_form_matches_numpy_loop(dtype):
     rng = np.random.default_rng(0)
     x = rng.normal(size=(40, 64))
     result = maxnet(torch.from_numpy(x).to(dtype), epsilon=1 / 65)
-    ref = [numpy_maxnet(row, 1 / 65) for row in x.astype(dtype == torch.float32 and np.float32 or np.float64)]
+    ref = [
+        numpy_maxnet(row, 1 / 65)
+        for row in x.astype(dtype == torch.float32 and np.float32 or np.float64)
+    ]
     assert result.winners.tolist() == [w for w, _ in ref]
     assert bool(result.converged.all())
     # Same iteration up to summation order: iteration counts agree to within one.
     assert np.abs(result.iterations.numpy() - np.array([it for _, it in ref])).max() <= 1
-    assert result.iterations.float().mean() > 20  # the plain form is slow: the point of the fast one
+    assert (
+        result.iterations.float().mean() > 20
+    )  # the plain form is slow: the point of the fast one
 
 
 @settings(max_examples=60, deadline=None)

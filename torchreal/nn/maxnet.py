@@ -275,8 +275,8 @@ class MaxNet(nn.Module):
             adaptive schedule of :func:`maxnet` (same answer, far fewer iterations).
         max_iter: upper bound on iterations.
         strict: if True, a row that does not converge raises ``RuntimeError`` (in an exported
-            program an asynchronous assertion, also ``RuntimeError``); if False its winner is
-            ``-1``.
+            program an asynchronous assertion, also ``RuntimeError``; TorchScript wraps it in
+            ``torch.jit.Error``); if False its winner is ``-1``.
 
     Shape:
         - Input: ``(..., n)`` scores.

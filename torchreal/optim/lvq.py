@@ -51,8 +51,9 @@ class LVQ(Optimizer):
       updates ``Q[j] = Q[j] + lr * (y - Q[j])`` (``-`` for eq. 13) applied in the order 13, 14.
     - ``"vectorized"``: every sample is classified against the exemplars as they were at the start
       of the step (distances from one matrix product), and each exemplar then moves by ``lr``
-      times the *mean* of the signed differences :math:`\pm(Y_i - Q_j)` of the samples that chose
-      it (as winner or as nearest exemplar of the right class):
+      times the *mean* of the signed differences :math:`\pm(Y_i - Q_j)` of the samples that move
+      it (as rewarded or punished winner, or as rewarded nearest exemplar of the right class; a
+      correct sample after the attraction epochs moves nothing and is not counted):
 
       .. math::
 
