@@ -1,4 +1,4 @@
-"""Synthetic test problems: damped responses whose class is the decay rate, and a fitted classifier."""
+"""Synthetic problems: damped responses whose class is the decay rate; a fitted classifier."""
 
 import math
 

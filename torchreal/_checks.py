@@ -36,6 +36,15 @@ def _check_finite(x: Tensor, name: str) -> None:
         )
 
 
+def _require(condition: Tensor, message: str) -> None:
+    """Raise ``ValueError`` with ``message`` unless the 0-dim bool ``condition`` holds."""
+    if _tracing():
+        torch._assert_async(condition, message)
+        return
+    if not bool(condition):
+        raise ValueError(message)
+
+
 def _check_floating(x: Tensor, name: str) -> None:
     """Raise ``TypeError`` unless ``x`` is a floating-point tensor."""
     if not x.is_floating_point():

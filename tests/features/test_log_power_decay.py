@@ -124,11 +124,19 @@ def test_gradcheck_float64():
         (torch.tensor(1.0), "at least one dimension"),
         (torch.full((2, 5000), float("nan")), "finite"),
         (torch.randn(5000).index_fill(0, torch.tensor([7]), float("inf")), "finite"),
+        (torch.full((5000,), 1e20), "squares do not overflow"),
     ],
 )
 def test_bad_input_raises_value_error(bad, match):
     with pytest.raises(ValueError, match=match):
         log_power_decay(bad)
+
+
+def test_nan_between_sparse_sample_points_is_caught():
+    # With 2 output points most log-power values are never averaged; the check still sees them.
+    x = torch.randn(1000).index_fill(0, torch.tensor([500]), float("nan"))
+    with pytest.raises(ValueError, match="finite"):
+        log_power_decay(x, num_points=2)
 
 
 def test_bad_types_and_options():

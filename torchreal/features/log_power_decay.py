@@ -10,7 +10,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-from torchreal._checks import _check_finite, _check_floating
+from torchreal._checks import _check_floating, _require
 
 __all__ = ["LogPowerDecay", "log_power_decay", "sample_indices"]
 
@@ -193,18 +193,30 @@ def _log_power_decay(
             f"responses must have at least window/dt - 1 + left + right + num_points = {needed} "
             f"samples in the last dimension, received shape {list(responses.shape)}"
         )
-    _check_finite(responses, "responses")
     tiny = _smallest_normal(responses.dtype) if floor is None else floor
     if not tiny > 0.0:
         raise ValueError(f"floor must be positive, received {floor}")
 
     power = _windowed_power(responses, w)  # eq. 15, (..., T - W + 1)
     log_power = torch.log(power.clamp_min(tiny))
+    # Finiteness is checked on the row sums of log q rather than on the input: every sample
+    # enters some window, NaN and inf propagate through the sums and the log, and finite q
+    # gives |log q| < 710, so the row sum cannot overflow. One reduction instead of an
+    # elementwise isfinite pass over the whole input (which cost more than the log).
+    _require(
+        torch.isfinite(log_power.sum(dim=-1)).all(),
+        f"responses must be finite (no NaN or inf) and small enough that their squares do not "
+        f"overflow; received a tensor of shape {list(responses.shape)} that is not",
+    )
     num_valid = power.shape[-1] - left - right
     idx = sample_indices(num_valid, num_points, device=responses.device)
-    # Only the sampled points of eq. 16 are averaged: gather their (L + R + 1)-wide windows.
-    windows = log_power.unfold(-1, left + right + 1, 1)  # (..., num_valid, L + R + 1) view
-    return windows.index_select(-2, idx).mean(dim=-1)
+    # Only the sampled points of eq. 16 are averaged: gather their (L + R + 1)-wide windows
+    # (num_points * (L + R + 1) values, far fewer than a moving average over every sample).
+    width = left + right + 1
+    offsets = torch.arange(width, dtype=torch.int64, device=responses.device)
+    positions = (idx.unsqueeze(1) + offsets.unsqueeze(0)).flatten()
+    windows = log_power.index_select(-1, positions)
+    return windows.reshape(list(log_power.shape[:-1]) + [num_points, width]).mean(dim=-1)
 
 
 class LogPowerDecay(nn.Module):
