@@ -119,27 +119,27 @@ def main():
 
     # Maxnet against argmax on 64 scores per row.
     n = 64
-    mrows = []
     for batch in (1, 1024):
+        mrows = []
         s = torch.randn(batch, n, generator=torch.Generator().manual_seed(batch))
         fast, plain = maxnet(s), maxnet(s, epsilon=1 / (n + 1))
         same = torch.equal(fast.winners, s.argmax(-1)) and torch.equal(plain.winners, s.argmax(-1))
         mrows += [
-            (f"argmax, B={batch}", median_seconds(lambda s=s: s.argmax(-1), r), ""),
+            ("argmax", median_seconds(lambda s=s: s.argmax(-1), r), ""),
             (
-                f"maxnet adaptive, B={batch}",
+                "maxnet, adaptive 1/k",
                 median_seconds(lambda s=s: maxnet(s), r),
                 f"iterations mean {fast.iterations.float().mean():.1f}, max "
                 f"{int(fast.iterations.max())}; winners == argmax: {same}",
             ),
             (
-                f"maxnet plain eps=1/65, B={batch}",
+                "maxnet, plain eps=1/65",
                 median_seconds(lambda s=s: maxnet(s, epsilon=1 / (n + 1)), max(3, r // 3)),
                 f"iterations mean {plain.iterations.float().mean():.1f}, max "
                 f"{int(plain.iterations.max())}",
             ),
         ]
-    print_table(f"2. maxnet on (B, {n}) scores (ratios against argmax at B=1)", mrows)
+        print_table(f"2. maxnet on ({batch}, {n}) Gaussian scores", mrows)
 
     # One LVQ epoch on the projected training features.
     import numpy as np

@@ -210,9 +210,10 @@ def maxnet(scores: Tensor, *, epsilon: float | None = None, max_iter: int = 10_0
     whole batch stops when every row has (early exit).
 
     **Schedules.** ``epsilon`` set: the paper's plain form with constant inhibition
-    (``1/65`` for 64 exemplars takes ~400 iterations). ``epsilon=None`` (default): adaptive
-    inhibition :math:`\epsilon_t = 1/k_t`, :math:`k_t` the number of positive units, followed by
-    rescaling the row to maximum 1. It gives the same answer in a handful of iterations:
+    (``1/65`` for 64 units: mean 69, max 343 iterations on Gaussian scores).
+    ``epsilon=None`` (default): adaptive inhibition :math:`\epsilon_t = 1/k_t`, :math:`k_t` the
+    number of positive units, followed by rescaling the row to maximum 1. It gives the same
+    answer in a handful of iterations:
 
     1. *Order is kept.* For fixed :math:`S = \sum_j u_j`, unit i maps to
        :math:`f((1 + \epsilon) u_i - \epsilon S)`, non-decreasing in :math:`u_i` (strictly while
