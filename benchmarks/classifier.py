@@ -14,16 +14,12 @@ its table:
 
 import argparse
 import math
-import pathlib
 import statistics
-import sys
 import time
 
 import torch
 
-sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
-
-from torchreal import (  # noqa: E402
+from torchreal import (
     LVQ,
     FisherProjection,
     HammingSimilarity,
