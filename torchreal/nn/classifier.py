@@ -65,6 +65,7 @@ class RealizationClassifier(nn.Module):
         self.maxnet = maxnet
         self.num_classes = similarity.num_classes
 
+    @torch.jit.export
     def embed(self, responses: Tensor) -> Tensor:
         """Projected features Y ``(..., m)`` of ``responses`` ``(..., T)``."""
         return self.projection(self.features(responses))

@@ -119,9 +119,14 @@ class Partition:
 
     def _arrays(self) -> dict[str, NDArray[Any]]:
         return {
-            "knots": self.space.knots, "lower": self.space.lower, "upper": self.space.upper,
-            "samples": self.samples, "responses": self.responses, "features": self.features,
-            "labels": self.labels, "variations": self.variations,
+            "knots": self.space.knots,
+            "lower": self.space.lower,
+            "upper": self.space.upper,
+            "samples": self.samples,
+            "responses": self.responses,
+            "features": self.features,
+            "labels": self.labels,
+            "variations": self.variations,
         }
 
     def save(self, path: str | os.PathLike[str]) -> Path:
@@ -136,9 +141,12 @@ class Partition:
         arrays = self._arrays()
         save_npz(path.with_suffix(".npz"), **arrays)
         meta = {
-            "format": _FORMAT, "arrays": path.with_suffix(".npz").name,
-            "sha256": _digest(arrays), "threshold": self.threshold,
-            "tree": self.tree.to_dict(), "info": self.info,
+            "format": _FORMAT,
+            "arrays": path.with_suffix(".npz").name,
+            "sha256": _digest(arrays),
+            "threshold": self.threshold,
+            "tree": self.tree.to_dict(),
+            "info": self.info,
         }
         text = json.dumps(meta, indent=2, sort_keys=True)
         atomic_write(path, lambda file: file.write(text.encode()))
@@ -171,10 +179,14 @@ class Partition:
             raise ValueError(f"{npz}: the arrays do not match the checksum in {path.name}")
         space = PiecewiseLinearSpace(arrays["knots"], arrays["lower"], arrays["upper"])
         return cls(
-            space=space, tree=SplitTree.from_dict(meta["tree"]),
-            samples=arrays["samples"], responses=arrays["responses"],
-            features=arrays["features"], labels=arrays["labels"].astype(np.int64),
-            variations=arrays["variations"], threshold=float(meta["threshold"]),
+            space=space,
+            tree=SplitTree.from_dict(meta["tree"]),
+            samples=arrays["samples"],
+            responses=arrays["responses"],
+            features=arrays["features"],
+            labels=arrays["labels"].astype(np.int64),
+            variations=arrays["variations"],
+            threshold=float(meta["threshold"]),
             info=dict(meta.get("info", {})),
         )
 

@@ -54,8 +54,10 @@ class SplitTree:
     leaf: list[int] = field(default_factory=lambda: [0])
 
     def split(self, region: int, axis: int, cut: float) -> int:
-        """Split the leaf of ``region``: its left child keeps the index, the right child gets a
-        new one, which is returned."""
+        """Split the leaf of ``region`` at ``theta[axis] = cut``; return the new region's index.
+
+        The left child keeps the index ``region``; the right child gets the next free one.
+        """
         node = self.leaf.index(region)
         new_region = max(self.leaf) + 1
         for child_region in (region, new_region):
@@ -85,16 +87,23 @@ class SplitTree:
 
     def to_dict(self) -> dict[str, list[int] | list[float]]:
         """The tree as JSON-ready lists."""
-        return {"axis": self.axis, "cut": self.cut, "left": self.left, "right": self.right,
-                "leaf": self.leaf}
+        return {
+            "axis": self.axis,
+            "cut": self.cut,
+            "left": self.left,
+            "right": self.right,
+            "leaf": self.leaf,
+        }
 
     @classmethod
     def from_dict(cls, data: dict[str, list[int] | list[float]]) -> SplitTree:
         """Rebuild a tree from :meth:`to_dict`, checking that it is well formed."""
         try:
             tree = cls(
-                axis=[int(a) for a in data["axis"]], cut=[float(c) for c in data["cut"]],
-                left=[int(n) for n in data["left"]], right=[int(n) for n in data["right"]],
+                axis=[int(a) for a in data["axis"]],
+                cut=[float(c) for c in data["cut"]],
+                left=[int(n) for n in data["left"]],
+                right=[int(n) for n in data["right"]],
                 leaf=[int(r) for r in data["leaf"]],
             )
         except (KeyError, TypeError, ValueError) as error:

@@ -14,6 +14,7 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from torchreal._progress import progress_bar
 from torchreal.patterns.space import PiecewiseLinearSpace
 from torchreal.sim._engine import RolloutEngine
 from torchreal.sim.elements import (
@@ -465,7 +466,7 @@ class Structure:
         chunk = self._get_engine().chunk_size
         starts = range(0, array.shape[0], chunk)
         out = np.empty((array.shape[0], self.num_samples))
-        bar = _progress_bar(array.shape[0], progress)
+        bar = progress_bar(progress, total=array.shape[0], desc="simulate")
         try:
             if executor is None:
                 for start in starts:
@@ -525,19 +526,3 @@ def _simulate_detached(
         return detached._simulate_chunk(torques, offset)
     finally:
         detached.close()
-
-
-class _NoBar:
-    def update(self, n: int) -> None:
-        pass
-
-    def close(self) -> None:
-        pass
-
-
-def _progress_bar(total: int, enabled: bool) -> Any:
-    if not enabled:
-        return _NoBar()
-    from tqdm.auto import tqdm
-
-    return tqdm(total=total, unit="sim", desc="simulate", smoothing=0.1)

@@ -1,0 +1,21 @@
+"""Torch datasets of simulated responses, the noise models of the paper's tables, the cache."""
+
+from torchreal.data.cache import CacheWarning, ResponseCache, cache_key
+from torchreal.data.dataset import SimulatedResponses
+from torchreal.data.noise import ComposeNoise, GaussianNoise, NoiseTransform, ProportionalNoise, snr
+from torchreal.data.sources import PatternSet, RandomPatterns, SmoothCurves
+
+__all__ = [
+    "CacheWarning",
+    "ComposeNoise",
+    "GaussianNoise",
+    "NoiseTransform",
+    "PatternSet",
+    "ProportionalNoise",
+    "RandomPatterns",
+    "ResponseCache",
+    "SimulatedResponses",
+    "SmoothCurves",
+    "cache_key",
+    "snr",
+]

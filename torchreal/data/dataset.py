@@ -1,0 +1,130 @@
+"""A torch Dataset of simulated responses with their pattern classes, noise added per item."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import torch
+from numpy.typing import ArrayLike, NDArray
+from torch.utils.data import Dataset
+
+from torchreal.data.cache import ResponseCache
+from torchreal.data.noise import NoiseTransform
+from torchreal.data.sources import PatternSet
+from torchreal.patterns.partition import Partition
+from torchreal.sim.structure import Structure
+
+__all__ = ["SimulatedResponses"]
+
+
+class SimulatedResponses(Dataset[tuple[torch.Tensor, torch.Tensor]]):
+    """Responses of a structure to patterns, as (response float32 (T,), label int64) items.
+
+    Over a :class:`Partition`, item i is the partition's sample i: its clean response (already
+    simulated by the dichotomy) plus noise, with its class. Over other patterns (an (N, K)
+    array, :func:`RandomPatterns`, :func:`SmoothCurves`), the responses are simulated once, in
+    batches, when the dataset is built (cached on disk if ``cache`` is given), and the labels
+    are the ``partition``'s classes of the label patterns (-1 outside the space, or without a
+    partition).
+
+    Noise is drawn per item from a generator seeded by ``(seed, epoch, index)``: the same item
+    gets the same noise within an epoch, whatever the DataLoader's workers, and fresh noise after
+    :meth:`set_epoch`, unless ``frozen``.
+
+    Args:
+        structure: the simulated structure.
+        source: a Partition, a PatternSet, or (N, K) patterns at the structure's knots.
+        noise: a noise transform (``GaussianNoise``, ``ProportionalNoise``, ...) or None.
+        seed: seed of the noise draws.
+        cache: a directory for the response cache, or None.
+        partition: labels the patterns of a non-partition source.
+        frozen: keep the same noise in every epoch.
+        progress: show a progress bar while simulating.
+    """
+
+    def __init__(
+        self,
+        structure: Structure,
+        source: Partition | PatternSet | ArrayLike,
+        *,
+        noise: NoiseTransform | None = None,
+        seed: int = 0,
+        cache: str | os.PathLike[str] | None = None,
+        partition: Partition | None = None,
+        frozen: bool = False,
+        progress: bool = False,
+    ) -> None:
+        self.structure, self.noise, self.seed, self.frozen = structure, noise, int(seed), frozen
+        self.epoch = 0
+        if isinstance(source, Partition):
+            self.patterns = source.samples
+            labels = source.labels
+            clean = source.responses
+            fingerprint = source.info.get("structure")
+            if fingerprint is not None and fingerprint != structure.fingerprint:
+                raise ValueError(
+                    "source: the partition was simulated with another structure (fingerprints "
+                    "differ); rebuild it or pass that structure"
+                )
+            if clean.shape[1] != structure.num_samples:
+                raise ValueError(
+                    f"source: the partition's responses have {clean.shape[1]} samples, the "
+                    f"structure records {structure.num_samples}"
+                )
+        else:
+            if isinstance(source, PatternSet):
+                patterns_set = source
+            else:
+                array = _as_patterns(source)
+                patterns_set = PatternSet(array, array)
+            self.patterns = np.atleast_2d(patterns_set.patterns)
+            structure.validate(self.patterns)
+            if cache is not None:
+                clean = ResponseCache(cache).simulate(structure, self.patterns, progress=progress)
+            else:
+                clean = np.atleast_2d(structure.simulate(self.patterns, progress=progress))
+            if partition is None:
+                labels = np.full(self.patterns.shape[0], -1, dtype=np.int64)
+            else:
+                labels = partition.classify(patterns_set.label_patterns)
+        self._clean = torch.from_numpy(np.ascontiguousarray(clean, dtype=np.float32))
+        self.labels = torch.from_numpy(np.asarray(labels, dtype=np.int64))
+
+    def __len__(self) -> int:
+        return int(self._clean.shape[0])
+
+    @property
+    def clean(self) -> torch.Tensor:
+        """(N, T) float32 clean responses."""
+        return self._clean
+
+    def set_epoch(self, epoch: int) -> None:
+        """Draw fresh noise from now on (ignored when ``frozen``)."""
+        self.epoch = int(epoch)
+
+    def generator(self, index: int) -> torch.Generator:
+        """The noise generator of item ``index`` in the current epoch."""
+        epoch = 0 if self.frozen else self.epoch
+        state = np.random.SeedSequence([self.seed, epoch, int(index)]).generate_state(1, np.uint64)
+        return torch.Generator().manual_seed(int(state[0]) & (2**63 - 1))
+
+    def __getitem__(self, index: int) -> tuple[torch.Tensor, torch.Tensor]:
+        if not -len(self) <= index < len(self):
+            raise IndexError(f"index {index} out of range for {len(self)} responses")
+        index = index % len(self)
+        response = self._clean[index]
+        if self.noise is not None:
+            response = self.noise(response, self.generator(index))
+        return response, self.labels[index]
+
+    def noisy(self) -> torch.Tensor:
+        """All N responses with this epoch's noise, (N, T) float32 (the items, stacked)."""
+        return torch.stack([self[i][0] for i in range(len(self))]) if len(self) else self._clean
+
+    def __repr__(self) -> str:
+        return f"SimulatedResponses({len(self)} responses, noise={self.noise!r})"
+
+
+def _as_patterns(source: ArrayLike) -> NDArray[np.float64]:
+    return np.atleast_2d(np.asarray(source, dtype=np.float64))

@@ -1,0 +1,115 @@
+"""Measurement noise as composable, seeded transforms of response tensors (Tables 1 and 2)."""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor
+
+__all__ = ["ComposeNoise", "GaussianNoise", "NoiseTransform", "ProportionalNoise", "snr"]
+
+
+def _rms(x: Tensor, dim: int = -1) -> Tensor:
+    return x.pow(2).mean(dim=dim, keepdim=True).sqrt()
+
+
+def snr(clean: Tensor, noisy: Tensor) -> Tensor:
+    """Signal-to-noise ratio rms(clean) / rms(noisy - clean) over the last dimension, (...)."""
+    return (_rms(clean) / _rms(noisy - clean)).squeeze(-1)
+
+
+def local_rms(x: Tensor, window: int) -> Tensor:
+    """Centred moving rms of ``x`` (..., T) over ``window`` samples (fewer at the ends)."""
+    if window < 1:
+        raise ValueError(f"window must be a positive number of samples, got {window}")
+    power = torch.nn.functional.pad(x.pow(2).cumsum(-1), (1, 0))
+    t = torch.arange(x.shape[-1], device=x.device)
+    lo = (t - window // 2).clamp(min=0)
+    hi = (t + (window - window // 2)).clamp(max=x.shape[-1])
+    return ((power[..., hi] - power[..., lo]) / (hi - lo).to(x.dtype)).clamp(min=0).sqrt()
+
+
+class NoiseTransform:
+    """A transform ``noise(x, generator=None) -> x + noise`` of responses (..., T)."""
+
+    def std(self, x: Tensor) -> Tensor:
+        """The noise's standard deviation for signals ``x``, broadcastable to ``x``."""
+        raise NotImplementedError
+
+    def __call__(self, x: Tensor, generator: torch.Generator | None = None) -> Tensor:
+        """Return ``x`` plus a fresh draw of the noise (from ``generator`` when given)."""
+        if not torch.is_floating_point(x):
+            raise TypeError(f"noise needs a floating-point tensor, got {x.dtype}")
+        draw = torch.randn(x.shape, generator=generator, dtype=x.dtype, device=x.device)
+        return x + self.std(x) * draw
+
+
+class GaussianNoise(NoiseTransform):
+    """White Gaussian noise of a fixed standard deviation (the paper's Table 1).
+
+    Give exactly one of:
+
+    Args:
+        std: the standard deviation, in the response's unit (rad/s^2 for the station).
+        snr: a signal-to-noise ratio, rms(signal) / rms(noise): each signal gets
+            ``std = rms(signal) / snr``, its rms over the whole record.
+    """
+
+    def __init__(self, std: float | None = None, snr: float | None = None) -> None:
+        if (std is None) == (snr is None):
+            raise ValueError("give exactly one of std and snr")
+        if std is not None and not std >= 0:
+            raise ValueError(f"std must be non-negative, got {std}")
+        if snr is not None and not snr > 0:
+            raise ValueError(f"snr must be positive, got {snr}")
+        self.fixed_std, self.snr = std, snr
+
+    def std(self, x: Tensor) -> Tensor:  # noqa: D102
+        if self.snr is None:
+            return torch.full_like(x[..., :1], float(self.fixed_std or 0.0))
+        return _rms(x) / self.snr
+
+    def __repr__(self) -> str:
+        return f"GaussianNoise(std={self.fixed_std}, snr={self.snr})"
+
+
+class ProportionalNoise(NoiseTransform):
+    r"""Gaussian noise whose standard deviation follows the signal's envelope (Table 2).
+
+    .. math:: \sigma(t) = \max(\text{level} \cdot \operatorname{rms}_w(a)(t),\ \text{floor}),
+
+    with :math:`\operatorname{rms}_w` the centred moving rms over ``window`` samples (136, two
+    periods of the station's 1.47 Hz mode): as the signal decays the noise falls with it, down
+    to the floor, the paper's minimum noise level (MNL).
+
+    Args:
+        level: noise rms as a fraction of the signal's local rms (0.1 for 10 %).
+        floor: the minimum noise level, in the response's unit.
+        window: samples of the moving rms.
+    """
+
+    def __init__(self, level: float, floor: float, window: int = 136) -> None:
+        if not level >= 0 or not floor >= 0:
+            raise ValueError(f"level and floor must be non-negative, got {level=}, {floor=}")
+        self.level, self.floor, self.window = float(level), float(floor), int(window)
+
+    def std(self, x: Tensor) -> Tensor:  # noqa: D102
+        return (self.level * local_rms(x, self.window)).clamp(min=self.floor)
+
+    def __repr__(self) -> str:
+        return f"ProportionalNoise(level={self.level}, floor={self.floor}, window={self.window})"
+
+
+class ComposeNoise(NoiseTransform):
+    """Apply several noise transforms in turn, each to the output of the one before."""
+
+    def __init__(self, *transforms: NoiseTransform) -> None:
+        self.transforms = transforms
+
+    def __call__(self, x: Tensor, generator: torch.Generator | None = None) -> Tensor:
+        """Apply each transform in order."""
+        for transform in self.transforms:
+            x = transform(x, generator)
+        return x
+
+    def __repr__(self) -> str:
+        return f"ComposeNoise{self.transforms}"

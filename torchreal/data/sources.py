@@ -1,0 +1,84 @@
+"""Test patterns: uniform draws from the space, and smooth curves outside the assumed form."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from torchreal.patterns.space import PiecewiseLinearSpace
+
+__all__ = ["PatternSet", "RandomPatterns", "SmoothCurves"]
+
+
+@dataclass(frozen=True)
+class PatternSet:
+    """Patterns to simulate, and the knot values that label them.
+
+    Attributes:
+        patterns: (N, K_sim) values at the simulating structure's knots.
+        label_patterns: (N, K) values at the partition's knots (the same array when the
+            structure and the partition share knots).
+    """
+
+    patterns: NDArray[np.float64]
+    label_patterns: NDArray[np.float64]
+
+    def __len__(self) -> int:
+        return int(self.patterns.shape[0])
+
+
+def RandomPatterns(space: PiecewiseLinearSpace, n: int, seed: int = 0) -> PatternSet:  # noqa: N802
+    """``n`` patterns drawn uniformly from ``space`` with ``seed``: the paper's random test set."""
+    patterns = space.sample(n, np.random.default_rng(seed))
+    return PatternSet(patterns, patterns)
+
+
+def SmoothCurves(  # noqa: N802
+    fine: PiecewiseLinearSpace,
+    coarse: PiecewiseLinearSpace,
+    n: int,
+    seed: int = 0,
+    harmonics: int = 3,
+) -> PatternSet:
+    r"""``n`` smooth curves inside the bounds, not of the piecewise-linear form assumed.
+
+    The paper's "different parameter function approximations" test set. Each curve runs between
+    the bounds as a smooth fraction of the way up,
+
+    .. math::
+        f(x) = l(x) + (u(x) - l(x))\, \sigma\Big(a_0 + \sum_{k=1}^{H} a_k \cos(k \pi x / x_K)
+        + b_k \sin(k \pi x / x_K)\Big),
+
+    with :math:`\sigma` the logistic function and :math:`a, b \sim N(0, 1)`: smooth, inside the
+    bounds everywhere, and curved between the knots. It is simulated through its values on the
+    ``fine`` knot grid (a structure built with those knots) and labelled by its values at the
+    ``coarse`` knots, which must be among the fine ones.
+
+    Args:
+        fine: the space on the fine grid (``SpaceStation(knots=fine).parameter_space``).
+        coarse: the space the partition is over.
+        n: number of curves.
+        seed: seed of the random coefficients.
+        harmonics: H, the number of cosine and sine terms.
+    """
+    where = np.searchsorted(fine.knots, coarse.knots)
+    where = np.clip(where, 0, fine.dim - 1)
+    if not np.allclose(fine.knots[where], coarse.knots, rtol=1e-12, atol=0):
+        raise ValueError(
+            f"the coarse knots {coarse.knots} must all be on the fine grid {fine.knots}"
+        )
+    if not (
+        np.allclose(fine.lower[where], coarse.lower)
+        and np.allclose(fine.upper[where], coarse.upper)
+    ):
+        raise ValueError("the fine and coarse spaces must have the same bounds at the coarse knots")
+    rng = np.random.default_rng(seed)
+    u = fine.knots / fine.knots[-1]
+    k = np.arange(1, harmonics + 1)
+    a0 = rng.standard_normal((n, 1))
+    a, b = rng.standard_normal((2, n, harmonics))
+    g = a0 + a @ np.cos(np.pi * k[:, None] * u) + b @ np.sin(np.pi * k[:, None] * u)
+    patterns = fine.lower + (fine.upper - fine.lower) / (1 + np.exp(-g))
+    return PatternSet(patterns, patterns[:, where])
