@@ -2,16 +2,25 @@
 
 from torchreal.data.cache import CacheWarning, ResponseCache, cache_key
 from torchreal.data.dataset import SimulatedResponses
-from torchreal.data.noise import ComposeNoise, GaussianNoise, NoiseTransform, ProportionalNoise, snr
-from torchreal.data.sources import PatternSet, RandomPatterns, SmoothCurves
+from torchreal.data.noise import (
+    ComposeNoise,
+    GaussianNoise,
+    NoiseTransform,
+    ProportionalNoise,
+    RandomNoise,
+    snr,
+)
+from torchreal.data.sources import CentrePatterns, PatternSet, RandomPatterns, SmoothCurves
 
 __all__ = [
     "CacheWarning",
+    "CentrePatterns",
     "ComposeNoise",
     "GaussianNoise",
     "NoiseTransform",
     "PatternSet",
     "ProportionalNoise",
+    "RandomNoise",
     "RandomPatterns",
     "ResponseCache",
     "SimulatedResponses",

@@ -5,7 +5,14 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-__all__ = ["ComposeNoise", "GaussianNoise", "NoiseTransform", "ProportionalNoise", "snr"]
+__all__ = [
+    "ComposeNoise",
+    "GaussianNoise",
+    "NoiseTransform",
+    "ProportionalNoise",
+    "RandomNoise",
+    "snr",
+]
 
 
 def _rms(x: Tensor, dim: int = -1) -> Tensor:
@@ -113,3 +120,29 @@ class ComposeNoise(NoiseTransform):
 
     def __repr__(self) -> str:
         return f"ComposeNoise{self.transforms}"
+
+
+class RandomNoise(NoiseTransform):
+    """Each signal gets one of ``transforms``, picked uniformly at random per signal.
+
+    For training on a mixture of noise levels; ``GaussianNoise(std=0.0)`` stands for clean.
+    """
+
+    def __init__(self, *transforms: NoiseTransform) -> None:
+        if not transforms:
+            raise ValueError("RandomNoise needs at least one transform")
+        self.transforms = transforms
+
+    def __call__(self, x: Tensor, generator: torch.Generator | None = None) -> Tensor:
+        """Apply a randomly chosen transform to each signal (row) of ``x`` (..., T)."""
+        rows = x.reshape(-1, x.shape[-1])
+        choice = torch.randint(len(self.transforms), (rows.shape[0],), generator=generator)
+        out = rows.clone()
+        for k, transform in enumerate(self.transforms):
+            pick = (choice == k).nonzero().flatten()
+            if pick.numel():
+                out[pick] = transform(rows[pick], generator)
+        return out.reshape(x.shape)
+
+    def __repr__(self) -> str:
+        return f"RandomNoise{self.transforms}"

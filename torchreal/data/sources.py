@@ -7,9 +7,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from torchreal.patterns.partition import Partition
 from torchreal.patterns.space import PiecewiseLinearSpace
 
-__all__ = ["PatternSet", "RandomPatterns", "SmoothCurves"]
+__all__ = ["CentrePatterns", "PatternSet", "RandomPatterns", "SmoothCurves"]
 
 
 @dataclass(frozen=True)
@@ -32,6 +33,30 @@ class PatternSet:
 def RandomPatterns(space: PiecewiseLinearSpace, n: int, seed: int = 0) -> PatternSet:  # noqa: N802
     """``n`` patterns drawn uniformly from ``space`` with ``seed``: the paper's random test set."""
     patterns = space.sample(n, np.random.default_rng(seed))
+    return PatternSet(patterns, patterns)
+
+
+def CentrePatterns(  # noqa: N802
+    partition: Partition, n: int, seed: int = 0, spread: float = 0.2
+) -> PatternSet:
+    """``n`` patterns near the class centres, cycling through the R classes.
+
+    Pattern i is drawn uniformly from the box of relative size ``spread`` around the centre of
+    region ``i % R``.
+
+    Cases near the class boundaries are ambiguous by construction; these are not, so they
+    measure the classifier apart from that ambiguity (report them beside uniform draws).
+    """
+    if not 0 < spread <= 1:
+        raise ValueError(f"spread must be in (0, 1], got {spread}")
+    rng = np.random.default_rng(seed)
+    regions = partition.regions
+    rows = []
+    for i in range(int(n)):
+        region = regions[i % len(regions)]
+        offset = (rng.random(partition.space.dim) - 0.5) * spread
+        rows.append(region.centre + offset * (region.upper - region.lower))
+    patterns = np.array(rows).reshape(int(n), partition.space.dim)
     return PatternSet(patterns, patterns)
 
 

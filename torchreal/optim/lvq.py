@@ -24,7 +24,7 @@ any ``torch.optim.lr_scheduler`` drives its decay to zero, on which convergence 
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from typing import Any
 
 import torch
@@ -167,18 +167,26 @@ class LVQ(Optimizer):
             raise ValueError("features must be finite (no NaN or inf)")
 
     @torch.no_grad()
-    def step(self, features: Tensor, targets: Tensor) -> Tensor:  # type: ignore[override]
+    def step(  # type: ignore[override]
+        self, features: Tensor, targets: Tensor, closure: Callable[[], object] | None = None
+    ) -> Tensor:
         """Apply eqs. 12-14 to one batch.
 
         Args:
             features: ``(B, m)`` projected training features, the exemplars' dtype and device.
             targets: ``(B,)`` int64 true classes; each must have at least one exemplar.
+            closure: called first when given, as ``torch.optim`` does; Lightning's manual
+                optimisation (``LightningOptimizer.step(features=..., targets=...)``) passes
+                one that runs its hooks. LVQ needs no gradients, so it may do nothing.
 
         Returns:
             Tensor: 0-dimensional int64, the number of misclassified samples in the batch (each
             judged when it was used: in order for ``"sequential"``, at the start of the step for
             ``"vectorized"``).
         """
+        if closure is not None:
+            with torch.enable_grad():
+                closure()
         self._check_batch(features, targets)
         group = self.param_groups[0]
         lr = float(group["lr"])
