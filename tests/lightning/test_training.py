@@ -1,0 +1,136 @@
+"""The training job end to end on a tiny station, its outputs, the checkpoint, the CLI."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+from torchreal.lightning import RealizationModule
+from torchreal.lightning.cli import main
+from torchreal.patterns import Partition
+
+ROOT = Path(__file__).resolve().parents[2]
+TINY = """
+repeats: 1
+trainer:
+  max_epochs: 2
+  accelerator: cpu
+  devices: 1
+  logger: false
+  enable_progress_bar: false
+data:
+  duration: 6.0
+  slew_duration: 4.0
+  samples_per_region: 6
+  max_regions: 3
+  num_test: 6
+  fine_knots: 8
+  batch_size: 8
+  progress: false
+model:
+  exemplars_per_class: 2
+  copies: 1
+"""
+
+
+@pytest.fixture(scope="module")
+def job(tmp_path_factory):
+    root = tmp_path_factory.mktemp("job")
+    config = root / "tiny.yaml"
+    config.write_text(TINY)
+    out = root / "out"
+    results = main(
+        ["--config", str(config), "--output-dir", str(out), "--data.cache_dir", str(root / "cache")]
+    )
+    return out, results
+
+
+def test_the_job_writes_every_output(job):
+    out, results = job
+    for name in (
+        "model.pt",
+        "model_faithful.pt",
+        "model.pt2",
+        "partition.json",
+        "partition.npz",
+        "results.json",
+        "calibration.json",
+        "checkpoint.ckpt",
+        "response.png",
+        "log_power_decay.png",
+        "classes.png",
+        "confusion.png",
+        "accuracy_vs_snr.png",
+    ):
+        assert (out / name).stat().st_size > 0, name
+    saved = json.loads((out / "results.json").read_text())
+    assert saved["num_classes"] == 3 and saved["num_test"] == 6 and saved["world_size"] == 1
+    assert [row["snr"] for row in saved["fixed_noise"]] == ["inf", 30.0, 15.0, 10.0, 7.5]
+    assert {(row["level"], row["floor"]) for row in saved["proportional_noise"]} == {
+        (level, floor) for level in (0.05, 0.1, 0.15, 0.2) for floor in (5e-5, 1e-4)
+    }
+    for row in saved["fixed_noise"] + saved["proportional_noise"]:
+        assert 0.0 <= row["accuracy"] <= 1.0
+    for key in ("uniform", "centre", "smooth", "training"):
+        assert key in saved["faithful"] and key in saved["noise_aware"]
+    assert Partition.load(out / "partition.json").num_classes == 3
+
+
+def test_shipped_models_load_in_a_fresh_process_and_agree(job):
+    out, _ = job
+    script = f"""
+import torch
+x = torch.randn(3, 600, generator=torch.Generator().manual_seed(0)) * 1e-3
+a = torch.jit.load({str(out / "model.pt")!r})(x)
+b = torch.export.load({str(out / "model.pt2")!r}).module()(x)
+assert a.dtype == torch.int64 and a.shape == (3,)
+assert torch.equal(a, b), (a, b)
+print(a.tolist())
+"""
+    result = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, timeout=120
+    )
+    assert result.returncode == 0, result.stderr
+
+
+def test_checkpoint_rebuilds_both_classifiers(job):
+    out, _ = job
+    restored = RealizationModule.load_from_checkpoint(out / "checkpoint.ckpt", weights_only=True)
+    scripted = torch.jit.load(str(out / "model.pt"))
+    x = torch.randn(4, 600, generator=torch.Generator().manual_seed(1)) * 1e-3
+    assert torch.equal(restored.classifiers["noise_aware"](x), scripted(x))
+    assert set(restored.classifiers) == {"noise_aware", "faithful"}
+    checkpoint = torch.load(out / "checkpoint.ckpt", weights_only=True, map_location="cpu")
+    assert checkpoint["partition"]["tree"]["axis"]
+    assert checkpoint["reference_rms"] > 0
+
+
+def test_lvq_runs_without_autograd(job):
+    out, _ = job
+    restored = RealizationModule.load_from_checkpoint(out / "checkpoint.ckpt", weights_only=True)
+    assert restored.automatic_optimization is False
+    for classifier in restored.classifiers.values():
+        assert classifier.similarity.exemplars.grad is None
+
+
+def test_help_lists_the_options():
+    result = subprocess.run(
+        [sys.executable, str(ROOT / "scripts" / "train.py"), "--help"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert result.returncode == 0, result.stderr
+    for option in (
+        "--output-dir",
+        "--ckpt-path",
+        "--trainer.max_epochs",
+        "--trainer.devices",
+        "--trainer.strategy",
+        "--data.samples_per_region",
+        "--model.exemplars_per_class",
+    ):
+        assert option in result.stdout

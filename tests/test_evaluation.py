@@ -1,0 +1,78 @@
+"""Accuracy tables and the plug-in Bayes classifier against brute-force references."""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from torchreal.data import GaussianNoise
+from torchreal.evaluation import (
+    PAPER_TABLE1,
+    accuracy,
+    format_tables,
+    linearized_bayes_accuracy,
+    noise_tables,
+)
+from torchreal.patterns import Partition, PiecewiseLinearSpace, SplitTree
+
+
+def _data():
+    g = torch.Generator().manual_seed(0)
+    centres = torch.randn(3, 50, generator=g, dtype=torch.float64)
+    labels = torch.arange(3).repeat_interleave(5)
+    train = centres[labels] + 0.3 * torch.randn(15, 50, generator=g, dtype=torch.float64)
+    test_labels = torch.tensor([0, 1, 2, 1, 0, 2])
+    test = centres[test_labels] + 0.3 * torch.randn(6, 50, generator=g, dtype=torch.float64)
+    return train, labels, test, test_labels, centres
+
+
+def nearest_centre(centres):
+    return lambda x: torch.cdist(x.to(centres.dtype), centres).argmin(-1)
+
+
+def test_accuracy_counts_every_draw():
+    train, labels, test, test_labels, centres = _data()
+    assert accuracy(nearest_centre(centres), test, test_labels) == 1.0
+    always_zero = lambda x: torch.zeros(x.shape[0], dtype=torch.int64)  # noqa: E731
+    assert accuracy(always_zero, test, test_labels, GaussianNoise(std=1.0), repeats=3) == 2 / 6
+
+
+def test_linearized_bayes_accuracy_on_a_linear_model():
+    """x(theta) = a theta, one cut at 0.5: the Bayes decision is right with Phi(0.1 / s)."""
+    from scipy import stats
+
+    space = PiecewiseLinearSpace([1.0], [0.0], [1.0])
+    tree = SplitTree()
+    tree.split(0, 0, 0.5)
+    partition = Partition(
+        space,
+        tree,
+        np.zeros((0, 1)),
+        np.zeros((0, 8)),
+        np.zeros((0, 2)),
+        np.zeros(0, dtype=np.int64),
+        np.zeros(2),
+        1.0,
+    )
+    a = np.linspace(1.0, 2.0, 8)
+    simulate = lambda theta: np.atleast_2d(theta)[:, :1] * a  # noqa: E731
+    std = 0.1 * np.linalg.norm(a)  # posterior std of theta: 0.1
+    acc = linearized_bayes_accuracy(
+        simulate, partition, np.array([[0.4]]), [0.0, std], draws=2000, samples=400, seed=0
+    )
+    assert acc[0] == 1.0
+    assert acc[1] == pytest.approx(stats.norm.cdf(0.1 / 0.1), abs=0.03)
+
+
+def test_noise_tables_and_their_text():
+    train, labels, test, test_labels, centres = _data()
+    tables = noise_tables(
+        nearest_centre(centres), test.abs(), test_labels, reference_rms=1.0, repeats=2
+    )
+    assert [row["snr"] for row in tables["fixed_noise"]] == ["inf", 30.0, 15.0, 10.0, 7.5]
+    assert tables["fixed_noise"][1]["std"] == pytest.approx(1 / 30)
+    assert len(tables["proportional_noise"]) == 8
+    text = format_tables(tables, "toy")
+    assert f"{PAPER_TABLE1[15.0]:8.2f}" in text and "MNL 1e-04" in text
+    assert math.isinf(next(iter(PAPER_TABLE1)))

@@ -1,0 +1,211 @@
+"""Performance evaluation as in the paper's section II.D: accuracy under the noise of Tables 1-2.
+
+Also an estimate of the best any classifier could do on the raw responses under the same noise
+(the Bayes limit), so a shortfall can be told apart from the data's own ambiguity.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+import torch
+from numpy.typing import NDArray
+from torch import Tensor
+
+from torchreal.data.noise import GaussianNoise, NoiseTransform, ProportionalNoise
+from torchreal.patterns.partition import Partition
+
+__all__ = [
+    "FIXED_SNRS",
+    "PAPER_TABLE1",
+    "PAPER_TABLE2",
+    "PROPORTIONAL_FLOORS",
+    "PROPORTIONAL_LEVELS",
+    "accuracy",
+    "format_tables",
+    "linearized_bayes_accuracy",
+    "noise_tables",
+]
+
+Classify = Callable[[Tensor], Tensor]
+
+FIXED_SNRS: tuple[float, ...] = (math.inf, 30.0, 15.0, 10.0, 7.5)
+PROPORTIONAL_LEVELS: tuple[float, ...] = (0.05, 0.10, 0.15, 0.20)
+PROPORTIONAL_FLOORS: tuple[float, ...] = (5e-5, 1e-4)
+PAPER_TABLE1 = {math.inf: 100.0, 30.0: 100.0, 15.0: 92.19, 10.0: 79.69, 7.5: 62.75}
+"""Table 1: percent correct against the overall SNR (64 test cases)."""
+PAPER_TABLE2 = {
+    5e-5: {0.05: 100.0, 0.10: 95.31, 0.15: 89.06, 0.20: 85.94},
+    1e-4: {0.05: 90.62, 0.10: 90.62, 0.15: 87.50, 0.20: 79.69},
+}
+"""Table 2: percent correct against the noise level, for each minimum noise level (floor)."""
+
+
+def accuracy(
+    classify: Classify,
+    responses: Tensor,
+    labels: Tensor,
+    noise: NoiseTransform | None = None,
+    *,
+    repeats: int = 10,
+    seed: int = 0,
+) -> float:
+    """Fraction of ``responses`` (N, T) classified as ``labels`` (N,), over noise draws.
+
+    Each repeat draws fresh noise from a generator seeded with ``seed``; without noise one pass.
+    """
+    generator = torch.Generator().manual_seed(seed)
+    passes = repeats if noise is not None else 1
+    correct = 0
+    for _ in range(passes):
+        x = responses if noise is None else noise(responses, generator)
+        correct += int((classify(x) == labels).sum())
+    return correct / (passes * labels.numel())
+
+
+def noise_tables(
+    classify: Classify,
+    responses: Tensor,
+    labels: Tensor,
+    *,
+    reference_rms: float,
+    snrs: Sequence[float] = FIXED_SNRS,
+    levels: Sequence[float] = PROPORTIONAL_LEVELS,
+    floors: Sequence[float] = PROPORTIONAL_FLOORS,
+    repeats: int = 10,
+    seed: int = 0,
+) -> dict[str, list[dict[str, Any]]]:
+    """Tables 1 and 2 for one test set.
+
+    Table 1's noise has a fixed standard deviation, ``reference_rms / snr`` (the paper's overall
+    SNR: ``reference_rms`` is the rms of the training set's clean responses). Table 2's follows
+    each signal's envelope (:class:`ProportionalNoise`) down to the floor.
+
+    Returns:
+        ``{"fixed_noise": [{"snr": "inf" or x, "std": s, "accuracy": a}, ...],
+        "proportional_noise": [{"level": l, "floor": f, "accuracy": a}, ...]}``.
+    """
+    fixed = []
+    for snr in snrs:
+        std = 0.0 if math.isinf(snr) else reference_rms / snr
+        noise = None if std == 0.0 else GaussianNoise(std=std)
+        fixed.append(
+            {
+                "snr": "inf" if math.isinf(snr) else snr,
+                "std": std,
+                "accuracy": accuracy(
+                    classify, responses, labels, noise, repeats=repeats, seed=seed
+                ),
+            }
+        )
+    proportional = [
+        {
+            "level": level,
+            "floor": floor,
+            "accuracy": accuracy(
+                classify,
+                responses,
+                labels,
+                ProportionalNoise(level, floor),
+                repeats=repeats,
+                seed=seed,
+            ),
+        }
+        for floor in floors
+        for level in levels
+    ]
+    return {"fixed_noise": fixed, "proportional_noise": proportional}
+
+
+def linearized_bayes_accuracy(
+    simulate: Callable[[NDArray[np.float64]], NDArray[np.float64]],
+    partition: Partition,
+    patterns: NDArray[np.float64],
+    stds: Sequence[float],
+    *,
+    draws: int = 20,
+    samples: int = 4000,
+    step: float = 1e-3,
+    seed: int = 0,
+    responses: NDArray[np.float64] | None = None,
+) -> list[float]:
+    r"""Accuracy of the Bayes classifier of the pattern classes, the response linearised.
+
+    For a test pattern :math:`\theta^*` the response is linearised,
+    :math:`x(\theta) \approx x(\theta^*) + J (\theta - \theta^*)` (J by one-sided finite
+    differences, ``step`` of the space's width), so that under white noise of std
+    :math:`\sigma` and the uniform prior the posterior of the knot values is the Gaussian
+    :math:`N(\hat\theta, \sigma^2 (J^T J)^{-1})` truncated to the space, with
+    :math:`\hat\theta - \theta^* \sim N(0, \sigma^2 (J^T J)^{-1})`. The Bayes decision is
+    the class holding most posterior mass (``samples`` draws); the accuracy is averaged over
+    ``draws`` noise draws per pattern. No classifier of these responses can do better, as far
+    as the response is linear over the posterior's width (check that for the noise levels used).
+
+    Args:
+        simulate: responses (n, T) of patterns (n, K).
+        partition: the pattern classes.
+        patterns: (N, K) test patterns inside the space.
+        stds: white-noise standard deviations; 0 gives 1.0 (the response identifies the pattern).
+        draws: noise draws per test pattern.
+        samples: posterior samples per draw.
+        step: finite-difference step as a fraction of each knot's range.
+        seed: seed of the draws.
+        responses: (N, T) the patterns' responses if already simulated.
+
+    Returns:
+        One accuracy per std.
+    """
+    space = partition.space
+    theta = np.atleast_2d(np.asarray(patterns, dtype=np.float64))
+    truth = partition.classify(theta)
+    base = simulate(theta) if responses is None else np.asarray(responses, dtype=np.float64)
+    jacobian = np.empty(base.shape + (space.dim,))
+    for k in range(space.dim):
+        h = step * (space.upper[k] - space.lower[k])
+        sign = np.where(theta[:, k] + h <= space.upper[k], 1.0, -1.0)
+        moved = theta.copy()
+        moved[:, k] += sign * h
+        jacobian[..., k] = (simulate(moved) - base) / (sign * h)[:, None]
+    rng = np.random.default_rng(seed)
+    results = []
+    for std in stds:
+        if std == 0:
+            results.append(1.0)
+            continue
+        correct = 0
+        for n in range(theta.shape[0]):
+            information = jacobian[n].T @ jacobian[n]
+            root = np.linalg.cholesky(std**2 * np.linalg.inv(information))
+            for _ in range(draws):
+                centre = theta[n] + root @ rng.standard_normal(space.dim)
+                cloud = centre + rng.standard_normal((samples, space.dim)) @ root.T
+                cloud = cloud[space.contains(cloud)]
+                if cloud.shape[0] == 0:
+                    continue
+                votes = np.bincount(partition.classify(cloud), minlength=partition.num_classes)
+                correct += int(np.argmax(votes) == truth[n])
+        results.append(correct / (draws * theta.shape[0]))
+    return results
+
+
+def format_tables(results: dict[str, Any], title: str) -> str:
+    """The two tables of one test set beside the paper's numbers, as text."""
+    lines = [title, f"  Table 1, fixed standard deviation   {'ours':>8} {'paper':>8}"]
+    for row in results["fixed_noise"]:
+        snr = math.inf if row["snr"] == "inf" else float(row["snr"])
+        paper = PAPER_TABLE1.get(snr)
+        lines.append(
+            f"    SNR {row['snr']!s:>5} (std {row['std']:.2e})     {100 * row['accuracy']:8.2f} "
+            f"{'' if paper is None else f'{paper:8.2f}'}"
+        )
+    lines.append(f"  Table 2, proportional noise         {'ours':>8} {'paper':>8}")
+    for row in results["proportional_noise"]:
+        paper = PAPER_TABLE2.get(row["floor"], {}).get(row["level"])
+        lines.append(
+            f"    {100 * row['level']:4.0f}% of signal, MNL {row['floor']:.0e}  "
+            f"{100 * row['accuracy']:8.2f} {'' if paper is None else f'{paper:8.2f}'}"
+        )
+    return "\n".join(lines)

@@ -1,0 +1,295 @@
+"""LightningModule: fit the Fisher projection, then train the exemplars with the LVQ optimiser.
+
+Two variants are trained side by side on the same batches: ``faithful`` (Fisher projection and
+exemplars fit on clean responses, as the paper did) and ``noise_aware`` (both fit on noisy copies
+of the training responses at the noise levels the classifier will meet).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, cast
+
+import lightning as L
+import torch
+from torch import Tensor
+
+from torchreal.data import GaussianNoise, NoiseTransform, ProportionalNoise, RandomNoise
+from torchreal.features import LogPowerDecay
+from torchreal.nn import (
+    FisherProjection,
+    HammingSimilarity,
+    MaxNet,
+    RealizationClassifier,
+    init_exemplars,
+)
+from torchreal.optim import LVQ
+
+__all__ = ["VARIANTS", "RealizationModule"]
+
+VARIANTS = ("noise_aware", "faithful")
+
+
+@dataclass(frozen=True)
+class _Settings:
+    """The constructor's arguments, typed (Lightning's ``hparams`` is an untyped mapping)."""
+
+    exemplars_per_class: int
+    num_components: int | None
+    lr: float
+    attract_epochs: int
+    lvq_mode: str
+    train_snrs: tuple[float, ...] | None
+    train_levels: tuple[float, ...]
+    train_floor: float
+    copies: int
+    recommended: str
+    seed: int
+
+
+class RealizationModule(L.LightningModule):
+    """Trains the realization classifier (manual optimisation: LVQ steps, no autograd).
+
+    Args:
+        exemplars_per_class: exemplars per class in the Hamming layer.
+        num_components: Fisher components m; default classes - 1.
+        shrinkage: Fisher shrinkage of the within-class scatter, per variant: the plain form
+            (0) is singular on 256 smooth features from a few hundred clean samples.
+        lr: initial LVQ rate, decayed linearly to zero over the epochs.
+        attract_epochs: early epochs in which correct classifications attract.
+        lvq_mode: ``"vectorized"`` or ``"sequential"`` LVQ batches.
+        train_snrs: white-noise SNRs of the noise-aware variant's copies (inf for clean); the
+            fixed noise std is the training set's overall rms over the SNR, as in Table 1.
+        train_levels: proportional noise levels of its copies (Table 2), with ``train_floor``.
+        train_floor: their minimum noise level.
+        copies: noisy copies per training response and noise setting, for the Fisher fit.
+        recommended: the variant shipped as ``model.pt``.
+        seed: seed of the noise copies and the exemplar initialisation.
+    """
+
+    def __init__(
+        self,
+        exemplars_per_class: int = 4,
+        num_components: int | None = None,
+        shrinkage: dict[str, float] | None = None,
+        lr: float = 0.05,
+        attract_epochs: int = 2,
+        lvq_mode: str = "vectorized",
+        train_snrs: list[float] | None = None,
+        train_levels: list[float] | None = None,
+        train_floor: float = 1e-4,
+        copies: int = 4,
+        recommended: str = "noise_aware",
+        seed: int = 0,
+    ) -> None:
+        super().__init__()
+        if recommended not in VARIANTS:
+            raise ValueError(f"recommended must be one of {VARIANTS}, got {recommended!r}")
+        self.save_hyperparameters()
+        self.settings = _Settings(
+            exemplars_per_class,
+            num_components,
+            lr,
+            attract_epochs,
+            lvq_mode,
+            None if train_snrs is None else tuple(train_snrs),
+            () if train_levels is None else tuple(train_levels),
+            train_floor,
+            copies,
+            recommended,
+            seed,
+        )
+        self.automatic_optimization = False
+        self.shrinkage = {"noise_aware": 0.1, "faithful": 1e-3, **(shrinkage or {})}
+        self.features = LogPowerDecay()
+        self.classifiers = torch.nn.ModuleDict()
+        self.reference_rms = 0.0
+
+    # -- building --------------------------------------------------------------------------------
+
+    def classifier(self, variant: str) -> RealizationClassifier:
+        """The trained classifier of ``variant`` ("noise_aware" or "faithful")."""
+        return cast(RealizationClassifier, self.classifiers[variant])
+
+    def _optimizer_list(self) -> list[Any]:
+        optimizers = self.optimizers()
+        return list(optimizers) if isinstance(optimizers, list) else [optimizers]
+
+    def training_noise(self) -> RandomNoise:
+        """The noise-aware variant's noise: one setting per copy, clean included."""
+        h = self.settings
+        snrs = h.train_snrs if h.train_snrs is not None else (math.inf, 30.0, 15.0, 10.0, 7.5)
+        settings: list[NoiseTransform] = [
+            GaussianNoise(std=0.0 if math.isinf(s) else self.reference_rms / s) for s in snrs
+        ]
+        settings += [ProportionalNoise(level, h.train_floor) for level in h.train_levels]
+        return RandomNoise(*settings)
+
+    def _copies(self, responses: Tensor, generator: torch.Generator) -> Tensor:
+        noise = self.training_noise()
+        count = len(noise.transforms) * self.settings.copies
+        return noise(responses.repeat(count, 1), generator)
+
+    def fit_classifiers(self, responses: Tensor, labels: Tensor, num_classes: int) -> None:
+        """Fit both variants' projections and initial exemplars on the training set (N, T)."""
+        h = self.settings
+        responses = responses.to(torch.float32)
+        self.reference_rms = float(responses.pow(2).mean().sqrt())
+        generator = torch.Generator().manual_seed(h.seed)
+        for variant in VARIANTS:
+            if variant == "noise_aware":
+                x = self._copies(responses, generator)
+                y = labels.repeat(x.shape[0] // labels.shape[0])
+            else:
+                x, y = responses, labels
+            features = self.features(x)
+            projection = FisherProjection().fit(
+                features,
+                y,
+                num_components=h.num_components,
+                shrinkage=self.shrinkage[variant],
+                num_classes=num_classes,
+            )
+            exemplars, exemplar_labels = init_exemplars(
+                projection(features),
+                y,
+                h.exemplars_per_class,
+                num_classes=num_classes,
+                generator=torch.Generator().manual_seed(h.seed + 1),
+            )
+            similarity = HammingSimilarity(exemplars, exemplar_labels, num_classes=num_classes)
+            self.classifiers[variant] = RealizationClassifier(
+                LogPowerDecay(), projection, similarity, MaxNet()
+            )
+
+    def setup(self, stage: str) -> None:
+        """Fit the projections on the datamodule's training set (skipped when restored)."""
+        if len(self.classifiers):
+            return
+        data = getattr(self.trainer, "datamodule", None)
+        if data is None:
+            raise RuntimeError("RealizationModule needs a ResponseDataModule to fit")
+        train = data.datasets["train"]
+        self.fit_classifiers(train.clean, train.labels, data.partition.num_classes)
+
+    # -- training --------------------------------------------------------------------------------
+
+    def configure_optimizers(self) -> Any:
+        """One LVQ optimiser per variant, each with a rate falling linearly to zero."""
+        epochs = max(int(self.trainer.max_epochs or 1), 1)
+        optimizers, schedulers = [], []
+        for variant in VARIANTS:
+            similarity = self.classifier(variant).similarity
+            optimizer = LVQ(
+                [similarity.exemplars],
+                similarity.exemplar_labels,
+                lr=self.settings.lr,
+                attract_epochs=self.settings.attract_epochs,
+                mode=self.settings.lvq_mode,
+            )
+            optimizers.append(optimizer)
+            schedulers.append(
+                torch.optim.lr_scheduler.LambdaLR(
+                    optimizer, lambda epoch: max(1.0 - epoch / epochs, 0.0)
+                )
+            )
+        return optimizers, schedulers
+
+    def _generator(self, batch_idx: int) -> torch.Generator:
+        seed = (self.settings.seed * 1_000_003 + self.current_epoch) * 1_000_003 + batch_idx
+        return torch.Generator().manual_seed(seed)
+
+    def training_step(self, batch: tuple[Tensor, Tensor], batch_idx: int) -> None:
+        """One LVQ step per variant on this batch (noisy copies for the noise-aware one)."""
+        responses, labels = batch
+        generator = self._generator(batch_idx)
+        for variant, optimizer in zip(VARIANTS, self._optimizer_list(), strict=True):
+            if variant == "noise_aware":
+                x = self._copies(responses.cpu(), generator).to(responses.device)
+                y = labels.repeat(x.shape[0] // labels.shape[0])
+            else:
+                x, y = responses, labels
+            with torch.no_grad():
+                embedded = self.classifier(variant).embed(x)
+            wrong = optimizer.step(features=embedded, targets=y)
+            exemplars = self.classifier(variant).similarity.exemplars
+            # Keep the ranks' exemplars identical under data parallelism.
+            exemplars.data.copy_(self.trainer.strategy.reduce(exemplars.data, reduce_op="mean"))
+            self.log(
+                f"train_error/{variant}",
+                float(wrong) / y.numel(),
+                on_epoch=True,
+                on_step=False,
+                batch_size=y.numel(),
+            )
+
+    def on_train_epoch_start(self) -> None:  # noqa: D102
+        datamodule = getattr(self.trainer, "datamodule", None)
+        if datamodule is not None and "train" in getattr(datamodule, "datasets", {}):
+            datamodule.datasets["train"].set_epoch(self.current_epoch)
+
+    def on_train_epoch_end(self) -> None:  # noqa: D102
+        for optimizer in self._optimizer_list():
+            optimizer.optimizer.end_epoch()
+        schedulers = self.lr_schedulers()
+        for scheduler in schedulers if isinstance(schedulers, list) else [schedulers]:
+            if scheduler is not None:
+                scheduler.step()
+
+    def _accuracy_step(self, batch: tuple[Tensor, Tensor], prefix: str) -> None:
+        responses, labels = batch
+        noisy = GaussianNoise(std=self.reference_rms / 15.0)(responses, self._generator(7))
+        for variant in VARIANTS:
+            for name, x in (("clean", responses), ("snr15", noisy)):
+                correct = (self.classifier(variant)(x) == labels).float().mean()
+                self.log(f"{prefix}_accuracy/{variant}/{name}", correct, batch_size=labels.numel())
+
+    def validation_step(self, batch: tuple[Tensor, Tensor], batch_idx: int) -> None:  # noqa: D102
+        self._accuracy_step(batch, "val")
+
+    def test_step(self, batch: tuple[Tensor, Tensor], batch_idx: int) -> None:  # noqa: D102
+        self._accuracy_step(batch, "test")
+
+    # -- checkpoints -------------------------------------------------------------------------------
+
+    def on_save_checkpoint(self, checkpoint: dict[str, Any]) -> None:
+        """Keep what rebuilding the classifiers needs: shapes, the rms, the partition."""
+        checkpoint["reference_rms"] = self.reference_rms
+        checkpoint["num_classes"] = {
+            v: int(self.classifier(v).num_classes) for v in self.classifiers
+        }
+        datamodule = getattr(self.trainer, "datamodule", None) if self._trainer else None
+        partition = getattr(datamodule, "partition", None)
+        if partition is not None:
+            checkpoint["partition"] = {
+                "tree": partition.tree.to_dict(),
+                "threshold": partition.threshold,
+                "knots": partition.space.knots.tolist(),
+                "lower": partition.space.lower.tolist(),
+                "upper": partition.space.upper.tolist(),
+                "info": partition.info,
+            }
+
+    def on_load_checkpoint(self, checkpoint: dict[str, Any]) -> None:
+        """Rebuild empty classifiers of the saved shapes so the state dict can fill them."""
+        self.reference_rms = float(checkpoint.get("reference_rms", 0.0))
+        state = checkpoint["state_dict"]
+        for variant in VARIANTS:
+            prefix = f"classifiers.{variant}."
+            weight = state.get(prefix + "projection.weight")
+            if weight is None:
+                continue
+            projection = FisherProjection(
+                in_features=weight.shape[1], num_components=weight.shape[0]
+            )
+            exemplars = state[prefix + "similarity.exemplars"]
+            labels = state[prefix + "similarity.exemplar_labels"]
+            similarity = HammingSimilarity(
+                torch.zeros_like(exemplars),
+                labels.clone(),
+                num_classes=checkpoint["num_classes"][variant],
+            )
+            self.classifiers[variant] = RealizationClassifier(
+                LogPowerDecay(), projection, similarity, MaxNet()
+            )
