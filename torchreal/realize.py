@@ -1,0 +1,385 @@
+r"""Realize a measured response: which class of damping curves explains it, and how well.
+
+A trained model directory (written by the training job) holds
+
+- ``model.pt``: the TorchScript :class:`~torchreal.nn.RealizationClassifier`, loaded with
+  ``torch.jit.load`` (never unpickled);
+- ``partition.json`` (and ``partition.npz``): the pattern classes, loaded with
+  :meth:`~torchreal.patterns.Partition.load`;
+- ``calibration.json``: ``{"dt": 0.01, "num_samples": 5000, "reject_distance": r,
+  "num_classes": C}`` and optionally ``"temperature"``: the record the classifier expects, the
+  reject threshold and the scale of the probabilities.
+
+:func:`realize` classifies one response and reports its class's band of damping curves, the
+class scores, a confidence and a reject flag:
+
+.. math::
+
+    p_c = \operatorname{softmax}(z / \sigma^2)_c, \qquad z_c = \max_{i:\ell_i = c}
+    \left(Y^T Q_i - \tfrac12 |Q_i|^2\right), \qquad
+    d = \min_i |Y - Q_i|,
+
+with Y the projected features, :math:`Q_i` the exemplars and :math:`\ell_i` their classes.
+Since :math:`-\tfrac12|Y - Q_i|^2 = u_i - \tfrac12|Y|^2`, ``softmax(z)`` is the posterior of
+the classes when each class is a unit-variance Gaussian about its best exemplar in the projected
+space, with equal priors. The Fisher rows have unit norm, so the within-class spread in the
+projected space is whatever the features give (on the station, far below 1, which makes
+``softmax(z)`` nearly uniform); ``calibration.json`` may therefore carry a ``temperature``
+:math:`\sigma^2`, the within-class variance per projected dimension, and ``p`` is then the
+posterior under Gaussians of variance :math:`\sigma^2` (default 1: the plain softmax). The
+confidence is :math:`\max_c p_c`. It compares the classes with one another only, so a response
+that fits no class at all can still get a confident answer; the reject flag answers that:
+``d`` beyond the calibrated ``reject_distance``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from numpy.typing import ArrayLike, NDArray
+
+from torchreal.patterns import Partition
+from torchreal.records import load_response
+
+__all__ = [
+    "Calibration",
+    "Realization",
+    "TrainedModel",
+    "load_model",
+    "load_response",
+    "plot_realization",
+    "realize",
+]
+
+
+@dataclass(frozen=True)
+class Calibration:
+    r"""What the classifier expects of a record, and when to reject (``calibration.json``).
+
+    Attributes:
+        dt: sampling interval of the responses, s.
+        num_samples: samples per response.
+        reject_distance: Euclidean distance from the projected features Y to the nearest
+            exemplar, in projected feature units, above which a response fits no class well.
+        num_classes: C.
+        temperature: :math:`\sigma^2 > 0`, the within-class variance per projected dimension
+            (squared projected-feature units); probabilities are ``softmax(scores /
+            temperature)``. Optional in the file, default 1.
+    """
+
+    dt: float
+    num_samples: int
+    reject_distance: float
+    num_classes: int
+    temperature: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.dt) and self.dt > 0):
+            raise ValueError(f"dt must be a positive number of seconds, received {self.dt!r}")
+        if self.num_samples < 1:
+            raise ValueError(f"num_samples must be >= 1, received {self.num_samples!r}")
+        if not self.reject_distance >= 0:  # +inf allowed: never reject
+            raise ValueError(f"reject_distance must be >= 0, received {self.reject_distance!r}")
+        if self.num_classes < 1:
+            raise ValueError(f"num_classes must be >= 1, received {self.num_classes!r}")
+        if not (math.isfinite(self.temperature) and self.temperature > 0):
+            raise ValueError(f"temperature must be positive, received {self.temperature!r}")
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str]) -> Calibration:
+        """Read and check a ``calibration.json``."""
+        try:
+            data = json.loads(Path(path).read_text())
+            return cls(
+                dt=float(data["dt"]),
+                num_samples=int(data["num_samples"]),
+                reject_distance=float(data["reject_distance"]),
+                num_classes=int(data["num_classes"]),
+                temperature=float(data.get("temperature", 1.0)),
+            )
+        except (KeyError, TypeError, AttributeError, json.JSONDecodeError) as error:
+            raise ValueError(
+                f"{path}: malformed calibration (need dt, num_samples, reject_distance and "
+                f"num_classes): {error!r}"
+            ) from None
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON-ready fields."""
+        return {
+            "dt": self.dt,
+            "num_samples": self.num_samples,
+            "reject_distance": self.reject_distance,
+            "num_classes": self.num_classes,
+            "temperature": self.temperature,
+        }
+
+
+@dataclass(frozen=True)
+class TrainedModel:
+    """A loaded model directory: the scripted classifier, the classes, the calibration.
+
+    Attributes:
+        classifier: the TorchScript ``RealizationClassifier``.
+        partition: the pattern classes.
+        calibration: the record format and the reject threshold.
+        directory: where it was loaded from.
+    """
+
+    classifier: torch.jit.ScriptModule
+    partition: Partition
+    calibration: Calibration
+    directory: Path
+
+    @property
+    def exemplars(self) -> torch.Tensor:
+        """``(n, m)`` the classifier's exemplars Q, detached."""
+        return self.classifier.similarity.exemplars.detach()
+
+    @property
+    def dtype(self) -> torch.dtype:
+        """The dtype the classifier computes in (its exemplars')."""
+        return self.exemplars.dtype
+
+
+def load_model(model_dir: str | os.PathLike[str]) -> TrainedModel:
+    """Load a model directory and check that its three parts agree.
+
+    Args:
+        model_dir: a directory holding ``model.pt``, ``partition.json`` (+ ``.npz``) and
+            ``calibration.json``.
+
+    Returns:
+        TrainedModel: the loaded parts.
+
+    Raises:
+        FileNotFoundError: if the directory, ``model.pt``, ``partition.json`` or
+            ``calibration.json`` is missing.
+        ValueError: on a malformed file (a missing ``partition.npz`` included), or class counts
+            that disagree between the files.
+    """
+    directory = Path(model_dir)
+    if not directory.is_dir():
+        raise FileNotFoundError(f"no model directory at {str(directory)!r}")
+    for name in ("model.pt", "partition.json", "calibration.json"):
+        if not (directory / name).is_file():
+            raise FileNotFoundError(
+                f"model directory {str(directory)!r} has no {name} (the training job writes "
+                f"model.pt, partition.json with its .npz, and calibration.json)"
+            )
+    calibration = Calibration.load(directory / "calibration.json")
+    try:
+        classifier = torch.jit.load(str(directory / "model.pt"), map_location="cpu")
+    except RuntimeError as error:
+        first = str(error).strip().splitlines()[0] if str(error).strip() else repr(error)
+        raise ValueError(f"{directory / 'model.pt'}: not a TorchScript model ({first})") from None
+    classifier.eval()
+    partition = Partition.load(directory / "partition.json")
+    counts = {
+        "calibration.json": calibration.num_classes,
+        "partition.json": partition.num_classes,
+        "model.pt": int(classifier.num_classes),
+    }
+    if len(set(counts.values())) != 1:
+        raise ValueError(f"{directory}: the files disagree on the number of classes: {counts}")
+    return TrainedModel(classifier, partition, calibration, directory)
+
+
+@dataclass(frozen=True)
+class Realization:
+    """The answer for one response.
+
+    Attributes:
+        class_index: the winning class c (the classifier's maxnet).
+        knots: ``(K,)`` knot rates, rad/s.
+        lower: ``(K,)`` lower damping torque of class c at the knots, N m.
+        upper: ``(K,)`` upper damping torque of class c at the knots, N m.
+        scores: ``(C,)`` best-exemplar score of each class, squared projected-feature units.
+        probabilities: ``(C,)`` ``softmax(scores / temperature)`` (see the module docstring).
+        confidence: ``max(probabilities)``.
+        distance: distance from the projected features to the nearest exemplar.
+        reject_distance: the calibrated threshold on ``distance``.
+        reject: ``distance > reject_distance``: the response fits no class well.
+    """
+
+    class_index: int
+    knots: NDArray[np.float64]
+    lower: NDArray[np.float64]
+    upper: NDArray[np.float64]
+    scores: NDArray[np.float64]
+    probabilities: NDArray[np.float64]
+    confidence: float
+    distance: float
+    reject_distance: float
+    reject: bool
+
+    @property
+    def num_classes(self) -> int:
+        """C."""
+        return int(self.scores.shape[0])
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON-ready fields (arrays as lists; an infinite threshold as ``"inf"``)."""
+        return {
+            "class_index": self.class_index,
+            "num_classes": self.num_classes,
+            "knots": self.knots.tolist(),
+            "lower": self.lower.tolist(),
+            "upper": self.upper.tolist(),
+            "scores": self.scores.tolist(),
+            "probabilities": self.probabilities.tolist(),
+            "confidence": self.confidence,
+            "distance": self.distance,
+            "reject_distance": (
+                self.reject_distance if math.isfinite(self.reject_distance) else "inf"
+            ),
+            "reject": self.reject,
+        }
+
+
+def _as_response(
+    response: ArrayLike | torch.Tensor | str | os.PathLike[str], calibration: Calibration
+) -> NDArray[np.float64]:
+    if isinstance(response, str | os.PathLike):
+        return load_response(response, dt=calibration.dt, num_samples=calibration.num_samples)
+    if isinstance(response, torch.Tensor):
+        response = response.detach().cpu().numpy()
+    array = np.asarray(response, dtype=np.float64)
+    if array.shape != (calibration.num_samples,):
+        raise ValueError(
+            f"response must have shape ({calibration.num_samples},), {calibration.num_samples} "
+            f"samples every {calibration.dt:g} s, received shape {array.shape}"
+        )
+    if not np.isfinite(array).all():
+        raise ValueError(
+            f"response must be finite, received NaN or inf at samples "
+            f"{np.flatnonzero(~np.isfinite(array))[:5].tolist()}"
+        )
+    return array
+
+
+def realize(
+    response: ArrayLike | torch.Tensor | str | os.PathLike[str],
+    model_dir: str | os.PathLike[str] | TrainedModel,
+) -> Realization:
+    """Classify one measured response and report its band of damping curves.
+
+    Args:
+        response: a path to a ``.csv``/``.npy`` record (read and resampled by
+            :func:`load_response` to the model's ``dt`` and ``num_samples``), or the response
+            itself, ``(num_samples,)`` samples every ``dt`` (rad/s^2 for the station).
+        model_dir: a model directory, or one already loaded with :func:`load_model`.
+
+    Returns:
+        Realization: the class, its torque band at the knots, scores, probabilities, confidence,
+        nearest-exemplar distance and reject flag (see the module docstring).
+
+    Raises:
+        FileNotFoundError: a missing response file or model file.
+        ValueError: a bad response (format, sampling, length, non-finite values) or model.
+    """
+    model = model_dir if isinstance(model_dir, TrainedModel) else load_model(model_dir)
+    x = torch.from_numpy(_as_response(response, model.calibration)).to(model.dtype)[None]
+    with torch.no_grad():
+        winner = int(model.classifier(x)[0])
+        scores = model.classifier.scores(x)[0].double()
+        embedded = model.classifier.embed(x).double()
+    # A non-strict maxnet answers -1 when it does not converge; it computes argmax, so use it.
+    class_index = winner if winner >= 0 else int(scores.argmax())
+    distance = float(torch.cdist(embedded, model.exemplars.double()).min())
+    region = model.partition.regions[class_index]
+    probabilities = torch.softmax(scores / model.calibration.temperature, dim=0)
+    return Realization(
+        class_index=class_index,
+        knots=np.array(model.partition.space.knots),
+        lower=np.array(region.lower),
+        upper=np.array(region.upper),
+        scores=scores.numpy(),
+        probabilities=probabilities.numpy(),
+        confidence=float(probabilities.max()),
+        distance=distance,
+        reject_distance=model.calibration.reject_distance,
+        reject=distance > model.calibration.reject_distance,
+    )
+
+
+def plot_realization(
+    realization: Realization,
+    response: ArrayLike,
+    path: str | os.PathLike[str],
+    *,
+    partition: Partition | None = None,
+    dt: float = 0.01,
+    x_label: str = "gimbal rate (mrad/s)",
+    x_scale: float = 1e3,
+) -> Path:
+    """Draw the response over time and its class's band of damping curves; save a PNG.
+
+    Left: the response ``(T,)`` against time (sample k at ``k dt`` s). Right: the band of the
+    class, the piecewise-linear curves between the one through ``lower`` and the one through
+    ``upper`` at the knots, inside the admissible region of ``partition.space`` (grey) when a
+    partition is given.
+
+    Args:
+        realization: the answer of :func:`realize`.
+        response: ``(T,)`` the response realized.
+        path: where to write the figure.
+        partition: the model's partition, for the admissible region; optional.
+        dt: the response's sampling interval, s.
+        x_label: the rate axis' label.
+        x_scale: factor from rad/s to the rate axis' unit.
+
+    Returns:
+        Path: ``path``.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from torchreal.patterns import PiecewiseLinearSpace
+
+    y = np.asarray(response, dtype=np.float64).ravel()
+    if partition is not None:
+        space = partition.space
+    else:
+        space = PiecewiseLinearSpace(realization.knots, realization.lower, realization.upper)
+    rates = np.linspace(0.0, 1.05 * space.knots[-1], 200)
+    fig, (left, right) = plt.subplots(1, 2, figsize=(11, 3.8))
+    left.plot(dt * np.arange(y.size), y, lw=0.6, color="C0")
+    left.set(xlabel="time (s)", ylabel="response", title="measured response")
+    if partition is not None:
+        right.fill_between(
+            x_scale * rates,
+            space.curve(space.lower, rates),
+            space.curve(space.upper, rates),
+            color="0.9",
+            label="admissible region",
+        )
+    low, high = space.curve(realization.lower, rates), space.curve(realization.upper, rates)
+    right.fill_between(x_scale * rates, low, high, color="C1", alpha=0.6, label="class band")
+    right.plot(x_scale * realization.knots, realization.lower, "v", color="C3", ms=4)
+    right.plot(x_scale * realization.knots, realization.upper, "^", color="C3", ms=4)
+    verdict = "REJECTED: fits no class well" if realization.reject else "accepted"
+    right.set(
+        xlabel=x_label,
+        ylabel="damping torque (N m)",
+        title=(
+            f"class {realization.class_index} of {realization.num_classes}, "
+            f"confidence {realization.confidence:.2f} ({verdict})"
+        ),
+    )
+    right.title.set_fontsize(9)
+    right.legend(loc="upper left", fontsize=8)
+    fig.tight_layout()
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
