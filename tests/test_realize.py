@@ -24,6 +24,9 @@ from torchreal.realize import Realization, load_model, load_response, realize
 from torchreal.records import resample_response, sampling_interval
 from torchreal.sim import SpaceStation
 
+# The model directory's format is TorchScript by design; torch 2.10+ warns on every jit call.
+pytestmark = pytest.mark.filterwarnings("ignore:`torch.jit.:DeprecationWarning")
+
 DT = 0.01
 NUM_SAMPLES = 800  # an 8 s station: enough for the 256-point log-power decay (>= 442 samples)
 

@@ -318,6 +318,7 @@ def plot_realization(
     dt: float = 0.01,
     x_label: str = "gimbal rate (mrad/s)",
     x_scale: float = 1e3,
+    response_label: str = "response",
 ) -> Path:
     """Draw the response over time and its class's band of damping curves; save a PNG.
 
@@ -334,6 +335,7 @@ def plot_realization(
         dt: the response's sampling interval, s.
         x_label: the rate axis' label.
         x_scale: factor from rad/s to the rate axis' unit.
+        response_label: the response axis' label (with its unit).
 
     Returns:
         Path: ``path``.
@@ -353,15 +355,12 @@ def plot_realization(
     rates = np.linspace(0.0, 1.05 * space.knots[-1], 200)
     fig, (left, right) = plt.subplots(1, 2, figsize=(11, 3.8))
     left.plot(dt * np.arange(y.size), y, lw=0.6, color="C0")
-    left.set(xlabel="time (s)", ylabel="response", title="measured response")
+    left.set(xlabel="time (s)", ylabel=response_label, title="measured response")
     if partition is not None:
-        right.fill_between(
-            x_scale * rates,
-            space.curve(space.lower, rates),
-            space.curve(space.upper, rates),
-            color="0.9",
-            label="admissible region",
-        )
+        bounds = space.curve(space.lower, rates), space.curve(space.upper, rates)
+        right.fill_between(x_scale * rates, *bounds, color="0.9", label="admissible region")
+        for bound in bounds:
+            right.plot(x_scale * rates, bound, color="0.5", lw=0.8, ls="--")
     low, high = space.curve(realization.lower, rates), space.curve(realization.upper, rates)
     right.fill_between(x_scale * rates, low, high, color="C1", alpha=0.6, label="class band")
     right.plot(x_scale * realization.knots, realization.lower, "v", color="C3", ms=4)
