@@ -104,7 +104,7 @@ class Calibration:
                 num_classes=int(data["num_classes"]),
                 temperature=float(data.get("temperature", 1.0)),
             )
-        except (KeyError, TypeError, AttributeError, json.JSONDecodeError) as error:
+        except (KeyError, TypeError, ValueError, AttributeError) as error:
             raise ValueError(
                 f"{path}: malformed calibration (need dt, num_samples, reject_distance and "
                 f"num_classes): {error!r}"
