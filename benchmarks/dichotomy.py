@@ -28,22 +28,36 @@ def main():
 
     station = SpaceStation()
     p = args.samples_per_region
-    print(f"SpaceStation, {station.nthread} threads; p = {p}, relative threshold "
-          f"{args.relative_threshold}, at most {args.max_regions} regions")
-    print(f"{'split':<10}{'regions':>8}{'sims':>7}{'p x R':>7}{'converged':>11}"
-          f"{'V/thr mean':>11}{'V/thr max':>10}{'Sb/Sw':>8}{'seconds':>9}")
+    print(
+        f"SpaceStation, {station.nthread} threads; p = {p}, relative threshold "
+        f"{args.relative_threshold}, at most {args.max_regions} regions"
+    )
+    print(
+        f"{'split':<10}{'regions':>8}{'sims':>7}{'p x R':>7}{'converged':>11}"
+        f"{'V/thr mean':>11}{'V/thr max':>10}{'Sb/Sw':>8}{'seconds':>9}"
+    )
     for rule in args.rules:
         start = time.perf_counter()
-        partition = dichotomy(station.parameter_space, station.simulate, samples_per_region=p,
-                              relative_threshold=args.relative_threshold,
-                              max_regions=args.max_regions, split=rule, seed=0, progress=True)
+        partition = dichotomy(
+            station.parameter_space,
+            station.simulate,
+            samples_per_region=p,
+            relative_threshold=args.relative_threshold,
+            max_regions=args.max_regions,
+            split=rule,
+            seed=0,
+            progress=True,
+        )
         seconds = time.perf_counter() - start
         ratio = partition.variations / partition.threshold
-        separability = (np.trace(partition.between_class_scatter)
-                        / np.trace(partition.within_class_scatter))
-        print(f"{rule:<10}{partition.num_classes:>8}{partition.samples.shape[0]:>7}"
-              f"{p * partition.num_classes:>7}{partition.info['converged']!s:>11}"
-              f"{ratio.mean():>11.2f}{ratio.max():>10.2f}{separability:>8.1f}{seconds:>9.1f}")
+        separability = np.trace(partition.between_class_scatter) / np.trace(
+            partition.within_class_scatter
+        )
+        print(
+            f"{rule:<10}{partition.num_classes:>8}{partition.samples.shape[0]:>7}"
+            f"{p * partition.num_classes:>7}{partition.info['converged']!s:>11}"
+            f"{ratio.mean():>11.2f}{ratio.max():>10.2f}{separability:>8.1f}{seconds:>9.1f}"
+        )
 
 
 if __name__ == "__main__":

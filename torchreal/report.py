@@ -54,11 +54,27 @@ def export_classifier(
     return path
 
 
-def _nearest_distances(classifier: RealizationClassifier, responses: torch.Tensor) -> torch.Tensor:
+def calibrate(
+    classifier: RealizationClassifier, responses: torch.Tensor, labels: torch.Tensor
+) -> dict[str, float]:
+    """Reject threshold and posterior temperature of ``classifier`` from labelled responses.
+
+    ``reject_distance``: 1.5 x the 99.9th percentile of the distance from a response's projected
+    features to the nearest exemplar. ``temperature``: the mean squared distance per projected
+    dimension to the nearest exemplar of the response's own class (the within-class variance
+    that makes ``softmax(scores / temperature)`` a Gaussian posterior; see torchreal.realize).
+    """
     with torch.no_grad():
-        embedded = classifier.embed(responses)
-        exemplars = classifier.similarity.exemplars
-        return torch.cdist(embedded, exemplars).min(dim=-1).values
+        embedded = classifier.embed(responses).double()
+        exemplars = classifier.similarity.exemplars.double()
+        squared = torch.cdist(embedded, exemplars) ** 2
+        own = classifier.similarity.exemplar_labels[None, :] == labels[:, None]
+        nearest_own = squared.masked_fill(~own, torch.inf).min(dim=-1).values
+        return {
+            "reject_distance": 1.5
+            * float(torch.quantile(squared.min(dim=-1).values.sqrt(), 0.999)),
+            "temperature": float(nearest_own.mean()) / embedded.shape[-1],
+        }
 
 
 def write_report(
@@ -67,7 +83,7 @@ def write_report(
     output_dir: str | Path,
     *,
     world_size: int = 1,
-    wall_time: float | None = None,
+    fit_seconds: float | None = None,
     repeats: int = 10,
     plots: bool = True,
 ) -> dict[str, Any]:
@@ -140,7 +156,7 @@ def write_report(
             "simulations": data.partition.info.get("simulations"),
             "seconds": data.partition.info.get("seconds"),
         },
-        "wall_time_s": wall_time,
+        "fit_seconds": fit_seconds,  # designing the classes, simulating, training
     }
     # Models and what realizing a response needs.
     export_classifier(module.classifier(recommended), out / "model.pt", program=False)
@@ -152,18 +168,20 @@ def write_report(
         num_samples=data.station.num_samples,
     )
     data.partition.save(out / "partition.json")
-    copies = GaussianNoise(std=rms / 7.5)(train.clean, torch.Generator().manual_seed(3))
-    distances = _nearest_distances(
-        module.classifier(recommended), torch.cat([train.clean, copies])
+    # Calibrated on the clean training responses and copies at SNR 15 and 7.5.
+    generator = torch.Generator().manual_seed(3)
+    noisy = [GaussianNoise(std=rms / snr)(train.clean, generator) for snr in (15.0, 7.5)]
+    calibration = calibrate(
+        module.classifier(recommended), torch.cat([train.clean, *noisy]), train.labels.repeat(3)
     )
     _write_json(
         out / "calibration.json",
         {
             "dt": data.station.dt,
             "num_samples": data.station.num_samples,
-            "reject_distance": float(torch.quantile(distances, 0.999)) * 1.5,
             "num_classes": data.partition.num_classes,
             "variant": recommended,
+            **calibration,
         },
     )
     _write_json(out / "results.json", results)

@@ -5,6 +5,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 
@@ -134,3 +135,19 @@ def test_help_lists_the_options():
         "--model.exemplars_per_class",
     ):
         assert option in result.stdout
+
+
+def test_realize_reads_the_jobs_output(job):
+    from torchreal.realize import realize
+
+    out, _ = job
+    partition = Partition.load(out / "partition.json")
+    calibration = json.loads((out / "calibration.json").read_text())
+    assert calibration["temperature"] > 0 and calibration["reject_distance"] > 0
+    hits = 0
+    for response, label in zip(partition.responses, partition.labels, strict=True):
+        result = realize(response, out)
+        assert 0 < result.confidence <= 1 and result.lower.shape == (4,)
+        hits += result.class_index == label
+    assert hits >= 0.6 * len(partition.labels)
+    assert realize(np.random.default_rng(0).normal(0, 1.0, 600), out).reject

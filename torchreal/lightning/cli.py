@@ -70,7 +70,7 @@ def main(args: list[str] | None = None, default_config: str | Path | None = None
         cli.datamodule,
         output,
         world_size=cli.trainer.world_size,
-        wall_time=time.perf_counter() - start,
+        fit_seconds=time.perf_counter() - start,
         repeats=cli.config["repeats"],
     )
     print(print_tables(results))
