@@ -19,16 +19,8 @@ import time
 
 import torch
 
-from torchreal import (
-    LVQ,
-    FisherProjection,
-    HammingSimilarity,
-    LogPowerDecay,
-    MaxNet,
-    RealizationClassifier,
-    init_exemplars,
-    maxnet,
-)
+from torchreal import LVQ, FisherProjection, maxnet
+from torchreal.nn import fit_classifier
 
 
 def median_seconds(fn, repeats):
@@ -73,17 +65,22 @@ def main():
 
     # Fit a classifier on 800 training responses.
     x_train, y_train = responses(800, num_classes)
-    features = LogPowerDecay()
-    f_train = features(x_train)
-    projection = FisherProjection().fit(f_train, y_train, shrinkage=1e-3)
-    z_train = projection(f_train)
-    q, ql = init_exemplars(z_train, y_train, per_class, generator=torch.Generator().manual_seed(0))
-    similarity = HammingSimilarity(q, ql)
+    clf = fit_classifier(
+        x_train,
+        y_train,
+        exemplars_per_class=per_class,
+        shrinkage=1e-3,
+        generator=torch.Generator().manual_seed(0),
+    ).eval()
+    features, similarity = clf.features, clf.similarity
+    with torch.no_grad():
+        f_train = features(x_train)
+        z_train = clf.projection(f_train)
+    q, ql = similarity.exemplars.detach().clone(), similarity.exemplar_labels  # initial
     opt = LVQ([similarity.exemplars], ql, lr=0.05, attract_epochs=1, mode="vectorized")
     for _ in range(5):
         opt.step(z_train, y_train)
         opt.end_epoch()
-    clf = RealizationClassifier(features, projection, similarity, MaxNet()).eval()
     x, y = responses(b, num_classes, seed=1)
     with torch.no_grad():
         accuracy = float((clf(x) == y).float().mean())

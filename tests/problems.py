@@ -4,15 +4,8 @@ import math
 
 import torch
 
-from torchreal import (
-    LVQ,
-    FisherProjection,
-    HammingSimilarity,
-    LogPowerDecay,
-    MaxNet,
-    RealizationClassifier,
-    init_exemplars,
-)
+from torchreal import LVQ, LogPowerDecay
+from torchreal.nn import fit_classifier
 
 
 def damped_responses(batch, num_classes=4, length=5000, dtype=torch.float32, seed=0):
@@ -36,15 +29,26 @@ def small_classifier(
     dtype=torch.float32, exemplars_per_class=2, num_train=200, features=None, length=5000
 ):
     """A classifier fitted on ``num_train`` synthetic responses (Fisher + a few LVQ epochs)."""
-    features = LogPowerDecay() if features is None else features
     x, y = damped_responses(num_train, length=length, dtype=dtype)
-    f = features(x)
-    projection = FisherProjection().fit(f, y, shrinkage=1e-3)
-    z = projection(f)
-    q, ql = init_exemplars(z, y, exemplars_per_class, generator=torch.Generator().manual_seed(0))
-    similarity = HammingSimilarity(q, ql)
-    opt = LVQ([similarity.exemplars], ql, lr=0.05, attract_epochs=1, mode="vectorized")
+    classifier = fit_classifier(
+        x,
+        y,
+        exemplars_per_class=exemplars_per_class,
+        shrinkage=1e-3,
+        features=LogPowerDecay() if features is None else features,
+        generator=torch.Generator().manual_seed(0),
+    )
+    with torch.no_grad():
+        z = classifier.embed(x)
+    similarity = classifier.similarity
+    opt = LVQ(
+        [similarity.exemplars],
+        similarity.exemplar_labels,
+        lr=0.05,
+        attract_epochs=1,
+        mode="vectorized",
+    )
     for _ in range(3):
         opt.step(z, y)
         opt.end_epoch()
-    return RealizationClassifier(features, projection, similarity, MaxNet())
+    return classifier

@@ -10,18 +10,12 @@ import pytest
 import torch
 
 from tests._torch_threads import _one_thread  # noqa: F401
-from torchreal import (
-    FisherProjection,
-    HammingSimilarity,
-    LogPowerDecay,
-    MaxNet,
-    RealizationClassifier,
-    init_exemplars,
-)
 from torchreal.cli import main
+from torchreal.nn import fit_classifier
 from torchreal.patterns import Partition, dichotomy
 from torchreal.realize import Realization, load_model, load_response, realize
 from torchreal.records import resample_response, sampling_interval
+from torchreal.report import calibrate
 from torchreal.sim import SpaceStation
 
 # The model directory's format is TorchScript by design; torch 2.10+ warns on every jit call.
@@ -36,26 +30,16 @@ def _write_model_dir(directory: Path, station: SpaceStation) -> dict:
     partition = dichotomy(
         station.parameter_space, station.simulate, samples_per_region=16, max_regions=4, seed=0
     )
-    features = LogPowerDecay()
     x = torch.from_numpy(partition.responses).float()
     labels = torch.from_numpy(partition.labels)
-    f = features(x)
-    projection = FisherProjection().fit(f, labels, shrinkage=1e-2)
-    y = projection(f)
-    exemplars, exemplar_labels = init_exemplars(y, labels, 1, noise=0.0)
-    classifier = RealizationClassifier(
-        features, projection, HammingSimilarity(exemplars, exemplar_labels), MaxNet()
-    )
+    classifier = fit_classifier(x, labels, exemplars_per_class=1, shrinkage=1e-2, noise=0.0)
     torch.jit.save(torch.jit.script(classifier), str(directory / "model.pt"))
     partition.save(directory / "partition.json")
-    distances = torch.cdist(y.double(), exemplars.double()).min(dim=1).values
-    own = (y - exemplars[labels]).double()
     calibration = {
         "dt": DT,
         "num_samples": NUM_SAMPLES,
-        "reject_distance": 2.0 * float(distances.max()),
         "num_classes": partition.num_classes,
-        "temperature": float((own * own).mean()),
+        **calibrate(classifier, x, labels),  # as the training job calibrates
     }
     (directory / "calibration.json").write_text(json.dumps(calibration))
     return {"partition": partition, "classifier": classifier, "calibration": calibration}

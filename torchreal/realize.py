@@ -45,6 +45,7 @@ import numpy as np
 import torch
 from numpy.typing import ArrayLike, NDArray
 
+from torchreal._plotting import pyplot, save_figure
 from torchreal.patterns import Partition
 from torchreal.records import load_response
 
@@ -340,10 +341,7 @@ def plot_realization(
     Returns:
         Path: ``path``.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     from torchreal.patterns import PiecewiseLinearSpace
 
@@ -377,8 +375,4 @@ def plot_realization(
     right.title.set_fontsize(9)
     right.legend(loc="upper left", fontsize=8)
     fig.tight_layout()
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    return save_figure(fig, path)

@@ -11,6 +11,7 @@ import numpy as np
 import torch
 
 from torchreal._io import atomic_write
+from torchreal._plotting import pyplot, save_figure
 from torchreal.data import GaussianNoise, ProportionalNoise
 from torchreal.evaluation import (
     PAPER_TABLE1,
@@ -212,10 +213,7 @@ def write_figures(
     module: RealizationModule, data: ResponseDataModule, out: Path, results: dict[str, Any]
 ) -> None:
     """The paper's figures for this run (5, 6, 8, 9, 10), the confusion matrix, accuracy vs SNR."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     from torchreal.features import log_power_decay
     from torchreal.patterns.plots import plot_class_bands
@@ -239,8 +237,7 @@ def write_figures(
     for ax in axes:
         ax.set_ylabel("rad/s$^2$")
     fig.tight_layout()
-    fig.savefig(out / "response.png", dpi=110)
-    plt.close(fig)
+    save_figure(fig, out / "response.png")
 
     features = log_power_decay(torch.stack([clean, *noisy.values()]).double())
     fig, ax = plt.subplots(figsize=(8, 4))
@@ -253,8 +250,7 @@ def write_figures(
     )
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(out / "log_power_decay.png", dpi=110)
-    plt.close(fig)
+    save_figure(fig, out / "log_power_decay.png")
 
     plot_class_bands(data.partition, out / "classes.png")
 
@@ -275,8 +271,7 @@ def write_figures(
         title=f"confusion, uniform test set, SNR 15, {variant}",
     )
     fig.tight_layout()
-    fig.savefig(out / "confusion.png", dpi=110)
-    plt.close(fig)
+    save_figure(fig, out / "confusion.png")
 
     fig, ax = plt.subplots(figsize=(7, 4.5))
     finite = [row for row in PAPER_TABLE1 if not math.isinf(row)]
@@ -307,5 +302,4 @@ def write_figures(
     ax.invert_xaxis()
     ax.legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(out / "accuracy_vs_snr.png", dpi=110)
-    plt.close(fig)
+    save_figure(fig, out / "accuracy_vs_snr.png")

@@ -117,7 +117,7 @@ def test_threads_and_executor_give_the_same_responses(short_station):
 def test_pickles_without_its_thread_pool(short_station):
     theta = short_station.parameter_space.upper
     expected = short_station.simulate(theta)
-    clone = pickle.loads(pickle.dumps(short_station))
+    clone = pickle.loads(pickle.dumps(short_station))  # our own object, as executors ship it
     np.testing.assert_array_equal(clone.simulate(theta), expected)
     assert clone.fingerprint == short_station.fingerprint
     assert SpaceStation(duration=4.0, nthread=1).fingerprint != short_station.fingerprint

@@ -118,10 +118,6 @@ class SimulatedResponses(Dataset[tuple[torch.Tensor, torch.Tensor]]):
             response = self.noise(response, self.generator(index))
         return response, self.labels[index]
 
-    def noisy(self) -> torch.Tensor:
-        """All N responses with this epoch's noise, (N, T) float32 (the items, stacked)."""
-        return torch.stack([self[i][0] for i in range(len(self))]) if len(self) else self._clean
-
     def __repr__(self) -> str:
         return f"SimulatedResponses({len(self)} responses, noise={self.noise!r})"
 

@@ -22,7 +22,7 @@ from torchreal.nn import (
     HammingSimilarity,
     MaxNet,
     RealizationClassifier,
-    init_exemplars,
+    fit_classifier,
 )
 from torchreal.optim import LVQ
 
@@ -102,7 +102,6 @@ class RealizationModule(L.LightningModule):
         )
         self.automatic_optimization = False
         self.shrinkage = {"noise_aware": 0.1, "faithful": 1e-3, **(shrinkage or {})}
-        self.features = LogPowerDecay()
         self.classifiers = torch.nn.ModuleDict()
         self.reference_rms = 0.0
 
@@ -143,24 +142,14 @@ class RealizationModule(L.LightningModule):
                 y = labels.repeat(x.shape[0] // labels.shape[0])
             else:
                 x, y = responses, labels
-            features = self.features(x)
-            projection = FisherProjection().fit(
-                features,
+            self.classifiers[variant] = fit_classifier(
+                x,
                 y,
+                exemplars_per_class=h.exemplars_per_class,
                 num_components=h.num_components,
                 shrinkage=self.shrinkage[variant],
                 num_classes=num_classes,
-            )
-            exemplars, exemplar_labels = init_exemplars(
-                projection(features),
-                y,
-                h.exemplars_per_class,
-                num_classes=num_classes,
                 generator=torch.Generator().manual_seed(h.seed + 1),
-            )
-            similarity = HammingSimilarity(exemplars, exemplar_labels, num_classes=num_classes)
-            self.classifiers[variant] = RealizationClassifier(
-                LogPowerDecay(), projection, similarity, MaxNet()
             )
 
     def setup(self, stage: str) -> None:

@@ -3,6 +3,7 @@
 from torchreal.nn.classifier import RealizationClassifier
 from torchreal.nn.exemplars import init_exemplars
 from torchreal.nn.fisher import FisherProjection, fisher_directions, scatter_matrices
+from torchreal.nn.fit import fit_classifier
 from torchreal.nn.hamming import HammingSimilarity, class_scores, hamming_similarity
 from torchreal.nn.maxnet import MaxNet, MaxNetResult, maxnet
 
@@ -14,6 +15,7 @@ __all__ = [
     "RealizationClassifier",
     "class_scores",
     "fisher_directions",
+    "fit_classifier",
     "hamming_similarity",
     "init_exemplars",
     "maxnet",

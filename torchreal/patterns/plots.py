@@ -9,18 +9,10 @@ from pathlib import Path
 
 import numpy as np
 
+from torchreal._plotting import pyplot, save_figure
 from torchreal.patterns.partition import Partition
 
 __all__ = ["plot_class_bands", "plot_class_boxes"]
-
-
-def _pyplot():  # noqa: ANN202
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
 
 
 def plot_class_bands(
@@ -36,7 +28,7 @@ def plot_class_bands(
     A box of knot values is a band of piecewise-linear curves whose edges are the curves through
     its two corners (interpolation weights are non-negative).
     """
-    plt = _pyplot()
+    plt = pyplot()
     space = partition.space
     x = np.linspace(0.0, 1.05 * space.knots[-1], 200)
     cols = min(4, partition.num_classes)
@@ -67,12 +59,12 @@ def plot_class_bands(
         ax.set_ylabel(y_label)
     fig.suptitle(f"{partition.num_classes} pattern classes of the top-down dichotomy")
     fig.tight_layout()
-    return _save(fig, path, plt)
+    return save_figure(fig, path)
 
 
 def plot_class_boxes(partition: Partition, path: str | os.PathLike[str]) -> Path:
     """The regions projected on every pair of knot axes, samples coloured by class."""
-    plt = _pyplot()
+    plt = pyplot()
     pairs = list(itertools.combinations(range(partition.space.dim), 2))
     cols = min(3, len(pairs)) or 1
     rows = max(math.ceil(len(pairs) / cols), 1)
@@ -102,12 +94,4 @@ def plot_class_boxes(partition: Partition, path: str | os.PathLike[str]) -> Path
         ax.set_visible(False)
     fig.suptitle("classes as boxes, projected on pairs of knot values")
     fig.tight_layout()
-    return _save(fig, path, plt)
-
-
-def _save(fig, path: str | os.PathLike[str], plt) -> Path:  # noqa: ANN001
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike
 
+from torchreal._plotting import pyplot, save_figure
 from torchreal.sim.structure import Structure
 
 __all__ = ["plot_responses"]
@@ -29,10 +30,7 @@ def plot_responses(
         path: image file to write (its suffix picks the format).
         labels: optional names of the N patterns.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     torques, responses = np.atleast_2d(torques), np.atleast_2d(responses)
     space = structure.parameter_space
@@ -59,8 +57,4 @@ def plot_responses(
         title="free decay, solar-panel accelerometers",
     )
     fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, dpi=120)

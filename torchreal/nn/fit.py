@@ -1,0 +1,66 @@
+"""Fit a whole realization classifier to labelled responses: features, Fisher, exemplars."""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor
+
+from torchreal.features.log_power_decay import LogPowerDecay
+from torchreal.nn.classifier import RealizationClassifier
+from torchreal.nn.exemplars import init_exemplars
+from torchreal.nn.fisher import FisherProjection
+from torchreal.nn.hamming import HammingSimilarity
+from torchreal.nn.maxnet import MaxNet
+
+__all__ = ["fit_classifier"]
+
+
+def fit_classifier(
+    responses: Tensor,
+    labels: Tensor,
+    *,
+    exemplars_per_class: int = 4,
+    num_components: int | None = None,
+    shrinkage: float = 0.0,
+    num_classes: int | None = None,
+    features: LogPowerDecay | None = None,
+    noise: float = 0.01,
+    generator: torch.Generator | None = None,
+) -> RealizationClassifier:
+    """A classifier ready for LVQ training, fit to responses (N, T) with classes (N,).
+
+    The log-power decay features of the responses fit the frozen Fisher projection
+    (:meth:`FisherProjection.fit`, ``shrinkage`` of the within-class scatter), and the projected
+    features give the initial exemplars, class means plus ``noise`` (:func:`init_exemplars`).
+    Train the exemplars afterwards with :class:`torchreal.optim.LVQ`.
+
+    Args:
+        responses: (N, T) training responses.
+        labels: (N,) int64 classes.
+        exemplars_per_class: exemplars per class in the Hamming layer.
+        num_components: Fisher components m; default classes - 1.
+        shrinkage: Fisher shrinkage in [0, 1]; 0 is the paper's plain form.
+        num_classes: C; default ``labels.max() + 1``.
+        features: the feature extractor; default ``LogPowerDecay()``.
+        noise: spread of the initial exemplars, in feature standard deviations.
+        generator: source of that noise.
+    """
+    features = LogPowerDecay() if features is None else features
+    extracted = features(responses)
+    projection = FisherProjection().fit(
+        extracted,
+        labels,
+        num_components=num_components,
+        shrinkage=shrinkage,
+        num_classes=num_classes,
+    )
+    exemplars, exemplar_labels = init_exemplars(
+        projection(extracted),
+        labels,
+        exemplars_per_class,
+        num_classes=num_classes,
+        noise=noise,
+        generator=generator,
+    )
+    similarity = HammingSimilarity(exemplars, exemplar_labels, num_classes=num_classes)
+    return RealizationClassifier(features, projection, similarity, MaxNet())
