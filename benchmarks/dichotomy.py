@@ -14,6 +14,7 @@ import time
 
 import numpy as np
 
+from torchreal.features import log_power_features
 from torchreal.patterns import dichotomy
 from torchreal.sim import SpaceStation
 
@@ -41,6 +42,7 @@ def main():
         partition = dichotomy(
             station.parameter_space,
             station.simulate,
+            features=log_power_features,
             samples_per_region=p,
             relative_threshold=args.relative_threshold,
             max_regions=args.max_regions,

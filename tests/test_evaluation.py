@@ -45,16 +45,7 @@ def test_linearized_bayes_accuracy_on_a_linear_model():
     space = PiecewiseLinearSpace([1.0], [0.0], [1.0])
     tree = SplitTree()
     tree.split(0, 0, 0.5)
-    partition = Partition(
-        space,
-        tree,
-        np.zeros((0, 1)),
-        np.zeros((0, 8)),
-        np.zeros((0, 2)),
-        np.zeros(0, dtype=np.int64),
-        np.zeros(2),
-        1.0,
-    )
+    partition = Partition(space, tree, np.zeros(2), 1.0)
     a = np.linspace(1.0, 2.0, 8)
     simulate = lambda theta: np.atleast_2d(theta)[:, :1] * a  # noqa: E731
     std = 0.1 * np.linalg.norm(a)  # posterior std of theta: 0.1

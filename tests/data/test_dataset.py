@@ -15,6 +15,7 @@ from torchreal.data import (
     SmoothCurves,
     cache_key,
 )
+from torchreal.features import log_power_features
 from torchreal.patterns import dichotomy, piecewise_linear
 from torchreal.sim import SpaceStation
 
@@ -27,7 +28,12 @@ def station():
 @pytest.fixture(scope="module")
 def partition(station):
     return dichotomy(
-        station.parameter_space, station.simulate, samples_per_region=6, max_regions=3, seed=1
+        station.parameter_space,
+        station.simulate,
+        features=log_power_features,
+        samples_per_region=6,
+        max_regions=3,
+        seed=1,
     )
 
 

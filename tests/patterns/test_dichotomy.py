@@ -1,11 +1,10 @@
 """The top-down dichotomy on an analytic response model, and once on the station."""
 
-import json
-
 import numpy as np
 import pytest
 
-from torchreal.patterns import Partition, PiecewiseLinearSpace, dichotomy, variation
+from torchreal.features import log_power_features as F
+from torchreal.patterns import Dichotomy, Partition, PiecewiseLinearSpace, dichotomy, variation
 from torchreal.sim import SpaceStation
 
 SPACE = PiecewiseLinearSpace([1.0, 2.0, 3.0], [0.1, 0.1, 0.1], [1.0, 2.0, 3.0])
@@ -29,7 +28,9 @@ class CountingModel:
 @pytest.fixture(scope="module")
 def result():
     model = CountingModel()
-    partition = dichotomy(SPACE, model, samples_per_region=12, relative_threshold=0.05, seed=3)
+    partition = dichotomy(
+        SPACE, model, features=F, samples_per_region=12, relative_threshold=0.05, seed=3
+    )
     return model, partition
 
 
@@ -67,9 +68,15 @@ def test_samples_are_reused_never_simulated_twice(result):
 
 
 def test_deterministic_for_a_seed():
-    one = dichotomy(SPACE, CountingModel(), samples_per_region=8, relative_threshold=0.1, seed=5)
-    two = dichotomy(SPACE, CountingModel(), samples_per_region=8, relative_threshold=0.1, seed=5)
-    other = dichotomy(SPACE, CountingModel(), samples_per_region=8, relative_threshold=0.1, seed=6)
+    one = dichotomy(
+        SPACE, CountingModel(), features=F, samples_per_region=8, relative_threshold=0.1, seed=5
+    )
+    two = dichotomy(
+        SPACE, CountingModel(), features=F, samples_per_region=8, relative_threshold=0.1, seed=5
+    )
+    other = dichotomy(
+        SPACE, CountingModel(), features=F, samples_per_region=8, relative_threshold=0.1, seed=6
+    )
     np.testing.assert_array_equal(one.samples, two.samples)
     assert one.tree.to_dict() == two.tree.to_dict()
     assert not np.array_equal(one.samples, other.samples)
@@ -77,7 +84,12 @@ def test_deterministic_for_a_seed():
 
 def test_max_regions_bounds_the_cost():
     partition = dichotomy(
-        SPACE, CountingModel(), samples_per_region=8, relative_threshold=0.01, max_regions=5
+        SPACE,
+        CountingModel(),
+        features=F,
+        samples_per_region=8,
+        relative_threshold=0.01,
+        max_regions=5,
     )
     assert partition.num_classes == 5 and not partition.info["converged"]
     assert partition.samples.shape[0] == 40
@@ -85,7 +97,7 @@ def test_max_regions_bounds_the_cost():
 
 def test_absolute_threshold_and_midpoint_split():
     partition = dichotomy(
-        SPACE, CountingModel(), samples_per_region=8, threshold=1.0, split="midpoint"
+        SPACE, CountingModel(), features=F, samples_per_region=8, threshold=1.0, split="midpoint"
     )
     assert partition.threshold == 1.0
     assert np.all(partition.variations <= 1.0)
@@ -111,49 +123,52 @@ def test_scatter_matrices_match_numpy(result):
 
 
 def test_save_and_load_round_trip_and_reject_tampering(result, tmp_path):
-    _, partition = result
-    path = partition.save(tmp_path / "partition.json")
-    loaded = Partition.load(path)
-    np.testing.assert_array_equal(loaded.samples, partition.samples)
-    np.testing.assert_array_equal(loaded.responses, partition.responses)
+    _, designed = result
+    path = designed.save(tmp_path / "partition.json")
+    loaded = Dichotomy.load(path)
+    for name in ("samples", "responses", "features", "labels"):
+        np.testing.assert_array_equal(getattr(loaded, name), getattr(designed, name))
     theta = SPACE.sample(500, 1)
-    np.testing.assert_array_equal(loaded.classify(theta), partition.classify(theta))
-    for a, b in zip(loaded.regions, partition.regions, strict=True):
+    np.testing.assert_array_equal(loaded.classify(theta), designed.classify(theta))
+    for a, b in zip(loaded.regions, designed.regions, strict=True):
         np.testing.assert_array_equal(a.lower, b.lower)
+    # The JSON beside the arrays is the partition alone, loadable as such.
+    assert Partition.load(path).to_dict() == designed.partition.to_dict()
     with pytest.raises(ValueError, match="must end in .json"):
-        partition.save(tmp_path / "partition.pkl")
+        designed.save(tmp_path / "partition.pkl")
     # Altered arrays: the checksum catches them.
     with np.load(tmp_path / "partition.npz", allow_pickle=False) as file:
         arrays = {k: file[k] for k in file.files}
-    arrays["labels"] = np.zeros_like(arrays["labels"])
-    np.savez(tmp_path / "partition.npz", **arrays)
-    with pytest.raises(ValueError, match="do not match the checksum"):
-        Partition.load(path)
+    np.savez(tmp_path / "partition.npz", **{**arrays, "labels": np.zeros_like(arrays["labels"])})
+    with pytest.raises(ValueError, match="do not match their SHA-256"):
+        Dichotomy.load(path)
+    # Arrays of another partition: refused, though each file is intact.
+    other = dichotomy(SPACE, CountingModel(), features=F, samples_per_region=8, seed=9)
+    other.save(tmp_path / "other.json")
+    (tmp_path / "partition.npz").write_bytes((tmp_path / "other.npz").read_bytes())
+    with pytest.raises(ValueError, match="belong to another partition"):
+        Dichotomy.load(path)
     (tmp_path / "partition.npz").write_bytes(b"truncated")
     with pytest.raises(ValueError, match="cannot read"):
-        Partition.load(path)
-    meta = json.loads(path.read_text())
-    meta["format"] = "other"
-    path.write_text(json.dumps(meta))
-    with pytest.raises(ValueError, match="not a torchreal.partition"):
-        Partition.load(path)
+        Dichotomy.load(path)
 
 
 def test_bad_arguments():
     with pytest.raises(ValueError, match="not both"):
-        dichotomy(SPACE, CountingModel(), threshold=1.0, relative_threshold=0.1)
+        dichotomy(SPACE, CountingModel(), features=F, threshold=1.0, relative_threshold=0.1)
     with pytest.raises(ValueError, match="samples_per_region"):
-        dichotomy(SPACE, CountingModel(), samples_per_region=2)
+        dichotomy(SPACE, CountingModel(), features=F, samples_per_region=2)
     with pytest.raises(ValueError, match="split must be"):
-        dichotomy(SPACE, CountingModel(), split="random")
+        dichotomy(SPACE, CountingModel(), features=F, split="random")
 
 
 def test_dichotomy_of_the_station_records_its_fingerprint():
     station = SpaceStation(duration=6.0, nthread=1)
     partition = dichotomy(
-        station.parameter_space, station.simulate, samples_per_region=6, max_regions=3
+        station.parameter_space, station.simulate, features=F, samples_per_region=6, max_regions=3
     )
     assert partition.num_classes == 3
+    assert isinstance(partition, Dichotomy) and isinstance(partition.partition, Partition)
     assert partition.responses.shape == (18, 600)
     assert partition.features.shape == (18, 256)
     assert partition.info["structure"] == station.fingerprint
@@ -162,7 +177,9 @@ def test_dichotomy_of_the_station_records_its_fingerprint():
 def test_figures(tmp_path):
     from torchreal.patterns.plots import plot_class_bands, plot_class_boxes
 
-    partition = dichotomy(SPACE, CountingModel(), samples_per_region=12, relative_threshold=0.3)
+    partition = dichotomy(
+        SPACE, CountingModel(), features=F, samples_per_region=12, relative_threshold=0.3
+    )
     assert 3 <= partition.num_classes <= 12
     for plot in (plot_class_bands, plot_class_boxes):
         path = plot(partition, tmp_path / f"{plot.__name__}.png")

@@ -12,6 +12,7 @@ from torch.utils.data import Dataset
 from torchreal.data.cache import ResponseCache
 from torchreal.data.noise import NoiseTransform
 from torchreal.data.sources import PatternSet
+from torchreal.patterns.design import Dichotomy
 from torchreal.patterns.partition import Partition
 from torchreal.sim.structure import Structure
 
@@ -21,8 +22,8 @@ __all__ = ["SimulatedResponses"]
 class SimulatedResponses(Dataset[tuple[torch.Tensor, torch.Tensor]]):
     """Responses of a structure to patterns, as (response float32 (T,), label int64) items.
 
-    Over a :class:`Partition`, item i is the partition's sample i: its clean response (already
-    simulated by the dichotomy) plus noise, with its class. Over other patterns (an (N, K)
+    Over a :class:`~torchreal.patterns.Dichotomy`, item i is the dichotomy's sample i: its clean
+    response (already simulated) plus noise, with its class. Over other patterns (an (N, K)
     array, :func:`RandomPatterns`, :func:`SmoothCurves`), the responses are simulated once, in
     batches, when the dataset is built (cached on disk if ``cache`` is given), and the labels
     are the ``partition``'s classes of the label patterns (-1 outside the space, or without a
@@ -34,11 +35,12 @@ class SimulatedResponses(Dataset[tuple[torch.Tensor, torch.Tensor]]):
 
     Args:
         structure: the simulated structure.
-        source: a Partition, a PatternSet, or (N, K) patterns at the structure's knots.
+        source: a Dichotomy, a PatternSet, or (N, K) patterns at the structure's knots.
         noise: a noise transform (``GaussianNoise``, ``ProportionalNoise``, ...) or None.
         seed: seed of the noise draws.
         cache: a directory for the response cache, or None.
-        partition: labels the patterns of a non-partition source.
+        partition: the classes (a Partition or a Dichotomy) that label the patterns of another
+            source.
         frozen: keep the same noise in every epoch.
         progress: show a progress bar while simulating.
     """
@@ -46,30 +48,35 @@ class SimulatedResponses(Dataset[tuple[torch.Tensor, torch.Tensor]]):
     def __init__(
         self,
         structure: Structure,
-        source: Partition | PatternSet | ArrayLike,
+        source: Dichotomy | PatternSet | ArrayLike,
         *,
         noise: NoiseTransform | None = None,
         seed: int = 0,
         cache: str | os.PathLike[str] | None = None,
-        partition: Partition | None = None,
+        partition: Partition | Dichotomy | None = None,
         frozen: bool = False,
         progress: bool = False,
     ) -> None:
         self.structure, self.noise, self.seed, self.frozen = structure, noise, int(seed), frozen
         self.epoch = 0
         if isinstance(source, Partition):
+            raise TypeError(
+                "source: a Partition holds the classes only; pass the Dichotomy (with its "
+                "simulated samples), or patterns with partition= to label them"
+            )
+        if isinstance(source, Dichotomy):
             self.patterns = source.samples
             labels = source.labels
             clean = source.responses
             fingerprint = source.info.get("structure")
             if fingerprint is not None and fingerprint != structure.fingerprint:
                 raise ValueError(
-                    "source: the partition was simulated with another structure (fingerprints "
+                    "source: the dichotomy was simulated with another structure (fingerprints "
                     "differ); rebuild it or pass that structure"
                 )
             if clean.shape[1] != structure.num_samples:
                 raise ValueError(
-                    f"source: the partition's responses have {clean.shape[1]} samples, the "
+                    f"source: the dichotomy's responses have {clean.shape[1]} samples, the "
                     f"structure records {structure.num_samples}"
                 )
         else:

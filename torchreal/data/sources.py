@@ -7,8 +7,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from torchreal.patterns.design import Dichotomy
 from torchreal.patterns.partition import Partition
-from torchreal.patterns.space import PiecewiseLinearSpace
+from torchreal.sim.space import PiecewiseLinearSpace
 
 __all__ = ["CentrePatterns", "PatternSet", "RandomPatterns", "SmoothCurves"]
 
@@ -37,7 +38,7 @@ def RandomPatterns(space: PiecewiseLinearSpace, n: int, seed: int = 0) -> Patter
 
 
 def CentrePatterns(  # noqa: N802
-    partition: Partition, n: int, seed: int = 0, spread: float = 0.2
+    partition: Partition | Dichotomy, n: int, seed: int = 0, spread: float = 0.2
 ) -> PatternSet:
     """``n`` patterns near the class centres, cycling through the R classes.
 

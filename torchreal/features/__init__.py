@@ -1,5 +1,10 @@
 """Feature extraction from vibration responses (section III.D of the paper)."""
 
-from torchreal.features.log_power_decay import LogPowerDecay, log_power_decay, sample_indices
+from torchreal.features.log_power_decay import (
+    LogPowerDecay,
+    log_power_decay,
+    log_power_features,
+    sample_indices,
+)
 
-__all__ = ["LogPowerDecay", "log_power_decay", "sample_indices"]
+__all__ = ["LogPowerDecay", "log_power_decay", "log_power_features", "sample_indices"]

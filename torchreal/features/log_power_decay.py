@@ -6,13 +6,16 @@ logarithm, smooths it with a centred moving average (:math:`L = R = 25`) and sam
 256 points. This file is that pipeline as batched tensor ops.
 """
 
+from typing import Any
+
+import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
 from torchreal._checks import _check_floating, _require
 
-__all__ = ["LogPowerDecay", "log_power_decay", "sample_indices"]
+__all__ = ["LogPowerDecay", "log_power_decay", "log_power_features", "sample_indices"]
 
 
 def _window_samples(dt: float, window: float) -> int:
@@ -219,8 +222,28 @@ def _log_power_decay(
     return windows.reshape(list(log_power.shape[:-1]) + [num_points, width]).mean(dim=-1)
 
 
+def log_power_features(responses: Any, **options: Any) -> np.ndarray:
+    """:func:`log_power_decay` of a NumPy array (N, T), computed and returned in float64.
+
+    The feature map the dichotomy measures variation on by default in the training job (what
+    the classifier sees). ``options`` are :func:`log_power_decay`'s keywords.
+
+    Example:
+        >>> log_power_features(np.random.default_rng(0).normal(size=(2, 5000))).shape
+        (2, 256)
+    """
+    x = torch.from_numpy(np.ascontiguousarray(responses, dtype=np.float64))
+    return log_power_decay(x, **options).numpy()
+
+
 class LogPowerDecay(nn.Module):
     r"""Module form of :func:`log_power_decay` (eqs. 15-16); holds the options, no parameters.
+
+    A fitted model's features also hold the record it was fitted on: ``num_samples`` samples
+    every ``dt`` seconds. Any other record length is then refused (``ValueError``) in eager
+    mode and TorchScript, and by the shape guard of a ``torch.export`` program (the length is
+    a static dimension there), because log-power features of a record of another duration
+    describe another experiment: they are computable, and wrong.
 
     Args:
         dt: sampling interval in seconds.
@@ -229,6 +252,8 @@ class LogPowerDecay(nn.Module):
         right: later samples R of the centred moving average.
         num_points: number of output features.
         floor: lower clamp of the power before the log; ``None`` for ``finfo(dtype).tiny``.
+        num_samples: the record length T every input must have; ``None`` accepts any
+            ``T >= min_samples``.
 
     Shape:
         - Input: ``(..., T)`` responses sampled every ``dt`` seconds.
@@ -237,7 +262,13 @@ class LogPowerDecay(nn.Module):
     Example:
         >>> LogPowerDecay()(torch.randn(3, 5000)).shape
         torch.Size([3, 256])
+        >>> LogPowerDecay(num_samples=5000)(torch.randn(3, 3000))  # doctest: +ELLIPSIS
+        Traceback (most recent call last):
+        ...
+        ValueError: responses must have 5000 samples every 0.01 s, the record this model ...
     """
+
+    num_samples: int | None
 
     def __init__(
         self,
@@ -247,6 +278,7 @@ class LogPowerDecay(nn.Module):
         right: int = 25,
         num_points: int = 256,
         floor: float | None = None,
+        num_samples: int | None = None,
     ) -> None:
         super().__init__()
         self.window_samples = _window_samples(dt, window)
@@ -262,6 +294,14 @@ class LogPowerDecay(nn.Module):
         self.right = int(right)
         self.num_points = int(num_points)
         self.floor = floor
+        if num_samples is not None and (
+            int(num_samples) != num_samples or num_samples < self.min_samples
+        ):
+            raise ValueError(
+                f"num_samples must be an integer >= {self.min_samples} (the window, the moving "
+                f"average and {self.num_points} points), received {num_samples!r}"
+            )
+        self.num_samples = None if num_samples is None else int(num_samples)
 
     @property
     def min_samples(self) -> int:
@@ -270,6 +310,12 @@ class LogPowerDecay(nn.Module):
 
     def forward(self, responses: Tensor) -> Tensor:
         """Features ``(..., num_points)`` of ``responses`` ``(..., T)``."""
+        expected = self.num_samples
+        if expected is not None and (responses.dim() < 1 or responses.shape[-1] != expected):
+            raise ValueError(
+                f"responses must have {expected} samples every {self.dt} s, the record this "
+                f"model was fitted on; received shape {list(responses.shape)}"
+            )
         return _log_power_decay(
             responses, self.dt, self.window, self.left, self.right, self.num_points, self.floor
         )
@@ -278,5 +324,5 @@ class LogPowerDecay(nn.Module):
         """Options shown in the module's ``repr``."""
         return (
             f"dt={self.dt}, window={self.window}, left={self.left}, right={self.right}, "
-            f"num_points={self.num_points}, floor={self.floor}"
+            f"num_points={self.num_points}, floor={self.floor}, num_samples={self.num_samples}"
         )

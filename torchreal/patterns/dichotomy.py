@@ -1,4 +1,8 @@
-"""The top-down dichotomy (the paper's Algorithm 1): split the parameter space into classes."""
+"""The top-down dichotomy (the paper's Algorithm 1): split the parameter space into classes.
+
+:func:`dichotomy` returns a :class:`~torchreal.patterns.Dichotomy`: the pattern classes and
+the simulations that designed them.
+"""
 
 from __future__ import annotations
 
@@ -10,11 +14,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from torchreal._progress import progress_bar
+from torchreal.patterns.design import Dichotomy
 from torchreal.patterns.partition import Partition
 from torchreal.patterns.region import Region, SplitTree
-from torchreal.patterns.space import PiecewiseLinearSpace
+from torchreal.sim.space import PiecewiseLinearSpace
 
-__all__ = ["dichotomy", "log_power_features", "variation"]
+__all__ = ["dichotomy", "variation"]
 
 Simulate = Callable[[NDArray[np.float64]], NDArray[np.float64]]
 FeatureMap = Callable[[NDArray[np.float64]], NDArray[np.float64]]
@@ -22,15 +27,6 @@ SplitRule = Literal["variance", "midpoint"]
 
 # Where a region may be cut along an axis, as fractions of its width.
 _CUT_FRACTIONS = np.array([0.25, 0.375, 0.5, 0.625, 0.75])
-
-
-def log_power_features(responses: NDArray[np.float64]) -> NDArray[np.float64]:
-    """The classifier's 256-point log-power decay (eqs. 15-16) of responses (N, T), in float64."""
-    import torch
-
-    from torchreal.features import log_power_decay
-
-    return log_power_decay(torch.from_numpy(np.ascontiguousarray(responses))).numpy()
 
 
 def variation(features: NDArray[np.float64]) -> float:
@@ -92,11 +88,11 @@ def dichotomy(
     threshold: float | None = None,
     relative_threshold: float | None = None,
     max_regions: int | None = None,
-    features: FeatureMap | None = None,
+    features: FeatureMap,
     split: SplitRule = "variance",
     seed: int = 0,
     progress: bool = False,
-) -> Partition:
+) -> Dichotomy:
     """Partition ``space`` into pattern classes by the top-down dichotomy (Algorithm 1).
 
     Start with the whole space as one region holding p1 = 0 samples. Each region draws p - p1
@@ -116,15 +112,17 @@ def dichotomy(
         relative_threshold: threshold as a fraction of the whole space's variation (measured
             on its first p samples). Give at most one of the two; default relative 0.05.
         max_regions: the most regions to make (bounds the cost); default unbounded.
-        features: the feature map responses (n, T) -> (n, d) the variation is measured on;
-            default :func:`log_power_features`, what the classifier sees.
+        features: the feature map responses (n, T) -> (n, d) the variation is measured on,
+            for instance :func:`torchreal.features.log_power_features`, what the classifier
+            sees (a required argument: the patterns layer sits below the features).
         split: where to cut, ``"variance"`` (default) or ``"midpoint"``; see ``_choose_cut``.
         seed: seed of the uniform draws; the same seed gives the same partition.
         progress: show a progress bar of the simulations.
 
     Returns:
-        The :class:`Partition`, with every simulated sample, response and feature vector, the
-        regions' variations and ``info`` (settings, simulation count, wall time).
+        The :class:`Dichotomy`: the :class:`Partition` (with the regions' variations and
+        ``info``: settings, simulation count, wall time) and every simulated sample, response
+        and feature vector.
     """
     if samples_per_region < 4:
         raise ValueError(f"samples_per_region must be at least 4, got {samples_per_region}")
@@ -136,7 +134,7 @@ def dichotomy(
         raise ValueError(f"split must be 'variance' or 'midpoint', got {split!r}")
     if relative_threshold is None and threshold is None:
         relative_threshold = 0.05
-    feature_map = features or log_power_features
+    feature_map = features
     rng = np.random.default_rng(seed)
     start = time.perf_counter()
     bar = progress_bar(progress, desc="dichotomy")
@@ -205,14 +203,17 @@ def dichotomy(
         # The fingerprint of the structure whose bound method simulated, when it has one.
         "structure": getattr(getattr(simulate, "__self__", None), "fingerprint", None),
     }
-    return Partition(
+    partition = Partition(
         space=space,
         tree=tree,
+        variations=np.array([variations[r] for r in range(len(boxes))]),
+        threshold=limit,
+        info=info,
+    )
+    return Dichotomy(
+        partition=partition,
         samples=samples,
         responses=all_responses,
         features=np.concatenate(feature_rows),
         labels=labels,
-        variations=np.array([variations[r] for r in range(len(boxes))]),
-        threshold=limit,
-        info=info,
     )

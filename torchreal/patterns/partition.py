@@ -1,9 +1,18 @@
-"""The pattern classes the dichotomy found, with the simulations it made, saved without pickle."""
+"""The pattern classes: disjoint boxes of the parameter space and the tree of cuts behind them.
+
+A :class:`Partition` is what a trained model needs of the dichotomy: the space's bounds, the
+split tree and each region's variation, a few kilobytes. The simulations the dichotomy made are
+not part of it (they belong to :class:`~torchreal.patterns.Dichotomy`). Its file is one JSON
+document, ``torchreal.partition/2``, whose SHA-256 covers every field read back, and
+:meth:`Partition.from_dict` refuses any tree that is not a well-formed binary partition of the
+box (cycles, shared or orphaned nodes, leaves numbered twice, cuts outside their box).
+"""
 
 from __future__ import annotations
 
 import hashlib
 import json
+import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -12,74 +21,93 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from torchreal._io import atomic_write, save_npz
+from torchreal._io import atomic_write
 from torchreal.patterns.region import Region, SplitTree
-from torchreal.patterns.space import PiecewiseLinearSpace
+from torchreal.sim.space import PiecewiseLinearSpace
 
-__all__ = ["Partition"]
+__all__ = ["FORMAT", "Partition"]
 
-_FORMAT = "torchreal.partition/1"
-
-
-def _digest(arrays: dict[str, NDArray[Any]]) -> str:
-    digest = hashlib.sha256()
-    for name in sorted(arrays):
-        array = np.ascontiguousarray(arrays[name])
-        digest.update(f"{name}:{array.dtype.str}:{array.shape}".encode())
-        digest.update(array.tobytes())
-    return digest.hexdigest()
+FORMAT = "torchreal.partition/2"
+"""The file format :meth:`Partition.save` writes and :meth:`Partition.load` reads."""
 
 
-@dataclass
+def canonical_json(data: Any) -> str:
+    """``data`` as JSON with sorted keys and no whitespace: the text a checksum is taken of."""
+    return json.dumps(data, sort_keys=True, separators=(",", ":"), allow_nan=True)
+
+
+def _digest(data: Any) -> str:
+    return hashlib.sha256(canonical_json(data).encode()).hexdigest()
+
+
+def _float_list(data: dict[str, Any], key: str) -> list[float]:
+    values = data.get(key)
+    if not isinstance(values, list) or not all(
+        isinstance(v, int | float) and not isinstance(v, bool) for v in values
+    ):
+        raise ValueError(f"field {key!r} must be a list of numbers, received {values!r}")
+    return [float(v) for v in values]
+
+
+@dataclass(frozen=True, eq=False)
 class Partition:
-    """Disjoint regions of a parameter space, the pattern classes, and the samples behind them.
+    """Disjoint regions of a parameter space that cover it: the pattern classes.
 
     Attributes:
         space: the parameter space partitioned.
         tree: the cuts; its leaves are :attr:`regions`, in order.
-        samples: (N, K) every pattern the dichotomy simulated.
-        responses: (N, T) their clean responses.
-        features: (N, d) the feature vectors the dichotomy measured variation on (by default
-            the 256-point log-power decay).
-        labels: (N,) int64 region of each sample.
-        variations: (R,) variation of each region's samples (mean squared distance of their
-            feature vectors from their mean).
-        threshold: the absolute variation threshold used.
+        variations: (R,) variation of each region's samples when the dichotomy stopped.
+        threshold: the absolute variation threshold the dichotomy used.
         info: settings and statistics of the run (JSON-ready).
     """
 
     space: PiecewiseLinearSpace
     tree: SplitTree
-    samples: NDArray[np.float64]
-    responses: NDArray[np.float64]
-    features: NDArray[np.float64]
-    labels: NDArray[np.int64]
     variations: NDArray[np.float64]
     threshold: float
     info: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.tree.validate(self.space.dim)
+        self.regions  # noqa: B018 - walks the tree and checks every cut lies inside its box
+        variations = np.asarray(self.variations, dtype=np.float64)
+        if variations.shape != (self.num_classes,):
+            raise ValueError(
+                f"variations must have one value per region ({self.num_classes},), "
+                f"received shape {variations.shape}"
+            )
+        object.__setattr__(self, "variations", variations)
 
     # -- classes --------------------------------------------------------------------------------
 
     @property
     def num_classes(self) -> int:
         """R, the number of regions."""
-        return int(self.variations.shape[0])
+        return self.tree.num_leaves
 
     @property
     def regions(self) -> list[Region]:
-        """The R regions, boxes with ``.lower`` and ``.upper`` (K,), in class order."""
-        boxes: list[Region | None] = [None] * self.num_classes
+        """The R regions, boxes with ``.lower`` and ``.upper`` (K,), in class order.
 
-        def walk(node: int, box: Region) -> None:
+        Raises:
+            ValueError: a cut that does not lie strictly inside the box of its node.
+        """
+        boxes: list[Region | None] = [None] * self.num_classes
+        stack = [(0, Region(self.space.lower.copy(), self.space.upper.copy()))]
+        while stack:  # the tree is validated acyclic, so this visits each node once
+            node, box = stack.pop()
             axis = self.tree.axis[node]
             if axis < 0:
                 boxes[self.tree.leaf[node]] = box
-                return
-            left, right = box.split(axis, self.tree.cut[node])
-            walk(self.tree.left[node], left)
-            walk(self.tree.right[node], right)
-
-        walk(0, Region(self.space.lower.copy(), self.space.upper.copy()))
+                continue
+            cut = self.tree.cut[node]
+            if not box.lower[axis] < cut < box.upper[axis]:
+                raise ValueError(
+                    f"malformed split tree: node {node} cuts knot {axis} at {cut!r}, outside its "
+                    f"box ({box.lower[axis]!r}, {box.upper[axis]!r})"
+                )
+            left, right = box.split(axis, cut)
+            stack += [(self.tree.left[node], left), (self.tree.right[node], right)]
         return [box for box in boxes if box is not None]
 
     def classify(self, theta: ArrayLike) -> NDArray[np.int64]:
@@ -93,105 +121,117 @@ class Partition:
         labels[~self.space.contains(theta)] = -1
         return labels
 
-    # -- scatter (eqs. 1-4) ---------------------------------------------------------------------
-
-    def _scatters(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        import torch
-
-        from torchreal.nn.fisher import scatter_matrices
-
-        within, between = scatter_matrices(
-            torch.from_numpy(self.features), torch.from_numpy(self.labels), self.num_classes
-        )
-        return within.numpy(), between.numpy()
-
-    @property
-    def within_class_scatter(self) -> NDArray[np.float64]:
-        r"""(d, d) :math:`S_w = \frac1N \sum_i \sum_{j \in i} (X_j - M_i)(X_j - M_i)^T` (eq. 1)."""
-        return self._scatters()[0]
-
-    @property
-    def between_class_scatter(self) -> NDArray[np.float64]:
-        r"""(d, d) :math:`S_b = \sum_i \frac{N_i}{N} (M_i - M_0)(M_i - M_0)^T` (eq. 2)."""
-        return self._scatters()[1]
-
     # -- files ----------------------------------------------------------------------------------
 
-    def _arrays(self) -> dict[str, NDArray[Any]]:
+    def to_dict(self) -> dict[str, Any]:
+        """The partition as JSON-ready data (what :meth:`from_dict` reads)."""
         return {
-            "knots": self.space.knots,
-            "lower": self.space.lower,
-            "upper": self.space.upper,
-            "samples": self.samples,
-            "responses": self.responses,
-            "features": self.features,
-            "labels": self.labels,
-            "variations": self.variations,
+            "knots": self.space.knots.tolist(),
+            "lower": self.space.lower.tolist(),
+            "upper": self.space.upper.tolist(),
+            "tree": self.tree.to_dict(),
+            "variations": self.variations.tolist(),
+            "threshold": self.threshold,
+            "info": self.info,
         }
 
-    def save(self, path: str | os.PathLike[str]) -> Path:
-        """Write ``path`` (.json: tree, settings, checksum) and the arrays beside it (.npz).
+    @classmethod
+    def from_dict(cls, data: Any) -> Partition:
+        """Rebuild a partition from :meth:`to_dict`, checking every field.
 
-        Both are written atomically, the arrays first, so a reader never pairs a new JSON with
-        old arrays: the JSON holds the arrays' SHA-256.
+        Raises:
+            ValueError: a missing or mistyped field, bounds that are not a space, or a tree that
+                is not a binary partition of the box; the message names the field or node.
         """
+        if not isinstance(data, dict):
+            raise ValueError(f"a partition must be a JSON object, received {type(data).__name__}")
+        missing = sorted({"knots", "lower", "upper", "tree", "variations", "threshold"} - set(data))
+        if missing:
+            raise ValueError(f"the partition lacks the fields {missing}")
+        space = PiecewiseLinearSpace(
+            _float_list(data, "knots"), _float_list(data, "lower"), _float_list(data, "upper")
+        )
+        threshold = data["threshold"]
+        if not isinstance(threshold, int | float) or isinstance(threshold, bool):
+            raise ValueError(f"field 'threshold' must be a number, received {threshold!r}")
+        info = data.get("info", {})
+        if not isinstance(info, dict):
+            raise ValueError(f"field 'info' must be an object, received {info!r}")
+        return cls(
+            space=space,
+            tree=SplitTree.from_dict(data["tree"]),
+            variations=np.array(_float_list(data, "variations")),
+            threshold=float(threshold),
+            info=dict(info),
+        )
+
+    def to_json(self) -> str:
+        """The file's text: the partition and the SHA-256 of its canonical JSON."""
+        content = self.to_dict()
+        document = {"format": FORMAT, "sha256": _digest(content), "partition": content}
+        return json.dumps(document, indent=1, sort_keys=True)
+
+    @classmethod
+    def from_json(cls, text: str, *, source: str = "partition") -> Partition:
+        """Parse :meth:`to_json`'s text, checking the format, the checksum and every field.
+
+        Args:
+            text: the file's text.
+            source: how to name the file in error messages.
+
+        Raises:
+            ValueError: not JSON, another format, a checksum that does not match (the file was
+                edited or damaged), or a malformed partition; the message starts with ``source``.
+        """
+        try:
+            document = json.loads(text)
+        except json.JSONDecodeError as error:
+            raise ValueError(f"{source}: not a partition file (invalid JSON: {error})") from None
+        if not isinstance(document, dict) or document.get("format") != FORMAT:
+            found = document.get("format") if isinstance(document, dict) else None
+            raise ValueError(
+                f"{source}: not a {FORMAT} file (format {found!r}; a partition written by an "
+                "older torchreal must be designed again)"
+            )
+        content = document.get("partition")
+        if _digest(content) != document.get("sha256"):
+            raise ValueError(
+                f"{source}: the partition does not match its SHA-256 (the file was edited or "
+                "damaged)"
+            )
+        try:
+            return cls.from_dict(content)
+        except ValueError as error:
+            raise ValueError(f"{source}: {error}") from None
+
+    def save(self, path: str | os.PathLike[str]) -> Path:
+        """Write the partition to ``path`` (ending in .json), atomically."""
         path = Path(path)
         if path.suffix != ".json":
             raise ValueError(f"path must end in .json, got {str(path)!r}")
-        arrays = self._arrays()
-        save_npz(path.with_suffix(".npz"), **arrays)
-        meta = {
-            "format": _FORMAT,
-            "arrays": path.with_suffix(".npz").name,
-            "sha256": _digest(arrays),
-            "threshold": self.threshold,
-            "tree": self.tree.to_dict(),
-            "info": self.info,
-        }
-        text = json.dumps(meta, indent=2, sort_keys=True)
-        atomic_write(path, lambda file: file.write(text.encode()))
-        return path
+        text = self.to_json()
+        return atomic_write(path, lambda file: file.write(text.encode()))
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> Partition:
-        """Read a partition written by :meth:`save`, checking the arrays against its checksum.
+        """Read a partition written by :meth:`save`, checking it whole (see :meth:`from_json`).
 
         Raises:
-            ValueError: the path does not end in .json, or the files are not a consistent
-                partition (wrong format, missing or altered arrays).
+            FileNotFoundError: no file at ``path``.
+            ValueError: the path does not end in .json, or the file is not a valid partition.
         """
         path = Path(path)
         if path.suffix != ".json":
             raise ValueError(f"path must end in .json, got {str(path)!r}")
         try:
-            meta = json.loads(path.read_text())
-        except json.JSONDecodeError as error:
-            raise ValueError(f"{path}: not a partition file ({error})") from error
-        if not isinstance(meta, dict) or meta.get("format") != _FORMAT:
-            raise ValueError(f"{path}: not a {_FORMAT} file")
-        npz = path.with_name(str(meta["arrays"]))
-        try:
-            with np.load(npz, allow_pickle=False) as file:
-                arrays = {name: file[name] for name in file.files}
-        except (OSError, ValueError, EOFError) as error:
-            raise ValueError(f"{npz}: cannot read the partition's arrays ({error})") from error
-        if _digest(arrays) != meta["sha256"]:
-            raise ValueError(f"{npz}: the arrays do not match the checksum in {path.name}")
-        space = PiecewiseLinearSpace(arrays["knots"], arrays["lower"], arrays["upper"])
-        return cls(
-            space=space,
-            tree=SplitTree.from_dict(meta["tree"]),
-            samples=arrays["samples"],
-            responses=arrays["responses"],
-            features=arrays["features"],
-            labels=arrays["labels"].astype(np.int64),
-            variations=arrays["variations"],
-            threshold=float(meta["threshold"]),
-            info=dict(meta.get("info", {})),
-        )
+            text = path.read_text(encoding="utf-8")
+        except UnicodeDecodeError as error:
+            raise ValueError(f"{path}: not a partition file (not UTF-8 text: {error})") from None
+        return cls.from_json(text, source=str(path))
 
     def __repr__(self) -> str:
+        threshold = "nan" if math.isnan(self.threshold) else f"{self.threshold:.3g}"
         return (
             f"Partition({self.num_classes} classes over {self.space.dim} knots, "
-            f"{self.samples.shape[0]} simulated samples)"
+            f"threshold {threshold})"
         )

@@ -10,13 +10,14 @@ from pathlib import Path
 import numpy as np
 
 from torchreal._plotting import pyplot, save_figure
+from torchreal.patterns.design import Dichotomy
 from torchreal.patterns.partition import Partition
 
 __all__ = ["plot_class_bands", "plot_class_boxes"]
 
 
 def plot_class_bands(
-    partition: Partition,
+    partition: Partition | Dichotomy,
     path: str | os.PathLike[str],
     *,
     x_label: str = "gimbal rate (mrad/s)",
@@ -48,8 +49,9 @@ def plot_class_bands(
             color=colours(r % 20),
             alpha=0.6,
         )
-        for theta in partition.samples[partition.labels == r][:8]:
-            ax.plot(x_scale * x, space.curve(theta, x), color="k", lw=0.4, alpha=0.5)
+        if isinstance(partition, Dichotomy):
+            for theta in partition.samples[partition.labels == r][:8]:
+                ax.plot(x_scale * x, space.curve(theta, x), color="k", lw=0.4, alpha=0.5)
         ax.set_title(f"class {r}", fontsize=9)
     for ax in axes.flat[partition.num_classes :]:
         ax.set_visible(False)
@@ -62,8 +64,8 @@ def plot_class_bands(
     return save_figure(fig, path)
 
 
-def plot_class_boxes(partition: Partition, path: str | os.PathLike[str]) -> Path:
-    """The regions projected on every pair of knot axes, samples coloured by class."""
+def plot_class_boxes(partition: Partition | Dichotomy, path: str | os.PathLike[str]) -> Path:
+    """The regions projected on every pair of knot axes, a dichotomy's samples coloured by class."""
     plt = pyplot()
     pairs = list(itertools.combinations(range(partition.space.dim), 2))
     cols = min(3, len(pairs)) or 1
@@ -82,12 +84,13 @@ def plot_class_boxes(partition: Partition, path: str | os.PathLike[str]) -> Path
                     lw=1.0,
                 )
             )
-        ax.scatter(
-            partition.samples[:, i],
-            partition.samples[:, j],
-            s=3,
-            c=[colours(r % 20) for r in partition.labels],
-        )
+        if isinstance(partition, Dichotomy):
+            ax.scatter(
+                partition.samples[:, i],
+                partition.samples[:, j],
+                s=3,
+                c=[colours(r % 20) for r in partition.labels],
+            )
         ax.set(xlabel=f"f(x{i + 1})", ylabel=f"f(x{j + 1})")
         ax.autoscale_view()
     for ax in axes.flat[len(pairs) :]:

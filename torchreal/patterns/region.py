@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -70,19 +72,93 @@ class SplitTree:
         self.left[node], self.right[node] = len(self.axis) - 2, len(self.axis) - 1
         return new_region
 
+    @property
+    def num_leaves(self) -> int:
+        """R, the number of leaves (regions)."""
+        return sum(1 for a in self.axis if a < 0)
+
+    def validate(self, dim: int) -> None:
+        """Check that the tree is a binary partition over ``dim`` knot axes.
+
+        Every node is reached exactly once from the root (no cycle, no shared child, no
+        orphan), an inner node has an axis in ``[0, dim)``, a finite cut and two children, a
+        leaf has neither, and the leaves are numbered 0 ... R - 1, each once.
+
+        Raises:
+            ValueError: naming the first node that breaks a rule.
+        """
+        nodes = len(self.axis)
+        lengths = [len(self.axis), len(self.cut), len(self.left), len(self.right), len(self.leaf)]
+        if nodes == 0 or set(lengths) != {nodes}:
+            raise ValueError(
+                "malformed split tree: the lists axis, cut, left, right and leaf must be "
+                f"non-empty and of one length, received lengths {lengths}"
+            )
+        seen = [False] * nodes
+        stack = [0]
+        while stack:
+            node = stack.pop()
+            if seen[node]:
+                raise ValueError(
+                    f"malformed split tree: node {node} is reached twice (a cycle or a shared "
+                    "child)"
+                )
+            seen[node] = True
+            axis, left, right = self.axis[node], self.left[node], self.right[node]
+            if axis < 0:
+                if axis != -1 or left != -1 or right != -1 or self.leaf[node] < 0:
+                    raise ValueError(
+                        f"malformed split tree: leaf node {node} must have axis -1, no children "
+                        f"and a region index >= 0, received axis {axis}, children "
+                        f"({left}, {right}), region {self.leaf[node]}"
+                    )
+                continue
+            if axis >= dim or self.leaf[node] != -1 or not math.isfinite(self.cut[node]):
+                raise ValueError(
+                    f"malformed split tree: inner node {node} needs an axis in [0, {dim}), a "
+                    f"finite cut and region -1, received axis {axis}, cut {self.cut[node]!r}, "
+                    f"region {self.leaf[node]}"
+                )
+            for child in (left, right):
+                if not 0 <= child < nodes:
+                    raise ValueError(
+                        f"malformed split tree: node {node} has child {child}, not a node "
+                        f"(0 ... {nodes - 1})"
+                    )
+            stack += [right, left]
+        if not all(seen):
+            raise ValueError(
+                f"malformed split tree: node {seen.index(False)} is not reached from the root"
+            )
+        leaves = sorted(r for a, r in zip(self.axis, self.leaf, strict=True) if a < 0)
+        if leaves != list(range(len(leaves))):
+            raise ValueError(
+                f"malformed split tree: the leaves must be numbered 0 ... R - 1 once each, "
+                f"received {leaves}"
+            )
+
     def classify(self, theta: ArrayLike) -> NDArray[np.int64]:
-        """Region index of each pattern (N, K) -> (N,) int64 (no bounds check here)."""
+        """Region index of each pattern (N, K) -> (N,) int64 (no bounds check here).
+
+        The descent takes at most one step per node, so even a tree that skipped
+        :meth:`validate` cannot loop forever.
+        """
         theta = np.atleast_2d(np.asarray(theta, dtype=np.float64))
         nodes = np.zeros(theta.shape[0], dtype=np.int64)
         axis, cut = np.asarray(self.axis), np.asarray(self.cut)
         left, right = np.asarray(self.left), np.asarray(self.right)
         inner = axis[nodes] >= 0
-        while inner.any():
+        for _ in range(len(self.axis)):
+            if not inner.any():
+                break
             i = np.flatnonzero(inner)
             n = nodes[i]
             go_left = theta[i, axis[n]] < cut[n]
             nodes[i] = np.where(go_left, left[n], right[n])
             inner = axis[nodes] >= 0
+        else:
+            if inner.any():
+                raise ValueError("malformed split tree: the descent does not reach a leaf")
         return np.asarray(self.leaf, dtype=np.int64)[nodes]
 
     def to_dict(self) -> dict[str, list[int] | list[float]]:
@@ -96,20 +172,28 @@ class SplitTree:
         }
 
     @classmethod
-    def from_dict(cls, data: dict[str, list[int] | list[float]]) -> SplitTree:
-        """Rebuild a tree from :meth:`to_dict`, checking that it is well formed."""
-        try:
-            tree = cls(
-                axis=[int(a) for a in data["axis"]],
-                cut=[float(c) for c in data["cut"]],
-                left=[int(n) for n in data["left"]],
-                right=[int(n) for n in data["right"]],
-                leaf=[int(r) for r in data["leaf"]],
-            )
-        except (KeyError, TypeError, ValueError) as error:
-            raise ValueError(f"malformed split tree: {error}") from error
-        sizes = {len(tree.axis), len(tree.cut), len(tree.left), len(tree.right), len(tree.leaf)}
-        leaves = sorted(r for a, r in zip(tree.axis, tree.leaf, strict=True) if a < 0)
-        if len(sizes) != 1 or leaves != list(range(len(leaves))):
-            raise ValueError("malformed split tree: inconsistent node lists or region numbering")
-        return tree
+    def from_dict(cls, data: Any) -> SplitTree:
+        """Rebuild a tree from :meth:`to_dict`: integer and number lists of one length.
+
+        The structure itself is checked by :meth:`validate` (the number of axes is not known
+        here); :class:`~torchreal.patterns.Partition` calls it.
+        """
+        if not isinstance(data, dict):
+            raise ValueError(f"malformed split tree: expected an object, received {data!r}")
+        lists: dict[str, list[Any]] = {}
+        for key in ("axis", "cut", "left", "right", "leaf"):
+            values = data.get(key)
+            if not isinstance(values, list):
+                raise ValueError(f"malformed split tree: field {key!r} must be a list")
+            number = (int, float) if key == "cut" else (int,)
+            if not all(isinstance(v, number) and not isinstance(v, bool) for v in values):
+                kind = "numbers" if key == "cut" else "integers"
+                raise ValueError(f"malformed split tree: field {key!r} must hold {kind}")
+            lists[key] = values
+        return cls(
+            axis=[int(a) for a in lists["axis"]],
+            cut=[float(c) for c in lists["cut"]],
+            left=[int(n) for n in lists["left"]],
+            right=[int(n) for n in lists["right"]],
+            leaf=[int(r) for r in lists["leaf"]],
+        )

@@ -1,4 +1,8 @@
-"""The piecewise-linear parameter space of an unknown odd function (the paper's Fig. 1b, Fig. 7)."""
+"""The piecewise-linear parameter space of an unknown odd function (the paper's Fig. 1b, Fig. 7).
+
+It lives with the simulator, the lowest layer, because a structure defines its unknown's
+admissible values; :mod:`torchreal.patterns` designates classes over it and re-exports it.
+"""
 
 from __future__ import annotations
 
