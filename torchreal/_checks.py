@@ -49,3 +49,34 @@ def _check_floating(x: Tensor, name: str) -> None:
     """Raise ``TypeError`` unless ``x`` is a floating-point tensor."""
     if not x.is_floating_point():
         raise TypeError(f"{name} must be a floating-point tensor, received dtype {x.dtype}")
+
+
+def _check_dtype(x: Tensor, dtype: torch.dtype, name: str) -> None:
+    """Raise ``TypeError`` unless ``x`` has ``dtype`` (``RuntimeError`` when exported).
+
+    A model computes in the dtype of its weights, and a float64 record meeting float32 weights
+    would fail deep inside a matrix product; this says so at the door. Under ``torch.export``
+    the dtype of the example input is fixed when tracing, so the check becomes the program's
+    own metadata assertion, which runs on every call ("Tensor dtype mismatch!").
+    """
+    if _tracing():
+        torch.ops.aten._assert_tensor_metadata(x, dtype=dtype)
+        return
+    if x.dtype != dtype:
+        raise TypeError(
+            f"{name} must have dtype {_dtype_name(dtype)}, the dtype this model computes in; "
+            f"received {_dtype_name(x.dtype)} (convert with .to({_dtype_name(dtype)}))"
+        )
+
+
+def _dtype_name(dtype: torch.dtype) -> str:
+    # TorchScript prints a dtype as its enum number; name the usual ones.
+    if dtype == torch.float32:
+        return "torch.float32"
+    if dtype == torch.float64:
+        return "torch.float64"
+    if dtype == torch.float16:
+        return "torch.float16"
+    if dtype == torch.bfloat16:
+        return "torch.bfloat16"
+    return "a non-floating dtype"

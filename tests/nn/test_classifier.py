@@ -41,12 +41,14 @@ def test_gradcheck_scores_float64():
 
 
 def test_bad_input(classifier):
-    with pytest.raises(ValueError, match="at least"):
+    with pytest.raises(ValueError, match=r"must have 5000 samples .* received shape \[2, 300\]"):
         classifier(torch.randn(2, 300))
     with pytest.raises(ValueError, match="finite"):
         classifier(torch.full((2, 5000), float("nan")))
-    with pytest.raises(ValueError, match="at least one dimension"):
+    with pytest.raises(ValueError, match=r"must have 5000 samples .* received shape \[\]"):
         classifier(torch.tensor(0.0))
+    with pytest.raises(TypeError, match="must have dtype torch.float32.* received torch.float64"):
+        classifier(torch.zeros(2, 5000, dtype=torch.float64))
     with pytest.raises(ValueError, match="num_points"):
         RealizationClassifier(
             LogPowerDecay(num_points=100), classifier.projection, classifier.similarity, MaxNet()

@@ -3,6 +3,7 @@
 import torch
 from torch import Tensor, nn
 
+from torchreal._checks import _check_dtype
 from torchreal.features.log_power_decay import LogPowerDecay
 from torchreal.nn.fisher import FisherProjection
 from torchreal.nn.hamming import HammingSimilarity
@@ -31,6 +32,12 @@ class RealizationClassifier(nn.Module):
         similarity: the Hamming layer over ``m``-dimensional exemplars.
         maxnet: the winner-take-all layer. With ``strict=False`` rows whose maxnet does not
             converge are labelled ``-1``.
+
+    The input contract: responses in the dtype of the weights, of ``features.num_samples``
+    samples every ``features.dt`` seconds (the record the model was fitted on;
+    :func:`~torchreal.nn.fit_classifier` sets it), finite. Anything else raises a ``TypeError``
+    or ``ValueError`` naming what is wrong, in eager mode and TorchScript alike; an exported
+    program refuses it with its shape guard, its dtype assertion and the finiteness check.
 
     Shape:
         - Input: ``(..., T)`` responses, e.g. ``(B, 5000)``.
@@ -67,7 +74,14 @@ class RealizationClassifier(nn.Module):
 
     @torch.jit.export
     def embed(self, responses: Tensor) -> Tensor:
-        """Projected features Y ``(..., m)`` of ``responses`` ``(..., T)``."""
+        """Projected features Y ``(..., m)`` of ``responses`` ``(..., T)``.
+
+        Raises:
+            TypeError: ``responses`` is not in the dtype of the model's weights.
+            ValueError: a record length other than ``features.num_samples`` (when set), or
+                non-finite values.
+        """
+        _check_dtype(responses, self.projection.weight.dtype, "responses")
         return self.projection(self.features(responses))
 
     @torch.jit.export

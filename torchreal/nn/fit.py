@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import copy
+
 import torch
 from torch import Tensor
 
@@ -41,11 +43,21 @@ def fit_classifier(
         num_components: Fisher components m; default classes - 1.
         shrinkage: Fisher shrinkage in [0, 1]; 0 is the paper's plain form.
         num_classes: C; default ``labels.max() + 1``.
-        features: the feature extractor; default ``LogPowerDecay()``.
+        features: the feature extractor; default ``LogPowerDecay()``. The classifier gets a
+            copy whose ``num_samples`` is T, the training record length: the input contract
+            of the fitted model.
         noise: spread of the initial exemplars, in feature standard deviations.
         generator: source of that noise.
     """
-    features = LogPowerDecay() if features is None else features
+    length = int(responses.shape[-1])
+    features = copy.deepcopy(LogPowerDecay() if features is None else features)
+    if features.num_samples is None:
+        features.num_samples = length  # the record this classifier is fitted on
+    elif features.num_samples != length:
+        raise ValueError(
+            f"responses must have features.num_samples = {features.num_samples} samples, "
+            f"received shape {list(responses.shape)}"
+        )
     extracted = features(responses)
     projection = FisherProjection().fit(
         extracted,
