@@ -3,15 +3,20 @@
 NumPy and MuJoCo only: nothing here imports torch.
 """
 
+from torchreal.sim.description import StructureDescription
+from torchreal.sim.models import APPENDAGE_MJCF, STATION_MJCF
 from torchreal.sim.modes import ModalAnalysis, modal_analysis
 from torchreal.sim.station import MJCF_PATH, SpaceStation
 from torchreal.sim.structure import SimulationError, Structure
 
 __all__ = [
+    "APPENDAGE_MJCF",
     "MJCF_PATH",
+    "STATION_MJCF",
     "ModalAnalysis",
     "SimulationError",
     "SpaceStation",
     "Structure",
+    "StructureDescription",
     "modal_analysis",
 ]

@@ -2,19 +2,22 @@
 
 from __future__ import annotations
 
-from importlib import resources
+import os
+from pathlib import Path
 from typing import Any
 
 import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from torchreal.sim._options import number as _number
+from torchreal.sim.models import STATION_MJCF
 from torchreal.sim.structure import Structure
 
 __all__ = ["SpaceStation", "MJCF_PATH"]
 
-MJCF_PATH = resources.files("torchreal.sim") / "assets" / "space_station.xml"
-"""The station's MJCF, kept as package data."""
+MJCF_PATH = STATION_MJCF
+"""The station's MJCF, kept as package data (:data:`torchreal.sim.models.STATION_MJCF`)."""
 
 GIMBALS = ("alpha_starboard", "alpha_port")
 ACCELEROMETERS = (
@@ -54,6 +57,8 @@ class SpaceStation(Structure):
         slew_duration: duration of the servo's slew, s; it sets the amplitude of the free
             decay (12 s gives a peak panel acceleration of about 0.005 rad/s^2).
         damping_bounds: (low, high) viscous coefficients in N m s/rad bounding the unknown.
+        mjcf: the station's MJCF as text or a path; default the package's
+            (:data:`MJCF_PATH`). A model directory rebuilds the station from the text it kept.
         **options: keywords of :class:`Structure` (``integrator``, ``substeps``, ``nthread``,
             ``structural_damping``, ``duration``, ...).
 
@@ -74,18 +79,31 @@ class SpaceStation(Structure):
         slew_angle: float = float(np.deg2rad(15.0)),
         slew_duration: float = 12.0,
         damping_bounds: tuple[float, float] = (2.0e3, 2.0e4),
+        mjcf: str | os.PathLike[str] | None = None,
         **options: Any,
     ) -> None:
-        low, high = (float(b) for b in damping_bounds)
+        if len(damping_bounds) != 2:
+            raise ValueError(f"damping_bounds must be (low, high), received {damping_bounds!r}")
+        low = _number("damping_bounds[0]", damping_bounds[0], positive=False)
+        high = _number("damping_bounds[1]", damping_bounds[1], positive=False)
         if not 0 <= low <= high:
             raise ValueError(f"damping_bounds must satisfy 0 <= low <= high, got {damping_bounds}")
-        if not slew_duration > 0:
-            raise ValueError(f"slew_duration must be positive, got {slew_duration}")
-        self.slew_angle = float(slew_angle)
-        self.slew_duration = float(slew_duration)
+        # Checked here, before the slew's controls are computed from them.
+        dt = _number("dt", options.get("dt", 0.01))
+        self.slew_duration = _number("slew_duration", slew_duration)
+        if self.slew_duration < dt:
+            raise ValueError(
+                f"slew_duration must be at least dt = {dt!r} s, received {slew_duration!r}"
+            )
+        self.slew_angle = _number("slew_angle", slew_angle, positive=False)
+        if self.slew_angle == 0:
+            raise ValueError("slew_angle must not be zero: without a slew there is no response")
         self.damping_bounds = (low, high)
-        spec = mujoco.MjSpec.from_file(str(MJCF_PATH))
-        dt = options.get("dt", 0.01)
+        if mjcf is None:
+            mjcf = MJCF_PATH.read_text()
+        elif not (isinstance(mjcf, str) and mjcf.lstrip().startswith("<")):
+            mjcf = Path(mjcf).read_text()
+        spec = mujoco.MjSpec.from_string(mjcf)
         super().__init__(
             spec,
             joints=GIMBALS,
@@ -97,6 +115,10 @@ class SpaceStation(Structure):
             prelude=self._slew_controls(spec.compile(), dt),
             **options,
         )
+
+    def axis_labels(self) -> tuple[str, float, str]:
+        """Figures show the gimbal rate in mrad/s (see :meth:`Structure.axis_labels`)."""
+        return "gimbal rate (mrad/s)", 1e3, "damping torque (N m)"
 
     def slew_reference(
         self, t: ArrayLike

@@ -15,8 +15,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from torchreal._progress import progress_bar
-from torchreal.patterns.space import PiecewiseLinearSpace
 from torchreal.sim._engine import RolloutEngine
+from torchreal.sim._options import number as _number
 from torchreal.sim.elements import (
     UnknownKind,
     add_clamped_elements,
@@ -24,6 +24,7 @@ from torchreal.sim.elements import (
     segment_slopes,
     set_clamped_elements,
 )
+from torchreal.sim.space import PiecewiseLinearSpace
 
 __all__ = ["Structure", "SimulationError"]
 
@@ -94,7 +95,14 @@ class Structure:
         structural_damping: keep the model's own joint damping; ``False`` zeroes it.
         nthread: MuJoCo threads for batches; default all CPUs this process may use.
         max_step_ratio: the largest allowed product of a segment's slope, the joint's inverse
-            inertia and the timestep (RK4 is explicit in the unknown; see :meth:`step_ratio`).
+            inertia and the timestep (RK4 is explicit in the unknown; see :meth:`step_ratio`);
+            ``inf`` switches the check off.
+
+    Raises:
+        ValueError: a missing joint, sensor or keyframe, a joint that is not a hinge or slide,
+            or an option out of range (``dt``, ``duration`` and ``max_step_ratio`` positive and
+            finite, ``substeps`` and ``nthread`` positive integers, ...), naming the option.
+        TypeError: an option of the wrong type, naming it.
     """
 
     def __init__(
@@ -130,17 +138,24 @@ class Structure:
             raise ValueError(
                 f"integrator must be one of {sorted(_INTEGRATORS)}, got {integrator!r}"
             )
-        if not (dt > 0 and duration >= dt):
-            raise ValueError(f"need dt > 0 and duration >= dt, got {dt=} and {duration=}")
-        if int(substeps) != substeps or substeps < 1:
+        dt = _number("dt", dt)
+        duration = _number("duration", duration)
+        if duration < dt:
+            raise ValueError(f"duration must be at least dt = {dt!r} s, received {duration!r}")
+        if isinstance(substeps, bool) or int(substeps) != substeps or substeps < 1:
             raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
+        if nthread is not None and (
+            isinstance(nthread, bool) or int(nthread) != nthread or nthread < 1
+        ):
+            raise ValueError(f"nthread must be a positive integer or None, received {nthread!r}")
         self.unknown: UnknownKind = unknown
-        self.dt = float(dt)
+        self.dt = dt
         self.substeps = int(substeps)
         self.num_samples = int(round(duration / dt))
         self.integrator = integrator
-        self.max_step_ratio = float(max_step_ratio)
-        self.nthread = _available_cpus() if nthread is None else max(int(nthread), 1)
+        # +inf switches the stability check off on purpose; NaN would do it by accident.
+        self.max_step_ratio = _number("max_step_ratio", max_step_ratio, allow_inf=True)
+        self.nthread = _available_cpus() if nthread is None else int(nthread)
 
         self._xml = spec.to_xml()  # before the unknown's elements: the structure itself
         self._base_nu = self._count_actuators(spec)
@@ -330,6 +345,19 @@ class Structure:
             ).encode()
         )
         return digest.hexdigest()
+
+    def axis_labels(self) -> tuple[str, float, str]:
+        """How figures label the unknown: (abscissa label, factor from SI to its unit, ordinate).
+
+        For instance ``("root rate (rad/s)", 1.0, "damping torque (N m)")``.
+        """
+        joint = self._joint_id(self.joints[0])
+        slide = self.mj_model.jnt_type[joint] == mujoco.mjtJoint.mjJNT_SLIDE
+        name = self.joints[0] if len(self.joints) == 1 else "joint"
+        length, load = ("m", "force (N)") if slide else ("rad", "torque (N m)")
+        if self.unknown == "damping":
+            return f"{name} rate ({length}/s)", 1.0, f"damping {load}"
+        return f"{name} deflection ({length})", 1.0, f"stiffness {load}"
 
     # -- validation -----------------------------------------------------------------------------
 

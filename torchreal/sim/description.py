@@ -1,0 +1,323 @@
+"""A structure described as data: what a config file says, what a model directory keeps.
+
+Two forms, as in the training job's YAML (``data.structure``):
+
+- the built-in station, ``{"station": {"knots": [...], "damping_bounds": [2e3, 2e4], ...}}``,
+  every key a :class:`~torchreal.sim.SpaceStation` keyword;
+- any MJCF model, ``{"mjcf": "model.xml", "joints": ["root"], "sensors": ["tip_angacc"],
+  "knots": [...], "lower": 0.2, "upper": 3.0, "keyframe": "released", ...}``, every other key a
+  :class:`~torchreal.sim.Structure` keyword. ``lower`` and ``upper`` are a viscous slope (the
+  bound is ``slope * |x|``) or one value per knot (the bound is then the piecewise-linear curve
+  through them, so a finer knot grid keeps it).
+
+:meth:`StructureDescription.from_config` checks every key, type and value before anything is
+simulated and names the key it refuses. A description holds the MJCF text itself (with its
+includes resolved), so the structure can be rebuilt anywhere from the description alone; an MJCF
+that needs other files (meshes, textures) is refused for that reason.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+import os
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from torchreal._io import atomic_write
+from torchreal.sim.space import piecewise_linear
+from torchreal.sim.station import MJCF_PATH, SpaceStation
+from torchreal.sim.structure import Structure
+
+__all__ = ["FORMAT", "StructureDescription"]
+
+FORMAT = "torchreal.structure/1"
+
+_EXPERIMENT = {
+    "duration": "number",
+    "dt": "number",
+    "substeps": "integer",
+    "integrator": "string",
+    "structural_damping": "bool",
+    "max_step_ratio": "number",
+    "nthread": "integer",
+}
+_STATION = {
+    "knots": "numbers",
+    "slew_angle": "number",
+    "slew_duration": "number",
+    "damping_bounds": "pair",
+    **_EXPERIMENT,
+}
+_MJCF = {
+    "mjcf": "string",
+    "joints": "names",
+    "sensors": "names",
+    "knots": "numbers",
+    "lower": "bound",
+    "upper": "bound",
+    "unknown": "string",
+    "keyframe": "string",
+    "prelude": "matrix",
+    **_EXPERIMENT,
+}
+_REQUIRED_MJCF = ("mjcf", "joints", "sensors", "knots")
+# Where a structure is simulated, not what it is: never kept in a description.
+_MACHINE = ("nthread",)
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+_TYPES: dict[str, tuple[str, Callable[[Any], bool]]] = {
+    "number": ("a number", _is_number),
+    "integer": ("an integer", lambda v: isinstance(v, int) and not isinstance(v, bool)),
+    "string": ("a string", lambda v: isinstance(v, str)),
+    "bool": ("true or false", lambda v: isinstance(v, bool)),
+    "numbers": (
+        "a non-empty list of numbers",
+        lambda v: isinstance(v, list | tuple) and len(v) > 0 and all(map(_is_number, v)),
+    ),
+    "pair": (
+        "a list of two numbers",
+        lambda v: isinstance(v, list | tuple) and len(v) == 2 and all(map(_is_number, v)),
+    ),
+    "names": (
+        "a name or a non-empty list of names",
+        lambda v: (
+            isinstance(v, str)
+            or (isinstance(v, list | tuple) and len(v) > 0 and all(isinstance(n, str) for n in v))
+        ),
+    ),
+    "bound": (
+        "a slope (a number) or a list of one number per knot",
+        lambda v: _is_number(v) or (isinstance(v, list | tuple) and all(map(_is_number, v))),
+    ),
+    "matrix": (
+        "a list of rows of numbers",
+        lambda v: (
+            isinstance(v, list | tuple)
+            and all(isinstance(r, list | tuple) and all(map(_is_number, r)) for r in v)
+        ),
+    ),
+}
+
+
+def _check_keys(options: Mapping[str, Any], allowed: dict[str, str], where: str) -> None:
+    for key, value in options.items():
+        if key not in allowed:
+            raise ValueError(f"{where}: unknown key {key!r}; the keys are {sorted(allowed)}")
+        if value is None and key == "nthread":
+            continue
+        description, check = _TYPES[allowed[key]]
+        if not check(value):
+            raise TypeError(f"{where}.{key} must be {description}, received {value!r}")
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, tuple | list):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    return value
+
+
+def _flattened_xml(path: Path, where: str) -> str:
+    """The MJCF at ``path`` as one text, includes resolved, checked to compile on its own."""
+    try:
+        spec = mujoco.MjSpec.from_file(str(path))
+    except (ValueError, mujoco.FatalError) as error:
+        raise ValueError(f"{where}: cannot read the MJCF at {str(path)!r}: {error}") from None
+    text = spec.to_xml()
+    try:
+        mujoco.MjSpec.from_string(text).compile()
+    except (ValueError, mujoco.FatalError) as error:
+        raise ValueError(
+            f"{where}: the MJCF at {str(path)!r} does not compile from its own text, so a model "
+            f"directory could not rebuild it (it loads other files, such as meshes?): {error}"
+        ) from None
+    return text
+
+
+@dataclass(frozen=True)
+class StructureDescription:
+    """The built-in station or an MJCF model, with the options of its experiment.
+
+    Attributes:
+        kind: ``"station"`` or ``"mjcf"``.
+        options: the keywords of :class:`~torchreal.sim.SpaceStation` (station) or of
+            :class:`~torchreal.sim.Structure` (mjcf; ``lower``/``upper`` as slopes or lists),
+            JSON-ready.
+        mjcf: the MJCF text the structure is built from.
+        source: where the MJCF was read from (for messages only).
+    """
+
+    kind: str
+    options: dict[str, Any]
+    mjcf: str
+    source: str = field(default="", compare=False)
+
+    # -- construction ---------------------------------------------------------------------------
+
+    @classmethod
+    def station(cls, **options: Any) -> StructureDescription:
+        """The built-in station with ``options`` (SpaceStation keywords)."""
+        return cls.from_config({"station": options})
+
+    @classmethod
+    def from_config(
+        cls,
+        config: Mapping[str, Any] | None,
+        *,
+        base_dir: str | os.PathLike[str] | None = None,
+        where: str = "structure",
+    ) -> StructureDescription:
+        """Read and check a structure from a config mapping; None is the default station.
+
+        Args:
+            config: ``{"station": {...}}`` or ``{"mjcf": path, "joints": ..., ...}``.
+            base_dir: the directory a relative ``mjcf`` path is relative to (the config
+                file's); default the working directory.
+            where: the config key, for messages (``data.structure`` in the training job).
+
+        Raises:
+            ValueError: an unknown or missing key, a value out of range, an MJCF that cannot
+                be read or compiled, a joint or sensor it lacks; the message names the key.
+            TypeError: a value of the wrong type, naming the key.
+        """
+        if config is None:
+            config = {"station": {}}
+        if not isinstance(config, Mapping):
+            raise TypeError(f"{where} must be a mapping, received {config!r}")
+        if "station" in config:
+            if len(config) != 1:
+                extra = sorted(set(config) - {"station"})
+                raise ValueError(
+                    f"{where}: 'station' stands alone; put its options under it, not {extra}"
+                )
+            options = config["station"] or {}
+            if not isinstance(options, Mapping):
+                raise TypeError(f"{where}.station must be a mapping of SpaceStation keywords")
+            _check_keys(options, _STATION, f"{where}.station")
+            text, source = MJCF_PATH.read_text(), str(MJCF_PATH)
+            kind = "station"
+        else:
+            missing = [key for key in _REQUIRED_MJCF if key not in config]
+            if missing:
+                raise ValueError(
+                    f"{where}: give either 'station' or an MJCF model with the keys "
+                    f"{list(_REQUIRED_MJCF)}; missing {missing}"
+                )
+            _check_keys(config, _MJCF, where)
+            path = Path(config["mjcf"]).expanduser()
+            if not path.is_absolute():
+                path = Path(base_dir or ".") / path
+            if not path.is_file():
+                raise ValueError(f"{where}.mjcf: no MJCF file at {str(path)!r}")
+            text, source = _flattened_xml(path, f"{where}.mjcf"), str(path)
+            options = {key: value for key, value in config.items() if key != "mjcf"}
+            kind = "mjcf"
+        kept = {key: _jsonable(value) for key, value in options.items() if key not in _MACHINE}
+        description = cls(kind=kind, options=kept, mjcf=text, source=source)
+        structure = description.build(nthread=options.get("nthread") or 1, where=where)
+        structure.close()
+        return description
+
+    # -- the structure --------------------------------------------------------------------------
+
+    def _bound(self, name: str) -> Callable[[NDArray[np.float64]], NDArray[np.float64]] | None:
+        value = self.options.get(name)
+        if value is None:
+            return None
+        if _is_number(value):
+            slope = float(value)
+            return lambda x: slope * np.abs(x)
+        values = np.asarray(value, dtype=np.float64)
+        knots = np.asarray(self.options["knots"], dtype=np.float64)
+        if values.shape != knots.shape:
+            raise ValueError(
+                f"{name} must be a slope or one value per knot ({knots.size}), received "
+                f"{values.size} values"
+            )
+        return lambda x: piecewise_linear(knots, values, x)
+
+    def build(
+        self, *, knots: Any = None, nthread: int | None = None, where: str = "structure"
+    ) -> Structure:
+        """The structure described, optionally on other ``knots`` (bounds kept as curves).
+
+        Args:
+            knots: (K',) knots to use instead of the description's (a finer grid, say).
+            nthread: MuJoCo threads; default all CPUs this process may use.
+            where: the config key, for messages.
+
+        Raises:
+            ValueError, TypeError: an option the structure refuses, prefixed with ``where``.
+        """
+        options = copy.deepcopy(self.options)
+        if knots is not None:
+            options["knots"] = np.asarray(knots, dtype=np.float64)
+        try:
+            if self.kind == "station":
+                if "damping_bounds" in options:
+                    options["damping_bounds"] = tuple(options["damping_bounds"])
+                return SpaceStation(mjcf=self.mjcf, nthread=nthread, **options)
+            options["lower"], options["upper"] = self._bound("lower"), self._bound("upper")
+            joints, sensors = options.pop("joints"), options.pop("sensors")
+            return Structure(self.mjcf, joints=joints, sensors=sensors, nthread=nthread, **options)
+        except (ValueError, TypeError) as error:
+            raise type(error)(f"{where}: {error}") from None
+
+    # -- files ----------------------------------------------------------------------------------
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready: the kind, the options, and the MJCF text with its SHA-256."""
+        return {
+            "format": FORMAT,
+            "kind": self.kind,
+            "options": self.options,
+            "mjcf": self.mjcf,
+            "mjcf_sha256": hashlib.sha256(self.mjcf.encode()).hexdigest(),
+        }
+
+    @classmethod
+    def from_dict(cls, data: Any, *, where: str = "structure") -> StructureDescription:
+        """Read :meth:`to_dict`'s data back, checking every field (see :meth:`from_config`)."""
+        if not isinstance(data, dict) or data.get("format") != FORMAT:
+            raise ValueError(f"{where}: not a {FORMAT} description")
+        kind, options, text = data.get("kind"), data.get("options"), data.get("mjcf")
+        if kind not in ("station", "mjcf") or not isinstance(options, dict):
+            raise ValueError(f"{where}: field 'kind' must be 'station' or 'mjcf' with 'options'")
+        if not isinstance(text, str) or (
+            hashlib.sha256(text.encode()).hexdigest() != data.get("mjcf_sha256")
+        ):
+            raise ValueError(f"{where}: the MJCF text does not match its SHA-256")
+        _check_keys(options, _STATION if kind == "station" else _MJCF, f"{where}.options")
+        if kind == "mjcf":
+            missing = [key for key in _REQUIRED_MJCF[1:] if key not in options]
+            if missing:
+                raise ValueError(f"{where}.options: missing {missing}")
+        return cls(kind=kind, options=options, mjcf=text, source=where)
+
+    def save(self, path: str | os.PathLike[str]) -> Path:
+        """Write the description to ``path`` (JSON), atomically."""
+        text = json.dumps(self.to_dict(), indent=1, sort_keys=True)
+        return atomic_write(path, lambda file: file.write(text.encode()))
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str]) -> StructureDescription:
+        """Read a description written by :meth:`save`."""
+        path = Path(path)
+        try:
+            data = json.loads(path.read_text(encoding="utf-8"))
+        except (json.JSONDecodeError, UnicodeDecodeError) as error:
+            raise ValueError(f"{path}: not a structure description ({error})") from None
+        return cls.from_dict(data, where=str(path))
