@@ -7,6 +7,8 @@ trainer:
   accelerator: cpu
   devices: 1
 data:
+  structure:
+    station: {}            # the built-in Space Station Freedom with its default options
   samples_per_region: 32
   relative_threshold: 0.05
   num_test: 64

@@ -7,7 +7,9 @@ trainer:
   accelerator: cpu
   devices: 1
 data:
-  duration: 30.0
+  structure:
+    station:
+      duration: 30.0
   samples_per_region: 12
   relative_threshold: 0.05
   max_regions: 8

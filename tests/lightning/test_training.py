@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 import torch
 
+from torchreal.job import main
 from torchreal.lightning import RealizationModule
-from torchreal.lightning.cli import main
 from torchreal.patterns import Partition
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -55,8 +55,10 @@ def test_the_job_writes_every_output(job):
         "model.pt",
         "model_faithful.pt",
         "model.pt2",
+        "model_scores.pt2",
         "partition.json",
-        "partition.npz",
+        "structure.json",
+        "manifest.json",
         "results.json",
         "calibration.json",
         "checkpoint.ckpt",
@@ -78,6 +80,10 @@ def test_the_job_writes_every_output(job):
     for key in ("uniform", "centre", "smooth", "training"):
         assert key in saved["faithful"] and key in saved["noise_aware"]
     assert Partition.load(out / "partition.json").num_classes == 3
+    assert not (out / "partition.npz").exists()  # the training responses stay in the cache
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["num_samples"] == 600 and manifest["dt"] == 0.01
+    assert manifest["variant"] == "noise_aware" and "model_faithful.pt" in manifest["files"]
 
 
 def test_shipped_models_load_in_a_fresh_process_and_agree(job):
@@ -138,16 +144,19 @@ def test_help_lists_the_options():
 
 
 def test_realize_reads_the_jobs_output(job):
-    from torchreal.realize import realize
+    from torchreal.realize import load_model, realize
 
     out, _ = job
-    partition = Partition.load(out / "partition.json")
-    calibration = json.loads((out / "calibration.json").read_text())
-    assert calibration["temperature"] > 0 and calibration["reject_distance"] > 0
+    model = load_model(out)
+    assert model.calibration.temperature > 0 and model.calibration.reject_distance > 0
+    # The structure rebuilt from the directory alone simulates the classes' centres.
+    structure = model.build_structure(nthread=1)
+    centres = np.array([region.centre for region in model.partition.regions])
     hits = 0
-    for response, label in zip(partition.responses, partition.labels, strict=True):
-        result = realize(response, out)
+    for label, response in enumerate(structure.simulate(centres)):
+        result = realize(response, model)
         assert 0 < result.confidence <= 1 and result.lower.shape == (4,)
         hits += result.class_index == label
-    assert hits >= 0.6 * len(partition.labels)
-    assert realize(np.random.default_rng(0).normal(0, 1.0, 600), out).reject
+    assert hits >= 2
+    noise = np.random.default_rng(0).normal(0, 1e-3, 600)
+    assert realize(noise, model).reject

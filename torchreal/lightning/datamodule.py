@@ -1,7 +1,8 @@
-"""LightningDataModule: the station, its pattern classes, and the train / validation / test sets."""
+"""LightningDataModule: a structure, its pattern classes, and the train / validation / test sets."""
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 from dataclasses import dataclass
@@ -20,20 +21,19 @@ from torchreal.data import (
     SimulatedResponses,
     SmoothCurves,
 )
-from torchreal.patterns import Partition, dichotomy
-from torchreal.sim import SpaceStation
+from torchreal.features import LogPowerDecay, log_power_features
+from torchreal.patterns import Dichotomy, Partition, dichotomy
+from torchreal.sim import Structure, StructureDescription
 
 __all__ = ["ResponseDataModule"]
+
+_FEATURE_KEYS = ("window", "left", "right", "num_points", "floor")
 
 
 @dataclass(frozen=True)
 class _Settings:
     """The constructor's arguments, typed (Lightning's ``hparams`` is an untyped mapping)."""
 
-    knots: tuple[float, ...] | None
-    duration: float
-    slew_duration: float
-    damping_bounds: tuple[float, float]
     samples_per_region: int
     relative_threshold: float
     max_regions: int | None
@@ -47,19 +47,44 @@ class _Settings:
     progress: bool
 
 
-class ResponseDataModule(L.LightningDataModule):
-    """Builds (or loads from ``cache_dir``) the partition and the datasets of the experiment.
+def _station_config(shortcuts: dict[str, Any], structure: dict[str, Any] | None) -> Any:
+    given = {key: value for key, value in shortcuts.items() if value is not None}
+    if not given:
+        return structure
+    if structure is not None:
+        raise ValueError(
+            f"give data.structure or the station shortcuts {sorted(given)}, not both "
+            f"(put them under data.structure.station)"
+        )
+    return {"station": given}
 
-    The training set is the dichotomy's own samples (p per class); validation is
-    ``num_test`` uniform draws; the test sets are ``num_test`` uniform draws (the paper's random
-    test patterns), ``num_test`` draws near the class centres, and ``num_test`` smooth curves
-    not of the piecewise-linear form, simulated on a grid of ``fine_knots`` knots.
+
+class ResponseDataModule(L.LightningDataModule):
+    """Builds (or loads from ``cache_dir``) the pattern classes and the datasets of the experiment.
+
+    The structure is configuration (:class:`~torchreal.sim.StructureDescription`): the built-in
+    station, ``{"station": {"knots": ..., "damping_bounds": ..., "duration": ...}}`` (the
+    default), or any MJCF model, ``{"mjcf": "model.xml", "joints": ["root"], "sensors":
+    ["tip_angacc"], "knots": [...], "lower": 0.2, "upper": 3.0, "keyframe": "released",
+    "duration": 20.0, "dt": 0.01, "unknown": "damping"}``, ``mjcf`` relative to ``config_dir``
+    (the training job sets it to the config file's directory). Every key, type and value is
+    checked here, before anything is simulated.
+
+    The training set is the dichotomy's own samples (p per class); validation is ``num_test``
+    uniform draws; the test sets are ``num_test`` uniform draws (the paper's random test
+    patterns), ``num_test`` draws near the class centres, and ``num_test`` smooth curves not of
+    the piecewise-linear form, simulated on a grid of ``fine_knots`` knots.
 
     Args:
-        knots: the station's knot rates (rad/s); default the station's 4 knots.
-        duration: recording length, s.
-        slew_duration: the servo slew's duration, s.
-        damping_bounds: viscous coefficients (N m s/rad) bounding the damping torque.
+        structure: the structure's description (see above); default the station.
+        features: options of the log-power decay features (``window`` in s, ``left``,
+            ``right``, ``num_points``, ``floor``; ``dt`` and the record length come from the
+            structure), used by the dichotomy's variation measure and by the classifier. Take
+            ``window`` about two periods of the response's dominant mode (1.36 s on the station).
+        knots: shortcut for ``structure.station.knots`` (older configs).
+        duration: shortcut for ``structure.station.duration``.
+        slew_duration: shortcut for ``structure.station.slew_duration``.
+        damping_bounds: shortcut for ``structure.station.damping_bounds``.
         samples_per_region: p of the dichotomy.
         relative_threshold: the dichotomy's threshold relative to the whole space's variation.
         max_regions: bound on the number of classes.
@@ -68,18 +93,26 @@ class ResponseDataModule(L.LightningDataModule):
         train_snr: optional SNRs of white noise added to training items (augmentation; the
             module's noise-aware variant adds its own noise either way).
         batch_size: batch size of every loader.
-        cache_dir: where the partition and the simulated test sets are kept between runs.
+        cache_dir: where the pattern classes and the simulated test sets are kept between runs.
         seed: seed of the dichotomy and of the test draws.
         nthread: MuJoCo threads; default all available.
         progress: show simulation progress bars.
+        config_dir: the directory a relative ``structure.mjcf`` is relative to; default the
+            working directory.
+
+    Raises:
+        ValueError, TypeError: a key, type or value of ``structure`` or ``features`` that is
+            wrong, naming it.
     """
 
     def __init__(
         self,
+        structure: dict[str, Any] | None = None,
+        features: dict[str, Any] | None = None,
         knots: list[float] | None = None,
-        duration: float = 50.0,
-        slew_duration: float = 12.0,
-        damping_bounds: tuple[float, float] = (2.0e3, 2.0e4),
+        duration: float | None = None,
+        slew_duration: float | None = None,
+        damping_bounds: tuple[float, float] | None = None,
         samples_per_region: int = 32,
         relative_threshold: float = 0.05,
         max_regions: int | None = None,
@@ -91,14 +124,11 @@ class ResponseDataModule(L.LightningDataModule):
         seed: int = 0,
         nthread: int | None = None,
         progress: bool = True,
+        config_dir: str | None = None,
     ) -> None:
         super().__init__()
         self.save_hyperparameters()
         self.settings = _Settings(
-            None if knots is None else tuple(knots),
-            duration,
-            slew_duration,
-            (float(damping_bounds[0]), float(damping_bounds[1])),
             samples_per_region,
             relative_threshold,
             max_regions,
@@ -111,78 +141,114 @@ class ResponseDataModule(L.LightningDataModule):
             nthread,
             progress,
         )
-        self.station: SpaceStation | None = None
+        shortcuts = {
+            "knots": knots,
+            "duration": duration,
+            "slew_duration": slew_duration,
+            "damping_bounds": damping_bounds,
+        }
+        self.description = StructureDescription.from_config(
+            _station_config(shortcuts, structure), base_dir=config_dir, where="data.structure"
+        )
+        self.structure: Structure = self.description.build(nthread=nthread, where="data.structure")
+        self.feature_options = self._feature_options(features or {})
+        self.features = LogPowerDecay(
+            dt=self.structure.dt, num_samples=self.structure.num_samples, **self.feature_options
+        )
+        self.dichotomy: Dichotomy | None = None
         self.partition: Partition | None = None
         self.datasets: dict[str, SimulatedResponses] = {}
 
-    def _station(self, knots: Any = None) -> SpaceStation:
-        h = self.settings
-        return SpaceStation(
-            knots=h.knots if knots is None else knots,
-            duration=h.duration,
-            slew_duration=h.slew_duration,
-            damping_bounds=h.damping_bounds,
-            nthread=h.nthread,
-        )
+    @property
+    def station(self) -> Structure:
+        """The structure (the station by default); the name older code used."""
+        return self.structure
 
-    def _partition_path(self, station: SpaceStation) -> Path:
+    def _feature_options(self, options: dict[str, Any]) -> dict[str, Any]:
+        unknown = sorted(set(options) - set(_FEATURE_KEYS))
+        if unknown:
+            raise ValueError(
+                f"data.features: unknown keys {unknown}; the keys are {list(_FEATURE_KEYS)} "
+                "(dt and the record length come from the structure)"
+            )
+        try:
+            probe = LogPowerDecay(dt=self.structure.dt, **options)
+        except (ValueError, TypeError) as error:
+            raise type(error)(f"data.features: {error}") from None
+        if self.structure.num_samples < probe.min_samples:
+            raise ValueError(
+                f"data.features: the features need records of at least {probe.min_samples} "
+                f"samples, the structure records {self.structure.num_samples}; shorten "
+                "data.features.window or lengthen the structure's duration"
+            )
+        return dict(options)
+
+    def _feature_map(self) -> functools.partial[np.ndarray]:
+        return functools.partial(log_power_features, dt=self.structure.dt, **self.feature_options)
+
+    def _partition_path(self) -> Path:
         h = self.settings
         settings = [
-            station.fingerprint,
+            self.structure.fingerprint,
             h.samples_per_region,
             h.relative_threshold,
             h.max_regions,
             h.seed,
+            sorted(self.feature_options.items()),
         ]
         key = hashlib.sha256(json.dumps(settings).encode()).hexdigest()[:16]
         return Path(h.cache_dir) / f"partition-{key}.json"
 
-    def _load_or_design(self, station: SpaceStation) -> Partition:
+    def _load_or_design(self) -> Dichotomy:
         h = self.settings
-        path = self._partition_path(station)
+        path = self._partition_path()
         if path.exists():
             try:
-                partition = Partition.load(path)
-                if partition.info.get("structure") == station.fingerprint:
-                    return partition
-            except ValueError as error:  # a damaged cache is rebuilt, not trusted
-                print(f"rebuilding the partition: {error}")
-        partition = dichotomy(
-            station.parameter_space,
-            station.simulate,
+                cached = Dichotomy.load(path)
+                if cached.info.get("structure") == self.structure.fingerprint:
+                    return cached
+            except (OSError, ValueError) as error:  # a damaged cache is rebuilt, not trusted
+                print(f"rebuilding the pattern classes: {error}")
+        designed = dichotomy(
+            self.structure.parameter_space,
+            self.structure.simulate,
+            features=self._feature_map(),
             samples_per_region=h.samples_per_region,
             relative_threshold=h.relative_threshold,
             max_regions=h.max_regions,
             seed=h.seed,
             progress=h.progress,
         )
-        partition.save(path)
-        return partition
+        designed.save(path)
+        return designed
 
     def setup(self, stage: str | None = None) -> None:
-        """Design (or load) the partition and build every dataset, once."""
+        """Design (or load) the pattern classes and build every dataset, once."""
         if self.datasets:
             return
         h = self.settings
-        self.station = station = self._station()
-        self.partition = partition = self._load_or_design(station)
+        structure = self.structure
+        self.dichotomy = designed = self._load_or_design()
+        self.partition = partition = designed.partition
         cache = Path(h.cache_dir) / "responses"
-        space = station.parameter_space
+        space = structure.parameter_space
         augment = None
         if h.train_snr:
             augment = RandomNoise(*(GaussianNoise(snr=s) for s in h.train_snr))
-        fine = self._station(np.linspace(0.0, station.knots[-1], h.fine_knots + 1)[1:])
+        fine = self.description.build(
+            knots=np.linspace(0.0, structure.knots[-1], h.fine_knots + 1)[1:], nthread=h.nthread
+        )
         common: dict[str, Any] = {"partition": partition, "cache": cache, "progress": h.progress}
         self.datasets = {
-            "train": SimulatedResponses(station, partition, noise=augment, seed=h.seed),
+            "train": SimulatedResponses(structure, designed, noise=augment, seed=h.seed),
             "val": SimulatedResponses(
-                station, RandomPatterns(space, h.num_test, h.seed + 1), **common
+                structure, RandomPatterns(space, h.num_test, h.seed + 1), **common
             ),
             "uniform": SimulatedResponses(
-                station, RandomPatterns(space, h.num_test, h.seed + 2), **common
+                structure, RandomPatterns(space, h.num_test, h.seed + 2), **common
             ),
             "centre": SimulatedResponses(
-                station, CentrePatterns(partition, h.num_test, h.seed + 3), **common
+                structure, CentrePatterns(partition, h.num_test, h.seed + 3), **common
             ),
             "smooth": SimulatedResponses(
                 fine, SmoothCurves(fine.parameter_space, space, h.num_test, h.seed + 4), **common

@@ -1,13 +1,13 @@
 """LightningModule: fit the Fisher projection, then train the exemplars with the LVQ optimiser.
 
-Two variants are trained side by side on the same batches: ``faithful`` (Fisher projection and
-exemplars fit on clean responses, as the paper did) and ``noise_aware`` (both fit on noisy copies
-of the training responses at the noise levels the classifier will meet).
+Two variants are trained side by side on the same batches (:mod:`torchreal.recipes`):
+``faithful`` (Fisher projection and exemplars fit on clean responses, as the paper did) and
+``noise_aware`` (both fit on noisy copies of the training responses at the noise levels the
+classifier will meet). This module is the Lightning glue around those recipes.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any, cast
 
@@ -15,20 +15,21 @@ import lightning as L
 import torch
 from torch import Tensor
 
-from torchreal.data import GaussianNoise, NoiseTransform, ProportionalNoise, RandomNoise
+from torchreal.data import GaussianNoise, RandomNoise
 from torchreal.features import LogPowerDecay
-from torchreal.nn import (
-    FisherProjection,
-    HammingSimilarity,
-    MaxNet,
-    RealizationClassifier,
-    fit_classifier,
-)
+from torchreal.nn import FisherProjection, HammingSimilarity, MaxNet, RealizationClassifier
 from torchreal.optim import LVQ
+from torchreal.recipes import (
+    DEFAULT_SHRINKAGE,
+    VARIANTS,
+    fit_variants,
+    noisy_copies,
+    training_noise,
+)
 
 __all__ = ["VARIANTS", "RealizationModule"]
 
-VARIANTS = ("noise_aware", "faithful")
+_FEATURE_OPTIONS = ("dt", "window", "left", "right", "num_points", "floor", "num_samples")
 
 
 @dataclass(frozen=True)
@@ -101,7 +102,7 @@ class RealizationModule(L.LightningModule):
             seed,
         )
         self.automatic_optimization = False
-        self.shrinkage = {"noise_aware": 0.1, "faithful": 1e-3, **(shrinkage or {})}
+        self.shrinkage = {**DEFAULT_SHRINKAGE, **(shrinkage or {})}
         self.classifiers = torch.nn.ModuleDict()
         self.reference_rms = 0.0
 
@@ -118,39 +119,33 @@ class RealizationModule(L.LightningModule):
     def training_noise(self) -> RandomNoise:
         """The noise-aware variant's noise: one setting per copy, clean included."""
         h = self.settings
-        snrs = h.train_snrs if h.train_snrs is not None else (math.inf, 30.0, 15.0, 10.0, 7.5)
-        settings: list[NoiseTransform] = [
-            GaussianNoise(std=0.0 if math.isinf(s) else self.reference_rms / s) for s in snrs
-        ]
-        settings += [ProportionalNoise(level, h.train_floor) for level in h.train_levels]
-        return RandomNoise(*settings)
+        return training_noise(self.reference_rms, h.train_snrs, h.train_levels, h.train_floor)
 
-    def _copies(self, responses: Tensor, generator: torch.Generator) -> Tensor:
-        noise = self.training_noise()
-        count = len(noise.transforms) * self.settings.copies
-        return noise(responses.repeat(count, 1), generator)
-
-    def fit_classifiers(self, responses: Tensor, labels: Tensor, num_classes: int) -> None:
+    def fit_classifiers(
+        self,
+        responses: Tensor,
+        labels: Tensor,
+        num_classes: int,
+        features: LogPowerDecay | None = None,
+    ) -> None:
         """Fit both variants' projections and initial exemplars on the training set (N, T)."""
         h = self.settings
         responses = responses.to(torch.float32)
         self.reference_rms = float(responses.pow(2).mean().sqrt())
-        generator = torch.Generator().manual_seed(h.seed)
-        for variant in VARIANTS:
-            if variant == "noise_aware":
-                x = self._copies(responses, generator)
-                y = labels.repeat(x.shape[0] // labels.shape[0])
-            else:
-                x, y = responses, labels
-            self.classifiers[variant] = fit_classifier(
-                x,
-                y,
-                exemplars_per_class=h.exemplars_per_class,
-                num_components=h.num_components,
-                shrinkage=self.shrinkage[variant],
-                num_classes=num_classes,
-                generator=torch.Generator().manual_seed(h.seed + 1),
-            )
+        fitted = fit_variants(
+            responses,
+            labels,
+            num_classes,
+            noise=self.training_noise(),
+            features=features,
+            exemplars_per_class=h.exemplars_per_class,
+            num_components=h.num_components,
+            shrinkage=self.shrinkage,
+            copies=h.copies,
+            seed=h.seed,
+        )
+        for variant, classifier in fitted.items():
+            self.classifiers[variant] = classifier
 
     def setup(self, stage: str) -> None:
         """Fit the projections on the datamodule's training set (skipped when restored)."""
@@ -160,7 +155,9 @@ class RealizationModule(L.LightningModule):
         if data is None:
             raise RuntimeError("RealizationModule needs a ResponseDataModule to fit")
         train = data.datasets["train"]
-        self.fit_classifiers(train.clean, train.labels, data.partition.num_classes)
+        self.fit_classifiers(
+            train.clean, train.labels, data.partition.num_classes, features=data.features
+        )
 
     # -- training --------------------------------------------------------------------------------
 
@@ -192,11 +189,14 @@ class RealizationModule(L.LightningModule):
     def training_step(self, batch: tuple[Tensor, Tensor], batch_idx: int) -> None:
         """One LVQ step per variant on this batch (noisy copies for the noise-aware one)."""
         responses, labels = batch
+        h = self.settings
         generator = self._generator(batch_idx)
         for variant, optimizer in zip(VARIANTS, self._optimizer_list(), strict=True):
             if variant == "noise_aware":
-                x = self._copies(responses.cpu(), generator).to(responses.device)
-                y = labels.repeat(x.shape[0] // labels.shape[0])
+                x, y = noisy_copies(
+                    responses.cpu(), labels.cpu(), self.training_noise(), h.copies, generator
+                )
+                x, y = x.to(responses.device), y.to(labels.device)
             else:
                 x, y = responses, labels
             with torch.no_grad():
@@ -248,17 +248,14 @@ class RealizationModule(L.LightningModule):
         checkpoint["num_classes"] = {
             v: int(self.classifier(v).num_classes) for v in self.classifiers
         }
+        checkpoint["features"] = {
+            v: {k: getattr(self.classifier(v).features, k) for k in _FEATURE_OPTIONS}
+            for v in self.classifiers
+        }
         datamodule = getattr(self.trainer, "datamodule", None) if self._trainer else None
         partition = getattr(datamodule, "partition", None)
         if partition is not None:
-            checkpoint["partition"] = {
-                "tree": partition.tree.to_dict(),
-                "threshold": partition.threshold,
-                "knots": partition.space.knots.tolist(),
-                "lower": partition.space.lower.tolist(),
-                "upper": partition.space.upper.tolist(),
-                "info": partition.info,
-            }
+            checkpoint["partition"] = partition.to_dict()
 
     def on_load_checkpoint(self, checkpoint: dict[str, Any]) -> None:
         """Rebuild empty classifiers of the saved shapes so the state dict can fill them."""
@@ -279,6 +276,7 @@ class RealizationModule(L.LightningModule):
                 labels.clone(),
                 num_classes=checkpoint["num_classes"][variant],
             )
+            features = LogPowerDecay(**checkpoint.get("features", {}).get(variant, {}))
             self.classifiers[variant] = RealizationClassifier(
-                LogPowerDecay(), projection, similarity, MaxNet()
+                features, projection, similarity, MaxNet()
             )

@@ -1,0 +1,125 @@
+"""The job's two variants: fit on clean responses (the paper's way) or on noisy copies of them.
+
+``faithful``: the Fisher projection and the initial exemplars are fit on the clean training
+responses, as the paper did. ``noise_aware``: both are fit on noisy copies of them, white noise
+at the SNRs of Table 1 (the fixed std is the training set's overall rms over the SNR) and,
+optionally, proportional noise as in Table 2, so that the projection ignores the directions the
+noise dominates.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+
+import torch
+from torch import Tensor
+
+from torchreal.data.noise import GaussianNoise, NoiseTransform, ProportionalNoise, RandomNoise
+from torchreal.features import LogPowerDecay
+from torchreal.nn import RealizationClassifier, fit_classifier
+
+__all__ = [
+    "DEFAULT_SHRINKAGE",
+    "DEFAULT_TRAIN_SNRS",
+    "VARIANTS",
+    "fit_variants",
+    "noisy_copies",
+    "training_noise",
+]
+
+VARIANTS = ("noise_aware", "faithful")
+DEFAULT_SHRINKAGE = {"noise_aware": 0.1, "faithful": 1e-3}
+"""Fisher shrinkage per variant: the plain form is singular on 256 smooth features from a few
+hundred clean samples, hence 1e-3 for the faithful one."""
+DEFAULT_TRAIN_SNRS: tuple[float, ...] = (math.inf, 30.0, 15.0, 10.0, 7.5)
+
+
+def training_noise(
+    reference_rms: float,
+    snrs: Sequence[float] | None = None,
+    levels: Sequence[float] = (),
+    floor: float = 1e-4,
+) -> RandomNoise:
+    """The noise-aware variant's noise: one setting per copy, clean (SNR inf) included.
+
+    Args:
+        reference_rms: the training set's overall rms; white noise at SNR s has std rms / s.
+        snrs: white-noise SNRs; default :data:`DEFAULT_TRAIN_SNRS`.
+        levels: proportional noise levels (Table 2), each with ``floor``.
+        floor: their minimum noise level, in the response's unit.
+    """
+    snrs = DEFAULT_TRAIN_SNRS if snrs is None else tuple(snrs)
+    settings: list[NoiseTransform] = [
+        GaussianNoise(std=0.0 if math.isinf(s) else reference_rms / s) for s in snrs
+    ]
+    settings += [ProportionalNoise(level, floor) for level in levels]
+    return RandomNoise(*settings)
+
+
+def noisy_copies(
+    responses: Tensor,
+    labels: Tensor,
+    noise: RandomNoise,
+    copies: int,
+    generator: torch.Generator,
+) -> tuple[Tensor, Tensor]:
+    """``copies`` noisy copies of (N, T) responses per noise setting, and their labels.
+
+    Returns:
+        ``(x, y)``: (N * copies * settings, T) responses and (N * copies * settings,) labels.
+    """
+    count = len(noise.transforms) * int(copies)
+    return noise(responses.repeat(count, 1), generator), labels.repeat(count)
+
+
+def fit_variants(
+    responses: Tensor,
+    labels: Tensor,
+    num_classes: int,
+    *,
+    noise: RandomNoise,
+    features: LogPowerDecay | None = None,
+    exemplars_per_class: int = 4,
+    num_components: int | None = None,
+    shrinkage: Mapping[str, float] | None = None,
+    copies: int = 4,
+    seed: int = 0,
+) -> dict[str, RealizationClassifier]:
+    """Fit both variants' projections and initial exemplars on the training set.
+
+    Args:
+        responses: (N, T) clean training responses.
+        labels: (N,) int64 classes.
+        num_classes: C.
+        noise: the noise-aware variant's noise (:func:`training_noise`).
+        features: the feature extractor (its record length is set to T if unset).
+        exemplars_per_class: exemplars per class.
+        num_components: Fisher components m; default C - 1.
+        shrinkage: Fisher shrinkage per variant; default :data:`DEFAULT_SHRINKAGE`.
+        copies: noisy copies per response and noise setting.
+        seed: seed of the copies (``seed``) and of the exemplars' initial spread (``seed + 1``).
+
+    Returns:
+        ``{"noise_aware": classifier, "faithful": classifier}``, ready for LVQ training.
+    """
+    shrinkage = {**DEFAULT_SHRINKAGE, **(shrinkage or {})}
+    responses = responses.to(torch.float32)
+    generator = torch.Generator().manual_seed(seed)
+    classifiers = {}
+    for variant in VARIANTS:
+        if variant == "noise_aware":
+            x, y = noisy_copies(responses, labels, noise, copies, generator)
+        else:
+            x, y = responses, labels
+        classifiers[variant] = fit_classifier(
+            x,
+            y,
+            exemplars_per_class=exemplars_per_class,
+            num_components=num_components,
+            shrinkage=shrinkage[variant],
+            num_classes=num_classes,
+            features=features,
+            generator=torch.Generator().manual_seed(seed + 1),
+        )
+    return classifiers
