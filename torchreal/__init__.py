@@ -12,7 +12,7 @@ from torchreal.data import (
     SimulatedResponses,
     SmoothCurves,
 )
-from torchreal.features import LogPowerDecay, log_power_decay
+from torchreal.features import LogPowerDecay, log_power_decay, log_power_features
 from torchreal.nn import (
     FisherProjection,
     HammingSimilarity,
@@ -24,13 +24,14 @@ from torchreal.nn import (
     maxnet,
 )
 from torchreal.optim import LVQ
-from torchreal.patterns import Partition, PiecewiseLinearSpace, dichotomy
-from torchreal.sim import SpaceStation, Structure
+from torchreal.patterns import Dichotomy, Partition, PiecewiseLinearSpace, dichotomy
+from torchreal.sim import SpaceStation, Structure, StructureDescription
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 __all__ = [
     "LVQ",
+    "Dichotomy",
     "FisherProjection",
     "GaussianNoise",
     "HammingSimilarity",
@@ -45,11 +46,13 @@ __all__ = [
     "SmoothCurves",
     "SpaceStation",
     "Structure",
+    "StructureDescription",
     "__version__",
     "dichotomy",
     "fisher_directions",
     "hamming_similarity",
     "init_exemplars",
     "log_power_decay",
+    "log_power_features",
     "maxnet",
 ]

@@ -1,8 +1,12 @@
-"""The ``torchreal`` command line: ``torchreal realize RESPONSE --model DIR [--plot PNG] [--json]``.
+"""The ``torchreal`` command line.
+
+- ``torchreal realize RESPONSE --model DIR [--plot PNG] [--json]``: classify a measured record.
+- ``torchreal simulate --model DIR --output CSV [--class C | --pattern V,...] [--snr S]``:
+  simulate the model's own structure, rebuilt from the directory, and write a record.
 
 Errors in the user's input (a missing or malformed file, a record of the wrong length, a
-model directory that does not hold a model) print ``error: ...`` and exit with status 2, as
-argparse does for bad arguments; no traceback.
+model directory that does not hold a model or does not match its manifest) print
+``error: ...`` and exit with status 2, as argparse does for bad arguments; no traceback.
 """
 
 from __future__ import annotations
@@ -41,7 +45,8 @@ def _parser() -> argparse.ArgumentParser:
         "--model",
         required=True,
         metavar="DIR",
-        help="model directory: model.pt, partition.json (+ .npz), calibration.json",
+        help="model directory (the training job's output): model.pt2, partition.json, "
+        "calibration.json, structure.json, manifest.json",
     )
     realize.add_argument(
         "--source-dt",
@@ -52,6 +57,36 @@ def _parser() -> argparse.ArgumentParser:
     )
     realize.add_argument("--plot", metavar="PNG", help="draw the response and the class's band")
     realize.add_argument("--json", action="store_true", help="print the result as JSON")
+    simulate = commands.add_parser(
+        "simulate",
+        help="simulate the model's structure and write a record (test data for realize)",
+        description=(
+            "Rebuild the structure a model was trained on from its directory alone, simulate "
+            "one damping curve (a class's centre, or given values at the knots), add white "
+            "noise, and write the record as a time,value CSV that realize reads."
+        ),
+    )
+    simulate.add_argument("--model", required=True, metavar="DIR", help="model directory")
+    simulate.add_argument("--output", required=True, metavar="CSV", help="the record to write")
+    which = simulate.add_mutually_exclusive_group()
+    which.add_argument(
+        "--class",
+        dest="class_index",
+        type=int,
+        default=0,
+        metavar="C",
+        help="simulate the centre of class C (default 0)",
+    )
+    which.add_argument(
+        "--pattern", metavar="V,...", help="the unknown's values at the knots, comma separated"
+    )
+    simulate.add_argument(
+        "--snr",
+        type=float,
+        default=None,
+        help="add white noise of rms(response) / SNR (default: none)",
+    )
+    simulate.add_argument("--seed", type=int, default=0, help="seed of the noise")
     return parser
 
 
@@ -77,11 +112,12 @@ def _summary(result: dict, response: str) -> str:
 
 
 def _realize(args: argparse.Namespace) -> int:
+    # Imported here, not at the top: ``torchreal --help`` should not wait for torch to load.
     from torchreal.realize import load_model, load_response, plot_realization, realize
 
     model = load_model(args.model)
     calibration = model.calibration
-    response = load_response(
+    response = load_response(  # its length is checked before anything is resampled
         args.response,
         dt=calibration.dt,
         num_samples=calibration.num_samples,
@@ -90,8 +126,16 @@ def _realize(args: argparse.Namespace) -> int:
     realization = realize(response, model)
     result = realization.to_dict()
     if args.plot:
+        labels = model.manifest.get("labels", {})
         path = plot_realization(
-            realization, response, args.plot, partition=model.partition, dt=calibration.dt
+            realization,
+            response,
+            args.plot,
+            partition=model.partition,
+            dt=calibration.dt,
+            x_label=labels.get("x", "rate (rad/s)"),
+            x_scale=float(labels.get("x_scale", 1.0)),
+            y_label=labels.get("y", "damping torque (N m)"),
         )
         result["plot"] = str(path)
     if args.json:
@@ -102,6 +146,44 @@ def _realize(args: argparse.Namespace) -> int:
         print(_summary(result, args.response))
         if args.plot:
             print(f"plot: {result['plot']}")
+    return 0
+
+
+def _simulate(args: argparse.Namespace) -> int:
+    import numpy as np  # imported on use, as in _realize: --help stays quick
+
+    from torchreal._io import atomic_write
+    from torchreal.modeldir import load_model
+
+    model = load_model(args.model)
+    if args.pattern is not None:
+        try:
+            theta = np.array([float(v) for v in args.pattern.split(",")])
+        except ValueError:
+            raise ValueError(
+                f"--pattern must be numbers separated by commas: {args.pattern!r}"
+            ) from None
+    elif not 0 <= args.class_index < model.num_classes:
+        raise ValueError(
+            f"--class must lie in [0, {model.num_classes}), received {args.class_index}"
+        )
+    else:
+        theta = model.partition.regions[args.class_index].centre
+    if args.snr is not None and not args.snr > 0:
+        raise ValueError(f"--snr must be positive, received {args.snr}")
+    structure = model.build_structure()
+    response = structure.simulate(theta)  # validates the pattern, naming what is wrong
+    if args.snr is not None:
+        std = np.sqrt(np.mean(response**2)) / args.snr
+        response = response + std * np.random.default_rng(args.seed).standard_normal(response.size)
+    table = np.column_stack([structure.time, response])
+    lines = ["time,response"] + [f"{t:.6f},{v:.9e}" for t, v in table]
+    atomic_write(args.output, lambda file: file.write(("\n".join(lines) + "\n").encode()))
+    label = int(model.partition.classify(theta)[0])
+    print(
+        f"wrote {args.output}: {response.size} samples every {structure.dt:g} s; pattern "
+        f"{np.array2string(theta, precision=4)} (class {label})"
+    )
     return 0
 
 
@@ -116,9 +198,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     args = _parser().parse_args(argv)
     try:
-        return _realize(args)
-    except (OSError, ValueError) as error:
+        return _simulate(args) if args.command == "simulate" else _realize(args)
+    except (OSError, ValueError, TypeError, MemoryError) as error:
         print(f"error: {error}", file=sys.stderr)
+        return 2
+    except Exception as error:  # noqa: BLE001 - the promise: an error line, never a traceback
+        print(f"error: {type(error).__name__}: {error}", file=sys.stderr)
         return 2
 
 

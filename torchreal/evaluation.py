@@ -7,7 +7,7 @@ Also an estimate of the best any classifier could do on the raw responses under 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 from torch import Tensor
 
 from torchreal.data.noise import GaussianNoise, NoiseTransform, ProportionalNoise
+from torchreal.patterns.design import Dichotomy
 from torchreal.patterns.partition import Partition
 
 __all__ = [
@@ -24,10 +25,14 @@ __all__ = [
     "PAPER_TABLE2",
     "PROPORTIONAL_FLOORS",
     "PROPORTIONAL_LEVELS",
+    "TEST_SETS",
     "accuracy",
+    "evaluate",
     "format_tables",
     "linearized_bayes_accuracy",
     "noise_tables",
+    "paper_tables",
+    "print_tables",
 ]
 
 Classify = Callable[[Tensor], Tensor]
@@ -42,6 +47,8 @@ PAPER_TABLE2 = {
     1e-4: {0.05: 90.62, 0.10: 90.62, 0.15: 87.50, 0.20: 79.69},
 }
 """Table 2: percent correct against the noise level, for each minimum noise level (floor)."""
+TEST_SETS = ("uniform", "centre", "smooth", "training")
+"""The training job's test sets, in the order its tables show them."""
 
 
 def accuracy(
@@ -122,7 +129,7 @@ def noise_tables(
 
 def linearized_bayes_accuracy(
     simulate: Callable[[NDArray[np.float64]], NDArray[np.float64]],
-    partition: Partition,
+    partition: Partition | Dichotomy,
     patterns: NDArray[np.float64],
     stds: Sequence[float],
     *,
@@ -209,3 +216,69 @@ def format_tables(results: dict[str, Any], title: str) -> str:
             f"{100 * row['accuracy']:8.2f} {'' if paper is None else f'{paper:8.2f}'}"
         )
     return "\n".join(lines)
+
+
+def evaluate(
+    classifiers: Mapping[str, Classify],
+    test_sets: Mapping[str, tuple[Tensor, Tensor]],
+    *,
+    reference_rms: float,
+    repeats: int = 10,
+    seed: int = 1,
+) -> dict[str, dict[str, dict[str, list[dict[str, Any]]]]]:
+    """Tables 1 and 2 (:func:`noise_tables`) of every classifier on every test set.
+
+    Args:
+        classifiers: ``{variant: classify}``, each mapping responses (N, T) to classes (N,).
+        test_sets: ``{name: (clean responses (N, T), labels (N,))}``.
+        reference_rms: the training set's overall rms (Table 1's SNR scale).
+        repeats: noise draws per case.
+        seed: seed of the noise draws (the same draws for every classifier).
+
+    Returns:
+        ``{variant: {test set: {"fixed_noise": [...], "proportional_noise": [...]}}}``.
+    """
+    with torch.no_grad():
+        return {
+            variant: {
+                name: noise_tables(
+                    classify, x, y, reference_rms=reference_rms, repeats=repeats, seed=seed
+                )
+                for name, (x, y) in test_sets.items()
+            }
+            for variant, classify in classifiers.items()
+        }
+
+
+def paper_tables() -> dict[str, list[dict[str, Any]]]:
+    """The paper's Tables 1 and 2 as the rows ``results.json`` keeps, accuracies as fractions."""
+    return {
+        "table1": [
+            {"snr": "inf" if math.isinf(k) else k, "accuracy": v / 100}
+            for k, v in PAPER_TABLE1.items()
+        ],
+        "table2": [
+            {"level": level, "floor": floor, "accuracy": value / 100}
+            for floor, row in PAPER_TABLE2.items()
+            for level, value in row.items()
+        ],
+    }
+
+
+def print_tables(results: dict[str, Any]) -> str:
+    """The tables of every test set and variant, with the paper's numbers and the Bayes limit."""
+    blocks = [
+        f"{results['num_classes']} classes, {results['num_test']} cases per test set, "
+        f"noise drawn {results['repeats']} times"
+    ]
+    variants = [results["variant"]] + [
+        v for v in ("noise_aware", "faithful") if v != results["variant"] and v in results
+    ]
+    for variant in variants:
+        for name in TEST_SETS:
+            if name in results[variant]:
+                blocks.append(format_tables(results[variant][name], f"{variant}, {name} test set"))
+    for name, rows in results["bayes_limit"].items():
+        line = ", ".join(f"SNR {r['snr']}: {100 * r['accuracy']:.1f}" for r in rows)
+        blocks.append(f"Bayes limit (linearised response), {name}: {line}")
+    return "\n\n".join(blocks)

@@ -1,14 +1,10 @@
 r"""Realize a measured response: which class of damping curves explains it, and how well.
 
-A trained model directory (written by the training job) holds
-
-- ``model.pt``: the TorchScript :class:`~torchreal.nn.RealizationClassifier`, loaded with
-  ``torch.jit.load`` (never unpickled);
-- ``partition.json`` (and ``partition.npz``): the pattern classes, loaded with
-  :meth:`~torchreal.patterns.Partition.load`;
-- ``calibration.json``: ``{"dt": 0.01, "num_samples": 5000, "reject_distance": r,
-  "num_classes": C}`` and optionally ``"temperature"``: the record the classifier expects, the
-  reject threshold and the scale of the probabilities.
+A trained model directory (written by the training job, read and verified by
+:mod:`torchreal.modeldir`) holds the classifier as ``torch.export`` programs (``model.pt2``,
+``model_scores.pt2``; never unpickled), the pattern classes (``partition.json``), the
+calibration (``calibration.json``: the record the classifier expects, the reject threshold, the
+scale of the probabilities and of the records) and the structure's description.
 
 :func:`realize` classifies one response and reports its class's band of damping curves, the
 class scores, a confidence and a reject flag:
@@ -34,7 +30,6 @@ that fits no class at all can still get a confident answer; the reject flag answ
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from dataclasses import dataclass
@@ -46,7 +41,8 @@ import torch
 from numpy.typing import ArrayLike, NDArray
 
 from torchreal._plotting import pyplot, save_figure
-from torchreal.patterns import Partition
+from torchreal.modeldir import Calibration, TrainedModel, load_model
+from torchreal.patterns import Partition, PiecewiseLinearSpace
 from torchreal.records import load_response
 
 __all__ = [
@@ -59,137 +55,12 @@ __all__ = [
     "realize",
 ]
 
-
-@dataclass(frozen=True)
-class Calibration:
-    r"""What the classifier expects of a record, and when to reject (``calibration.json``).
-
-    Attributes:
-        dt: sampling interval of the responses, s.
-        num_samples: samples per response.
-        reject_distance: Euclidean distance from the projected features Y to the nearest
-            exemplar, in projected feature units, above which a response fits no class well.
-        num_classes: C.
-        temperature: :math:`\sigma^2 > 0`, the within-class variance per projected dimension
-            (squared projected-feature units); probabilities are ``softmax(scores /
-            temperature)``. Optional in the file, default 1.
-    """
-
-    dt: float
-    num_samples: int
-    reject_distance: float
-    num_classes: int
-    temperature: float = 1.0
-
-    def __post_init__(self) -> None:
-        if not (math.isfinite(self.dt) and self.dt > 0):
-            raise ValueError(f"dt must be a positive number of seconds, received {self.dt!r}")
-        if self.num_samples < 1:
-            raise ValueError(f"num_samples must be >= 1, received {self.num_samples!r}")
-        if not self.reject_distance >= 0:  # +inf allowed: never reject
-            raise ValueError(f"reject_distance must be >= 0, received {self.reject_distance!r}")
-        if self.num_classes < 1:
-            raise ValueError(f"num_classes must be >= 1, received {self.num_classes!r}")
-        if not (math.isfinite(self.temperature) and self.temperature > 0):
-            raise ValueError(f"temperature must be positive, received {self.temperature!r}")
-
-    @classmethod
-    def load(cls, path: str | os.PathLike[str]) -> Calibration:
-        """Read and check a ``calibration.json``."""
-        try:
-            data = json.loads(Path(path).read_text())
-            return cls(
-                dt=float(data["dt"]),
-                num_samples=int(data["num_samples"]),
-                reject_distance=float(data["reject_distance"]),
-                num_classes=int(data["num_classes"]),
-                temperature=float(data.get("temperature", 1.0)),
-            )
-        except (KeyError, TypeError, ValueError, AttributeError) as error:
-            raise ValueError(
-                f"{path}: malformed calibration (need dt, num_samples, reject_distance and "
-                f"num_classes): {error!r}"
-            ) from None
-
-    def to_dict(self) -> dict[str, Any]:
-        """The JSON-ready fields."""
-        return {
-            "dt": self.dt,
-            "num_samples": self.num_samples,
-            "reject_distance": self.reject_distance,
-            "num_classes": self.num_classes,
-            "temperature": self.temperature,
-        }
-
-
-@dataclass(frozen=True)
-class TrainedModel:
-    """A loaded model directory: the scripted classifier, the classes, the calibration.
-
-    Attributes:
-        classifier: the TorchScript ``RealizationClassifier``.
-        partition: the pattern classes.
-        calibration: the record format and the reject threshold.
-        directory: where it was loaded from.
-    """
-
-    classifier: torch.jit.ScriptModule
-    partition: Partition
-    calibration: Calibration
-    directory: Path
-
-    @property
-    def exemplars(self) -> torch.Tensor:
-        """``(n, m)`` the classifier's exemplars Q, detached."""
-        return self.classifier.similarity.exemplars.detach()
-
-    @property
-    def dtype(self) -> torch.dtype:
-        """The dtype the classifier computes in (its exemplars')."""
-        return self.exemplars.dtype
-
-
-def load_model(model_dir: str | os.PathLike[str]) -> TrainedModel:
-    """Load a model directory and check that its three parts agree.
-
-    Args:
-        model_dir: a directory holding ``model.pt``, ``partition.json`` (+ ``.npz``) and
-            ``calibration.json``.
-
-    Returns:
-        TrainedModel: the loaded parts.
-
-    Raises:
-        FileNotFoundError: if the directory, ``model.pt``, ``partition.json`` or
-            ``calibration.json`` is missing.
-        ValueError: on a malformed file (a missing ``partition.npz`` included), or class counts
-            that disagree between the files.
-    """
-    directory = Path(model_dir)
-    if not directory.is_dir():
-        raise FileNotFoundError(f"no model directory at {str(directory)!r}")
-    for name in ("model.pt", "partition.json", "calibration.json"):
-        if not (directory / name).is_file():
-            raise FileNotFoundError(
-                f"model directory {str(directory)!r} has no {name} (the training job writes "
-                f"model.pt, partition.json with its .npz, and calibration.json)"
-            )
-    calibration = Calibration.load(directory / "calibration.json")
-    try:
-        classifier = torch.jit.load(str(directory / "model.pt"), map_location="cpu")
-    except RuntimeError as error:
-        first = str(error).strip().splitlines()[0] if str(error).strip() else repr(error)
-        raise ValueError(f"{directory / 'model.pt'}: not a TorchScript model ({first})") from None
-    classifier.eval()
-    partition = Partition.load(directory / "partition.json")
-    counts = {
-        "calibration.json": calibration.num_classes,
-        "partition.json": partition.num_classes,
-        "model.pt": int(classifier.num_classes),
-    }
-    if len(set(counts.values())) != 1:
-        raise ValueError(f"{directory}: the files disagree on the number of classes: {counts}")
-    return TrainedModel(classifier, partition, calibration, directory)
+# A record whose rms lies more than this factor outside the range of the calibration responses'
+# rms is refused rather than classified: it is in another unit (rad/s^2 against mrad/s^2 is a
+# factor 1000) or from another sensor. Smaller slips are left to the reject flag.
+_SCALE_FACTOR = 1000.0
+# The largest magnitude whose square, summed over a window, stays finite in float32.
+_LARGEST = 1e18
 
 
 @dataclass(frozen=True)
@@ -247,8 +118,12 @@ class Realization:
 def _as_response(
     response: ArrayLike | torch.Tensor | str | os.PathLike[str], calibration: Calibration
 ) -> NDArray[np.float64]:
+    """The record as the classifier's input, checked: length, finiteness, magnitude, scale."""
     if isinstance(response, str | os.PathLike):
-        return load_response(response, dt=calibration.dt, num_samples=calibration.num_samples)
+        return _check_scale(
+            load_response(response, dt=calibration.dt, num_samples=calibration.num_samples),
+            calibration,
+        )
     if isinstance(response, torch.Tensor):
         response = response.detach().cpu().numpy()
     array = np.asarray(response, dtype=np.float64)
@@ -261,6 +136,24 @@ def _as_response(
         raise ValueError(
             f"response must be finite, received NaN or inf at samples "
             f"{np.flatnonzero(~np.isfinite(array))[:5].tolist()}"
+        )
+    return _check_scale(array, calibration)
+
+
+def _check_scale(array: NDArray[np.float64], calibration: Calibration) -> NDArray[np.float64]:
+    peak = float(np.abs(array).max())
+    if peak > _LARGEST:
+        raise ValueError(
+            f"response holds a value of magnitude {peak:.3g}, beyond {_LARGEST:g}: its power "
+            "would overflow; is the record in the right unit?"
+        )
+    rms = float(np.sqrt(np.mean(array**2)))
+    low, high = calibration.rms_min / _SCALE_FACTOR, calibration.rms_max * _SCALE_FACTOR
+    if not low <= rms <= high:
+        raise ValueError(
+            f"response has rms {rms:.3g}, while the model was calibrated on responses of rms "
+            f"{calibration.rms_min:.3g} to {calibration.rms_max:.3g}: more than a factor "
+            f"{_SCALE_FACTOR:g} away, so it is not classified (another unit or sensor?)"
         )
     return array
 
@@ -288,12 +181,15 @@ def realize(
     model = model_dir if isinstance(model_dir, TrainedModel) else load_model(model_dir)
     x = torch.from_numpy(_as_response(response, model.calibration)).to(model.dtype)[None]
     with torch.no_grad():
-        winner = int(model.classifier(x)[0])
-        scores = model.classifier.scores(x)[0].double()
-        embedded = model.classifier.embed(x).double()
-    # A non-strict maxnet answers -1 when it does not converge; it computes argmax, so use it.
+        try:
+            winner = int(model.program(x)[0])
+            scores, embedded = (y[0].double() for y in model.scores_program(x))
+        except (RuntimeError, AssertionError) as error:  # the program's own input checks
+            first = str(error).strip().splitlines()[0] if str(error).strip() else repr(error)
+            raise ValueError(f"the model refused the response: {first}") from None
+    # The maxnet computes argmax exactly; a non-strict one answers -1 when it does not converge.
     class_index = winner if winner >= 0 else int(scores.argmax())
-    distance = float(torch.cdist(embedded, model.exemplars.double()).min())
+    distance = float(torch.cdist(embedded[None], model.exemplars.double()).min())
     region = model.partition.regions[class_index]
     probabilities = torch.softmax(scores / model.calibration.temperature, dim=0)
     return Realization(
@@ -319,6 +215,7 @@ def plot_realization(
     dt: float = 0.01,
     x_label: str = "gimbal rate (mrad/s)",
     x_scale: float = 1e3,
+    y_label: str = "damping torque (N m)",
     response_label: str = "response",
 ) -> Path:
     """Draw the response over time and its class's band of damping curves; save a PNG.
@@ -336,15 +233,13 @@ def plot_realization(
         dt: the response's sampling interval, s.
         x_label: the rate axis' label.
         x_scale: factor from rad/s to the rate axis' unit.
+        y_label: the unknown's axis label (with its unit).
         response_label: the response axis' label (with its unit).
 
     Returns:
         Path: ``path``.
     """
     plt = pyplot()
-
-    from torchreal.patterns import PiecewiseLinearSpace
-
     y = np.asarray(response, dtype=np.float64).ravel()
     if partition is not None:
         space = partition.space
@@ -366,7 +261,7 @@ def plot_realization(
     verdict = "REJECTED: fits no class well" if realization.reject else "accepted"
     right.set(
         xlabel=x_label,
-        ylabel="damping torque (N m)",
+        ylabel=y_label,
         title=(
             f"class {realization.class_index} of {realization.num_classes}, "
             f"confidence {realization.confidence:.2f} ({verdict})"

@@ -1,0 +1,46 @@
+"""A real model directory, written the way the training job writes one, from a small dichotomy."""
+
+from pathlib import Path
+
+import torch
+
+from torchreal.features import log_power_features
+from torchreal.modeldir import Calibration, save_model
+from torchreal.nn import fit_classifier
+from torchreal.patterns import Dichotomy, dichotomy
+from torchreal.recipes import calibrate
+from torchreal.sim import Structure, StructureDescription
+
+
+def write_model_dir(
+    directory: Path, description: StructureDescription, *, regions: int = 4, samples: int = 16
+) -> tuple[Dichotomy, torch.nn.Module, Structure]:
+    """Design ``regions`` classes, fit a one-exemplar classifier, save the model directory."""
+    structure = description.build(nthread=2)
+    designed = dichotomy(
+        structure.parameter_space,
+        structure.simulate,
+        features=log_power_features,
+        samples_per_region=samples,
+        max_regions=regions,
+        seed=0,
+    )
+    x = torch.from_numpy(designed.responses).float()
+    labels = torch.from_numpy(designed.labels)
+    classifier = fit_classifier(x, labels, exemplars_per_class=1, shrinkage=1e-2, noise=0.0)
+    calibration = Calibration(
+        dt=structure.dt,
+        num_samples=structure.num_samples,
+        num_classes=designed.num_classes,
+        **calibrate(classifier, x, labels),  # as the training job calibrates
+    )
+    save_model(
+        directory,
+        classifier,
+        partition=designed.partition,
+        calibration=calibration,
+        structure=description,
+        fingerprint=structure.fingerprint,
+        probe=x,
+    )
+    return designed, classifier, structure

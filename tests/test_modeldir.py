@@ -1,0 +1,275 @@
+"""The model directory: written whole, verified whole on load, portable, never unpickled."""
+
+import hashlib
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from tests._models import write_model_dir
+from tests._torch_threads import _one_thread  # noqa: F401
+from torchreal.cli import main as cli
+from torchreal.modeldir import REQUIRED, Calibration, ModelDirectoryError, load_model, save_model
+from torchreal.realize import realize
+from torchreal.sim import StructureDescription
+
+pytestmark = pytest.mark.filterwarnings("ignore:`torch.jit.:DeprecationWarning")
+
+NUM_SAMPLES = 800
+
+
+@pytest.fixture(scope="module")
+def written(tmp_path_factory):
+    torch.set_num_threads(1)
+    directory = tmp_path_factory.mktemp("model")
+    description = StructureDescription.station(duration=NUM_SAMPLES * 0.01)
+    designed, classifier, structure = write_model_dir(directory, description)
+    return {
+        "dir": directory,
+        "designed": designed,
+        "classifier": classifier,
+        "structure": structure,
+    }
+
+
+@pytest.fixture
+def copy(written, tmp_path):
+    """A fresh copy of the model directory to damage."""
+    return Path(shutil.copytree(written["dir"], tmp_path / "copy"))
+
+
+def reseal(directory: Path, name: str) -> None:
+    """Update the manifest's entry for ``name`` after a deliberate edit of that file."""
+    manifest = json.loads((directory / "manifest.json").read_text())
+    data = (directory / name).read_bytes()
+    manifest["files"][name] = {"sha256": hashlib.sha256(data).hexdigest(), "bytes": len(data)}
+    (directory / "manifest.json").write_text(json.dumps(manifest))
+
+
+def edit_json(directory: Path, name: str, change) -> None:
+    path = directory / name
+    data = json.loads(path.read_text())
+    change(data)
+    path.write_text(json.dumps(data))
+    reseal(directory, name)
+
+
+def test_the_directory_holds_the_classes_not_the_training_data(written):
+    directory = written["dir"]
+    names = sorted(p.name for p in directory.iterdir())
+    assert names == sorted([*REQUIRED, "manifest.json"])
+    assert (directory / "partition.json").stat().st_size < 8_000
+    total = sum(p.stat().st_size for p in directory.iterdir())
+    assert total < 1_000_000  # the dichotomy's 64 x 800 responses alone would be 410 kB
+    manifest = json.loads((directory / "manifest.json").read_text())
+    assert manifest["num_samples"] == NUM_SAMPLES and manifest["num_classes"] == 4
+    assert manifest["structure_fingerprint"] == written["structure"].fingerprint
+
+
+def test_load_answers_as_the_classifier(written):
+    model = load_model(written["dir"])
+    x = torch.from_numpy(written["designed"].responses).float()
+    classifier = written["classifier"]
+    with torch.no_grad():
+        assert torch.equal(model.program(x), classifier(x))
+        scores, embedded = model.scores_program(x)
+        torch.testing.assert_close(scores, classifier.scores(x))
+        torch.testing.assert_close(embedded, classifier.embed(x))
+        scripted = torch.jit.load(str(written["dir"] / "model.pt"))
+        assert torch.equal(scripted(x), classifier(x))
+    assert model.partition.to_dict() == written["designed"].partition.to_dict()
+
+
+def test_a_copied_directory_works_elsewhere_with_no_cache(written, tmp_path):
+    moved = Path(shutil.copytree(written["dir"], tmp_path / "elsewhere" / "model"))
+    shutil.rmtree(written["dir"].parent / "cache", ignore_errors=True)
+    theta = written["designed"].regions[2].centre
+    structure = load_model(moved).build_structure(nthread=1)
+    response = structure.simulate(theta)
+    np.testing.assert_array_equal(response, written["structure"].simulate(theta))
+    record = tmp_path / "record.csv"
+    np.savetxt(record, np.c_[0.01 * np.arange(NUM_SAMPLES), response], delimiter=",")
+    workdir = tmp_path / "somewhere_else"
+    workdir.mkdir()
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    env["PYTHONPATH"] = str(Path(__file__).resolve().parents[1])
+    done = subprocess.run(
+        [sys.executable, "-m", "torchreal.cli", "realize", str(record), "--model", str(moved)]
+        + ["--json"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=workdir,
+        env=env,
+    )
+    assert done.returncode == 0, done.stderr
+    assert json.loads(done.stdout)["class_index"] == 2
+    assert not any(workdir.iterdir())  # it wrote nothing where it ran
+
+
+@pytest.mark.parametrize("name", REQUIRED)
+def test_every_file_is_checked(copy, name):
+    path = copy / name
+    data = bytearray(path.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    path.write_bytes(bytes(data))
+    with pytest.raises(ModelDirectoryError, match=f"{name}: its SHA-256 does not match"):
+        load_model(copy)
+    path.write_bytes(bytes(data[: len(data) // 2]))
+    with pytest.raises(ModelDirectoryError, match=f"{name}: .* bytes, the manifest says"):
+        load_model(copy)
+    path.unlink()
+    with pytest.raises(ModelDirectoryError, match=f"{name}: missing"):
+        load_model(copy)
+
+
+def test_the_manifest_is_checked(copy, tmp_path):
+    manifest = json.loads((copy / "manifest.json").read_text())
+    for change, message in [
+        (lambda m: m.__setitem__("format", "torchreal.model/0"), "field format"),
+        (lambda m: m.__setitem__("num_samples", "800"), "field num_samples must be int"),
+        (lambda m: m["files"].pop("partition.json"), "does not list partition.json"),
+        (lambda m: m.__setitem__("num_samples", 700), "field num_samples is 800, the manifest"),
+        (lambda m: m.__setitem__("dt", 0.02), "field dt is 0.01, the manifest says 0.02"),
+    ]:
+        edited = json.loads(json.dumps(manifest))
+        change(edited)
+        (copy / "manifest.json").write_text(json.dumps(edited))
+        with pytest.raises(ModelDirectoryError, match=message):
+            load_model(copy)
+    (copy / "manifest.json").unlink()
+    with pytest.raises(FileNotFoundError, match="has no manifest.json"):
+        load_model(copy)
+    with pytest.raises(FileNotFoundError, match="no model directory"):
+        load_model(tmp_path / "absent")
+
+
+@pytest.mark.parametrize(
+    ("name", "change", "message"),
+    [
+        ("calibration.json", lambda c: c.__setitem__("num_samples", 700), "num_samples is 700"),
+        ("calibration.json", lambda c: c.__setitem__("dt", 0.02), "calibration.json: field dt"),
+        ("calibration.json", lambda c: c.pop("reject_distance"), "missing field reject_dist"),
+        ("calibration.json", lambda c: c.__setitem__("temperature", -1), "field temperature"),
+        ("structure.json", lambda s: s["options"].__setitem__("duration", 5.0), "duration"),
+        ("structure.json", lambda s: s.__setitem__("mjcf", "<mujoco/>"), "MJCF text does not"),
+        ("structure.json", lambda s: s["options"].__setitem__("bogus", 1), "unknown key 'bog"),
+        ("partition.json", lambda p: p.__setitem__("sha256", "0"), "partition.json: the par"),
+    ],
+)
+def test_resealed_files_must_still_agree(copy, name, change, message):
+    edit_json(copy, name, change)
+    with pytest.raises(ModelDirectoryError, match=message):
+        load_model(copy)
+
+
+def _rewrite_archive(path: Path, edit) -> None:
+    with zipfile.ZipFile(path) as archive:
+        entries = {name: archive.read(name) for name in archive.namelist()}
+    edit(entries)
+    with zipfile.ZipFile(path, "w") as archive:
+        for name, data in entries.items():
+            archive.writestr(name, data)
+
+
+def _pickled_weight(entries):
+    name = next(n for n in entries if n.endswith("model_weights_config.json"))
+    config = json.loads(entries[name])
+    first = next(iter(config["config"].values()))
+    first["use_pickle"] = True
+    entries[name] = json.dumps(config).encode()
+
+
+def _extra_entry(entries):
+    root = next(iter(entries)).split("/")[0]
+    entries[f"{root}/data/constants/custom_obj_0"] = b"\x80\x04N."
+
+
+@pytest.mark.parametrize(
+    ("edit", "message"),
+    [(_pickled_weight, "stored pickled; not loaded"), (_extra_entry, "unexpected archive entry")],
+)
+def test_a_program_that_would_be_unpickled_is_not_loaded(copy, monkeypatch, edit, message):
+    _rewrite_archive(copy / "model.pt2", edit)
+    reseal(copy, "model.pt2")
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("torch.export.load was called on an archive that pickles")
+
+    monkeypatch.setattr(torch.export, "load", refuse)
+    with pytest.raises(ModelDirectoryError, match=message):
+        load_model(copy)
+
+
+def test_wrong_length_is_refused_in_every_form(written):
+    short = torch.zeros(2, NUM_SAMPLES - 100)
+    model = load_model(written["dir"])
+    scripted = torch.jit.load(str(written["dir"] / "model.pt"))
+    for method in (
+        written["classifier"],
+        written["classifier"].scores,
+        written["classifier"].embed,
+    ):
+        with pytest.raises(ValueError, match="must have 800 samples every 0.01 s"):
+            method(short)
+    for method in (scripted, scripted.scores, scripted.embed):
+        with pytest.raises(torch.jit.Error, match="must have 800 samples every 0.01 s"):
+            method(short)
+    for program in (model.program, model.scores_program):
+        with pytest.raises(RuntimeError, match=r"shape\[1\] to be equal to 800, but got 700"):
+            program(short)
+    with pytest.raises(ValueError, match=r"shape \(800,\)"):
+        realize(np.zeros(NUM_SAMPLES - 100), model)
+
+
+def test_wrong_dtype_is_refused_with_a_sentence(written):
+    x = torch.zeros(2, NUM_SAMPLES, dtype=torch.float64)
+    model = load_model(written["dir"])
+    with pytest.raises(TypeError, match="must have dtype torch.float32.*received torch.float64"):
+        written["classifier"](x)
+    with pytest.raises(torch.jit.Error, match="must have dtype torch.float32"):
+        torch.jit.load(str(written["dir"] / "model.pt"))(x)
+    with pytest.raises(RuntimeError, match="Tensor dtype mismatch"):
+        model.program(x)
+
+
+@pytest.mark.parametrize(
+    ("scale", "message"), [(1e200, "1e\\+18"), (1e6, "rms .* calibrated"), (0.0, "rms 0")]
+)
+def test_absurd_records_are_refused_through_the_cli(written, tmp_path, capsys, scale, message):
+    response = scale * written["designed"].responses[0]
+    np.save(tmp_path / "record.npy", response)
+    assert cli(["realize", str(tmp_path / "record.npy"), "--model", str(written["dir"])]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and "Traceback" not in err
+    assert re.search(message, err), err
+
+
+def test_a_damaged_directory_through_the_cli(copy, tmp_path, capsys):
+    np.save(tmp_path / "record.npy", np.ones(NUM_SAMPLES) * 1e-3)
+    (copy / "partition.json").write_text("{}")
+    assert cli(["realize", str(tmp_path / "record.npy"), "--model", str(copy)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: partition.json:") and "Traceback" not in err
+
+
+def test_save_refuses_parts_that_disagree(written, tmp_path):
+    designed, classifier = written["designed"], written["classifier"]
+    calibration = Calibration(dt=0.01, num_samples=700, reject_distance=1.0, num_classes=4)
+    with pytest.raises(ValueError, match="calibration.num_samples is 700"):
+        save_model(
+            tmp_path / "bad",
+            classifier,
+            partition=designed.partition,
+            calibration=calibration,
+            structure=StructureDescription.station(duration=8.0),
+            fingerprint=written["structure"].fingerprint,
+        )
