@@ -1,0 +1,50 @@
+"""The README's result tables are the committed results, rendered; its commands are real."""
+
+import json
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from torchreal.summary import markdown_tables, replace_block
+
+ROOT = Path(__file__).resolve().parents[1]
+README = (ROOT / "README.md").read_text()
+
+
+def test_readme_tables_agree_with_the_committed_results():
+    done = subprocess.run(
+        [sys.executable, str(ROOT / "scripts" / "readme_tables.py"), "--check"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 0, done.stdout + done.stderr
+
+
+def test_a_changed_number_is_caught():
+    results = json.loads((ROOT / "results" / "paper.json").read_text())
+    results["noise_aware"]["uniform"]["fixed_noise"][2]["accuracy"] += 0.01
+    assert replace_block(README, "paper", markdown_tables(results)) != README
+    with pytest.raises(ValueError, match="no block"):
+        replace_block(README, "absent", "")
+
+
+def test_the_rendered_rows_are_the_results():
+    results = json.loads((ROOT / "results" / "paper.json").read_text())
+    table = markdown_tables(results)
+    row = next(line for line in table.splitlines() if line.startswith("| uniform, noise_aware"))
+    expected = [
+        f"{100 * r['accuracy']:.1f}" for r in results["noise_aware"]["uniform"]["fixed_noise"]
+    ]
+    assert re.findall(r"\d+\.\d", row) == expected
+
+
+def test_the_quick_start_has_the_two_commands_ci_runs():
+    block = README.split("## Quick start", 1)[1].split("```")[1]
+    lines = [line for line in block.splitlines()[1:] if line.strip()]
+    assert lines[0].startswith("pip install torch==2.13.0") and "scripts/train.py" in lines[0]
+    assert lines[1].startswith("pip install torch==2.13.0") and "pytest" in lines[1]
+    assert "lint-imports" in (ROOT / ".ci" / "run").read_text()
