@@ -41,6 +41,14 @@ def test_from_mjcf_file(tmp_path):
         ({"keyframe": "nope"}, "no keyframe named"),
         ({"prelude": np.zeros((3, 5))}, r"prelude must be \(n_prelude, 0\)"),
         ({"upper": [1.0, 2.0]}, r"upper must give one value per knot"),
+        ({"dt": 0.0}, "dt must be positive, received 0.0"),
+        ({"dt": float("inf")}, "dt must be a finite number"),
+        ({"duration": float("nan")}, "duration must be a finite number"),
+        ({"duration": 0.001}, "duration must be at least dt"),
+        ({"max_step_ratio": float("nan")}, r"max_step_ratio must be a finite number or \+inf"),
+        ({"max_step_ratio": 0.0}, "max_step_ratio must be positive"),
+        ({"nthread": 0}, "nthread must be a positive integer or None"),
+        ({"substeps": True}, "substeps must be a positive integer"),
     ],
 )
 def test_bad_construction_names_the_argument(kwargs, match):
@@ -54,6 +62,24 @@ def test_bad_construction_names_the_argument(kwargs, match):
     options.update(kwargs)
     with pytest.raises(ValueError, match=match):
         Structure(CANTILEVER, **options)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "error", "match"),
+    [
+        ({"dt": 0}, ValueError, "dt must be positive"),  # not a ZeroDivisionError in the slew
+        ({"dt": "0.01"}, TypeError, "dt must be a number, received '0.01'"),
+        ({"slew_duration": float("inf")}, ValueError, "slew_duration must be a finite number"),
+        ({"slew_duration": 0.001}, ValueError, "slew_duration must be at least dt"),
+        ({"slew_angle": 0.0}, ValueError, "slew_angle must not be zero"),
+        ({"damping_bounds": (1.0, float("nan"))}, ValueError, r"damping_bounds\[1\] must be"),
+        ({"damping_bounds": (5.0, 1.0)}, ValueError, "0 <= low <= high"),
+        ({"max_step_ratio": float("nan")}, ValueError, "max_step_ratio must be a finite"),
+    ],
+)
+def test_bad_station_options_name_the_option(kwargs, error, match):
+    with pytest.raises(error, match=match):
+        SpaceStation(duration=1.0, nthread=1, **kwargs)
 
 
 def test_a_ball_joint_cannot_carry_the_unknown():
