@@ -51,6 +51,7 @@ _EXPERIMENT = {
 }
 _STATION = {
     "knots": "numbers",
+    "sensors": "names",
     "slew_angle": "number",
     "slew_duration": "number",
     "damping_bounds": "pair",
@@ -269,6 +270,9 @@ class StructureDescription:
             if self.kind == "station":
                 if "damping_bounds" in options:
                     options["damping_bounds"] = tuple(options["damping_bounds"])
+                if isinstance(options.get("sensors"), list | str):
+                    sensors = options["sensors"]
+                    options["sensors"] = (sensors,) if isinstance(sensors, str) else tuple(sensors)
                 return SpaceStation(mjcf=self.mjcf, nthread=nthread, **options)
             options["lower"], options["upper"] = self._bound("lower"), self._bound("upper")
             joints, sensors = options.pop("joints"), options.pop("sensors")

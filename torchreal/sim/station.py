@@ -26,6 +26,8 @@ ACCELEROMETERS = (
     "port_upper_angacc",
     "port_lower_angacc",
 )
+RATE_SENSORS = ("alpha_starboard_rate",)
+"""The starboard gimbal's rate, the unknown's abscissa (the port gimbal's is the same)."""
 
 
 class SpaceStation(Structure):
@@ -59,6 +61,9 @@ class SpaceStation(Structure):
         damping_bounds: (low, high) viscous coefficients in N m s/rad bounding the unknown.
         mjcf: the station's MJCF as text or a path; default the package's
             (:data:`MJCF_PATH`). A model directory rebuilds the station from the text it kept.
+        sensors: the sensors whose mean is the response; default the four panel
+            accelerometers. ``RATE_SENSORS`` records the two gimbal rates instead (rad/s),
+            the abscissa of the unknown.
         **options: keywords of :class:`Structure` (``integrator``, ``substeps``, ``nthread``,
             ``structural_damping``, ``duration``, ...).
 
@@ -80,6 +85,7 @@ class SpaceStation(Structure):
         slew_duration: float = 12.0,
         damping_bounds: tuple[float, float] = (2.0e3, 2.0e4),
         mjcf: str | os.PathLike[str] | None = None,
+        sensors: tuple[str, ...] = ACCELEROMETERS,
         **options: Any,
     ) -> None:
         if len(damping_bounds) != 2:
@@ -107,7 +113,7 @@ class SpaceStation(Structure):
         super().__init__(
             spec,
             joints=GIMBALS,
-            sensors=ACCELEROMETERS,
+            sensors=sensors,
             knots=self.DEFAULT_KNOTS if knots is None else knots,
             lower=lambda w: low * np.abs(w),
             upper=lambda w: high * np.abs(w),

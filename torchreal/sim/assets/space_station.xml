@@ -127,5 +127,8 @@
     <frameangacc name="starboard_lower_angacc" objtype="site" objname="starboard_lower_accelerometer"/>
     <frameangacc name="port_upper_angacc" objtype="site" objname="port_upper_accelerometer"/>
     <frameangacc name="port_lower_angacc" objtype="site" objname="port_lower_accelerometer"/>
+    <!-- Not part of the response: the gimbal rates the unknown sees (SpaceStation(sensors=...)). -->
+    <jointvel name="alpha_starboard_rate" joint="alpha_starboard"/>
+    <jointvel name="alpha_port_rate" joint="alpha_port"/>
   </sensor>
 </mujoco>
