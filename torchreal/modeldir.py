@@ -11,8 +11,9 @@ A model directory holds
 ``partition.json`` the pattern classes: the split tree and the bounds, a few kilobytes
 ``calibration.json`` the record (``dt``, ``num_samples``), reject distance, temperature, scale
 ``structure.json`` the structure's description with its MJCF text: rebuild and re-simulate it
-``manifest.json``  format version, versions, record length, dt, classes, the structure's
-                   fingerprint, and the size and SHA-256 of every file above
+``manifest.json``  format version, versions, record length, dt, classes, the features'
+                   options, the structure's fingerprint, and the size and SHA-256 of every
+                   file above
 ================== ===========================================================================
 
 :func:`load_model` checks all of it before answering: every file's size and SHA-256 against the
@@ -334,6 +335,11 @@ class TrainedModel:
         """The dtype the programs compute in."""
         return self.exemplars.dtype
 
+    @property
+    def feature_options(self) -> dict[str, Any]:
+        """The log-power features' options besides ``dt`` (``window``, ``left``, ...)."""
+        return dict(self.manifest.get("features", {}))
+
     def build_structure(self, nthread: int | None = None) -> Structure:
         """Rebuild the structure the model was trained on, from this directory alone.
 
@@ -558,6 +564,10 @@ def save_model(
         "num_classes": int(classifier.num_classes),
         "num_knots": int(partition.space.dim),
         "dtype": str(classifier.projection.weight.dtype),
+        "features": {
+            name: getattr(classifier.features, name)
+            for name in ("window", "left", "right", "num_points", "floor")
+        },
         "structure_fingerprint": fingerprint,
         **(info or {}),
         "files": {

@@ -1,0 +1,161 @@
+"""refine: the simulator-in-the-loop fit, its Laplace band and class probabilities; the rounds."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+from scipy import stats
+
+from tests._models import write_model_dir
+from tests._torch_threads import _one_thread  # noqa: F401
+from torchreal.cli import main as cli
+from torchreal.modeldir import load_model
+from torchreal.patterns import Partition, PiecewiseLinearSpace, SplitTree
+from torchreal.refine import TruncatedGaussian, laplace_covariance, refine, refine_rounds
+from torchreal.sim import SpaceStation, StructureDescription
+
+pytestmark = pytest.mark.filterwarnings("ignore:`torch.jit.:DeprecationWarning")
+NUM_SAMPLES = 800
+
+
+@pytest.fixture(scope="module")
+def model(tmp_path_factory):
+    torch.set_num_threads(1)
+    directory = tmp_path_factory.mktemp("model")
+    designed, _, structure = write_model_dir(
+        directory, StructureDescription.station(duration=NUM_SAMPLES * 0.01)
+    )
+    return {"dir": directory, "loaded": load_model(directory), "structure": structure}
+
+
+@pytest.fixture(scope="module")
+def patterns(model):
+    space = model["loaded"].partition.space
+    return space.sample(6, np.random.default_rng(11))
+
+
+def test_a_noiseless_record_is_recovered_within_the_budget(model, patterns):
+    space = model["loaded"].partition.space
+    for theta in patterns[:3]:
+        record = model["structure"].simulate(theta)
+        result = refine(record, model["loaded"], structure=model["structure"])
+        assert result.simulations <= 60
+        np.testing.assert_allclose(result.values, theta, atol=1e-4 * space.upper.max())
+        assert result.class_index == model["loaded"].partition.classify(theta)[0]
+        assert result.class_probabilities.sum() == pytest.approx(1.0)
+        assert not result.misfit
+
+
+def test_under_noise_the_band_and_the_noise_level_are_honest(model, patterns):
+    std = 2e-5  # about SNR 50 on this short station
+    space = model["loaded"].partition.space
+    rng = np.random.default_rng(3)
+    inside, estimates = [], []
+    for theta in patterns:
+        clean = model["structure"].simulate(theta)
+        record = clean + std * rng.standard_normal(clean.size)
+        result = refine(record, model["loaded"], structure=model["structure"])
+        lower, upper = result.band(0.9)
+        # The band holds the estimate, also when it sits on a bound (a one-sided band).
+        slack = 1e-3 * (space.upper - space.lower)
+        assert np.all(np.isfinite(lower)) and np.all(lower <= result.values + slack)
+        assert np.all(result.values <= upper + slack)
+        inside.append((lower <= theta) & (theta <= upper))
+        estimates.append(result.noise_std)
+        assert 0.5 < result.misfit_ratio < 2.0 and not result.misfit
+    assert np.mean(inside) >= 0.7  # 24 knot values; the nominal rate is 0.9
+    assert np.median(estimates) == pytest.approx(std, rel=0.1)
+
+
+def test_a_record_the_model_cannot_explain_is_flagged(model, patterns):
+    clean = model["structure"].simulate(patterns[0])
+    clipped = np.clip(clean, -0.4 * np.abs(clean).max(), 0.4 * np.abs(clean).max())
+    assert refine(clipped, model["loaded"], structure=model["structure"]).misfit
+    other = SpaceStation(duration=NUM_SAMPLES * 0.01, slew_duration=9.0, nthread=1)
+    result = refine(other.simulate(patterns[0]), model["loaded"], structure=model["structure"])
+    assert result.misfit and result.misfit_ratio > 3.0
+
+
+def test_the_budget_is_kept(model, patterns):
+    record = model["structure"].simulate(patterns[1])
+    result = refine(record, model["loaded"], structure=model["structure"], max_simulations=7)
+    assert result.simulations <= 7
+    with pytest.raises(ValueError, match="max_simulations must be an integer >= 2"):
+        refine(record, model["loaded"], max_simulations=1)
+    with pytest.raises(ValueError, match="noise must be 'white' or 'proportional'"):
+        refine(record, model["loaded"], noise="pink")
+
+
+def test_proportional_noise_estimates_the_level(model, patterns):
+    from torchreal.data import ProportionalNoise
+
+    clean = torch.from_numpy(model["structure"].simulate(patterns[2]))
+    noisy = ProportionalNoise(0.1, floor=1e-9)(clean, torch.Generator().manual_seed(0))
+    result = refine(
+        noisy.numpy(), model["loaded"], structure=model["structure"], noise="proportional"
+    )
+    assert result.noise_std == pytest.approx(0.1, rel=0.15)
+
+
+def test_laplace_covariance_is_the_exact_posterior_of_a_linear_model():
+    rng = np.random.default_rng(0)
+    jacobian = rng.standard_normal((200, 3))
+    scale = np.array([2.0, 0.5, 4.0])
+    covariance = laplace_covariance(jacobian, 0.3, scale)
+    # In theta = scale * z, a linear model's posterior covariance is s^2 (J_theta^T J_theta)^-1.
+    j_theta = jacobian / scale
+    np.testing.assert_allclose(covariance, 0.3 * np.linalg.inv(j_theta.T @ j_theta), rtol=1e-10)
+    unseen = laplace_covariance(np.c_[jacobian[:, :2], np.zeros(200)], 0.3, scale)
+    assert unseen[2, 2] > 1e5 * scale[2] ** 2  # a knot the response does not see: no information
+
+
+def test_truncated_bands_match_the_truncated_normal_and_stay_finite_at_a_bound():
+    lower, upper = np.zeros(2), np.ones(2)
+    mean, std = np.array([0.0, 0.4]), np.array([0.2, 0.1])
+    posterior = TruncatedGaussian.draw(mean, np.diag(std**2), lower, upper, samples=40000)
+    low, high = posterior.band(0.9)
+    # The estimate on a bound: the band runs from the bound to the 90 % quantile.
+    at_bound = stats.truncnorm(0.0, 5.0, loc=0.0, scale=0.2)
+    np.testing.assert_allclose([low[0], high[0]], [0.0, at_bound.ppf(0.9)], atol=0.01)
+    # Well inside: the central interval.
+    inside = stats.truncnorm(-4.0, 6.0, loc=0.4, scale=0.1)
+    np.testing.assert_allclose([low[1], high[1]], inside.ppf([0.05, 0.95]), atol=0.01)
+    tree = SplitTree()
+    tree.split(0, 0, 0.5)
+    partition = Partition(PiecewiseLinearSpace([1.0, 2.0], lower, upper), tree, np.zeros(2), 1.0)
+    probabilities = posterior.class_probabilities(partition)
+    exact = stats.truncnorm(0, 5, loc=0, scale=0.2).cdf(0.5)
+    assert probabilities[0] == pytest.approx(exact, abs=0.01)
+
+
+def test_the_cli_adds_the_refined_fields(model, patterns, tmp_path, capsys):
+    record = model["structure"].simulate(patterns[3])
+    np.save(tmp_path / "record.npy", record)
+    argv = ["realize", str(tmp_path / "record.npy"), "--model", str(model["dir"]), "--refine"]
+    assert cli([*argv, "--json", "--level", "0.8"]) == 0
+    refined = json.loads(capsys.readouterr().out)["refined"]
+    keys = {"class_index", "class_lower", "class_upper", "probabilities", "knots", "estimate"}
+    keys |= {"lower", "upper", "level", "simulations", "seconds", "misfit"}
+    assert keys <= set(refined) and refined["level"] == 0.8
+    np.testing.assert_allclose(refined["estimate"], patterns[3], rtol=1e-3)
+    assert cli([*argv, "--plot", str(tmp_path / "refined.png")]) == 0
+    assert "fitted curve at the knots, 90 % band" in capsys.readouterr().out
+    assert (tmp_path / "refined.png").stat().st_size > 10_000
+    assert cli([*argv, "--level", "1.5"]) == 2
+
+
+def test_the_papers_rounds_narrow_the_band(model, patterns):
+    record = model["structure"].simulate(patterns[4])
+    result = refine_rounds(
+        record,
+        model["loaded"],
+        rounds=2,
+        samples_per_region=6,
+        max_regions=4,
+        structure=model["structure"],
+    )
+    widths = [entry["width"] for entry in result.history]
+    assert len(widths) == 3 and widths[2] < widths[1] < widths[0]
+    assert result.simulations == result.history[-1]["simulations"] <= 2 * 6 * 4
+    assert np.all(result.lower <= result.upper)

@@ -1,0 +1,317 @@
+r"""Realize the damping curve, not only its class: the simulator in the loop.
+
+The classifier answers with a class, a band of curves. :func:`refine` starts from the centre of
+that class and fits the knot values themselves, with the structure rebuilt from the model
+directory in the loop: a bounded Levenberg-Marquardt least-squares fit
+(:func:`mujoco.minimize.least_squares`) of the weighted residual
+
+.. math::
+    r(\theta) = w \odot (x(\theta) - y),
+
+with y the record, :math:`x(\theta)` the simulated response and w the noise model's weights
+(white noise: one weight; proportional noise: the inverse of the record's moving rms). The
+parameters are the knot values scaled to the unit box, and a finite-difference Jacobian is one
+batched simulation of K patterns. At the solution :math:`\hat\theta` the noise variance is
+estimated from the residual, :math:`s^2 = |r|^2 / (T - K)`, and the posterior of the knot values
+is the Laplace approximation :math:`N(\hat\theta, s^2 (J^T J)^{-1})` truncated to the space
+(:mod:`torchreal.refine.posterior`): its quantiles are the band, its mass in each region the
+class probabilities.
+
+A record the model cannot explain (another structure, a clipped record) leaves a residual far
+above the noise. The noise level is estimated independently of the fit, from the record's
+second differences (the station's 1.47 Hz mode sampled at 100 Hz contributes little to them),
+and a residual more than ``misfit_threshold`` times that estimate is flagged as a misfit.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+import time
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numpy as np
+import torch
+from mujoco import minimize
+from numpy.typing import ArrayLike, NDArray
+
+from torchreal.data.noise import local_rms
+from torchreal.modeldir import TrainedModel, load_model
+from torchreal.patterns import Partition
+from torchreal.realize import Realization, realize
+from torchreal.records import load_response
+from torchreal.refine.posterior import TruncatedGaussian, laplace_covariance, shortest_interval
+from torchreal.sim import Structure
+from torchreal.sim.space import piecewise_linear
+
+__all__ = ["Refinement", "refine"]
+
+NoiseModel = Literal["white", "proportional"]
+# Forward-difference step in the unit box: far above the simulator's rounding (its responses
+# are deterministic to the last bit) and small beside the curvature of the response.
+_STEP = 1e-5
+# Moving-rms window of the proportional weights, samples (two periods of the station's mode).
+_WINDOW = 136
+
+
+class _Budget(Exception):
+    """The fit has used its simulations."""
+
+
+@dataclass(frozen=True)
+class Refinement:
+    """The fitted damping curve with its band, and the classes it falls in.
+
+    Attributes:
+        knots: (K,) the knot abscissae.
+        values: (K,) the fitted values of the unknown at the knots (N m for a torque).
+        covariance: (K, K) the Laplace covariance :math:`s^2 (J^T J)^{-1}` at the solution.
+        class_probabilities: (C,) the posterior mass of each class, the Laplace posterior
+            truncated to the space, under a uniform prior.
+        class_index: the class of largest posterior mass.
+        noise_std: the noise level estimated from the residual: the std in the response's
+            unit (white noise) or the fraction of the local rms (proportional noise).
+        simulations: the simulations the fit used.
+        seconds: its wall time.
+        misfit: the residual is far above the record's noise level: the model does not
+            explain this record, and its class and band should not be trusted.
+        misfit_ratio: rms of the residual over the independent noise estimate (about 1 for a
+            record the model explains, up to ``misfit_threshold`` accepted).
+        initial: the classifier's answer the fit started from.
+        posterior: the truncated Laplace posterior (samples).
+        partition: the pattern classes.
+    """
+
+    knots: NDArray[np.float64]
+    values: NDArray[np.float64]
+    covariance: NDArray[np.float64]
+    class_probabilities: NDArray[np.float64]
+    class_index: int
+    noise_std: float
+    simulations: int
+    seconds: float
+    misfit: bool
+    misfit_ratio: float
+    initial: Realization
+    posterior: TruncatedGaussian
+    partition: Partition
+
+    def band(self, level: float = 0.9) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The ``level`` band of each knot value, ``(lower (K,), upper (K,))``.
+
+        The shortest interval holding ``level`` of the posterior's marginal: central for a
+        knot well inside its range, one-sided (from the bound) for one estimated on a bound.
+        """
+        return self.posterior.band(level)
+
+    def curve(
+        self, rates: ArrayLike, level: float = 0.9
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """The fitted curve at ``rates`` (M,) and its pointwise ``level`` band, each (M,).
+
+        The band at each rate is the shortest interval holding ``level`` of the posterior's
+        curves there (see :meth:`band`).
+        """
+        rates = np.asarray(rates, dtype=np.float64)
+        curves = piecewise_linear(self.knots, self.posterior.samples, rates)
+        lower, upper = shortest_interval(curves, level)
+        return piecewise_linear(self.knots, self.values, rates), lower, upper
+
+    def to_dict(self, level: float = 0.9) -> dict[str, Any]:
+        """JSON-ready fields (``torchreal realize --refine --json``'s ``refined``)."""
+        lower, upper = self.band(level)
+        region = self.partition.regions[self.class_index]
+        return {
+            "class_index": self.class_index,
+            "class_lower": region.lower.tolist(),
+            "class_upper": region.upper.tolist(),
+            "probabilities": self.class_probabilities.tolist(),
+            "knots": self.knots.tolist(),
+            "estimate": self.values.tolist(),
+            "lower": lower.tolist(),
+            "upper": upper.tolist(),
+            "level": level,
+            "noise_std": self.noise_std,
+            "simulations": self.simulations,
+            "seconds": self.seconds,
+            "misfit": self.misfit,
+            "misfit_ratio": self.misfit_ratio,
+        }
+
+
+def _weights(record: NDArray[np.float64], noise: NoiseModel) -> NDArray[np.float64]:
+    if noise == "white":
+        return np.full_like(record, 1.0 / math.sqrt(float(np.mean(record**2))))
+    envelope = local_rms(torch.from_numpy(record), _WINDOW).numpy()
+    return 1.0 / np.maximum(envelope, 1e-3 * envelope.max())
+
+
+def _independent_noise(record: NDArray[np.float64], weights: NDArray[np.float64]) -> float:
+    """The weighted noise std from second differences, robustly (median absolute value)."""
+    second = (record[2:] - 2 * record[1:-1] + record[:-2]) * weights[1:-1]
+    # For white noise of std s, a second difference has std s sqrt(6); 0.6745 is the median
+    # absolute value of a unit normal.
+    return float(np.median(np.abs(second)) / 0.6745 / math.sqrt(6.0))
+
+
+class _Problem:
+    """The weighted residual in the unit box, counting simulations within a budget."""
+
+    def __init__(
+        self,
+        structure: Structure,
+        record: NDArray[np.float64],
+        weights: NDArray[np.float64],
+        lower: NDArray[np.float64],
+        upper: NDArray[np.float64],
+        budget: int,
+    ) -> None:
+        self.structure, self.record, self.weights = structure, record, weights
+        self.lower, self.width = lower, upper - lower
+        self.budget, self.simulations = budget, 0
+        self.best: tuple[float, NDArray[np.float64], NDArray[np.float64]] | None = None
+        self.jacobian: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
+
+    def theta(self, z: NDArray[np.float64]) -> NDArray[np.float64]:
+        return self.lower + np.clip(z, 0.0, 1.0) * self.width
+
+    def residual(self, z: NDArray[np.float64]) -> NDArray[np.float64]:
+        """(K, k) points in the unit box -> (T, k) weighted residuals."""
+        z = np.asarray(z, dtype=np.float64).reshape(self.width.size, -1)
+        if self.simulations + z.shape[1] > self.budget:
+            raise _Budget
+        self.simulations += z.shape[1]
+        simulated = np.atleast_2d(self.structure.simulate(self.theta(z.T)))
+        residuals = ((simulated - self.record) * self.weights).T
+        for column in range(z.shape[1]):
+            objective = float(residuals[:, column] @ residuals[:, column])
+            if self.best is None or objective < self.best[0]:
+                self.best = (objective, z[:, column].copy(), residuals[:, column].copy())
+        return residuals
+
+    def fd_jacobian(self, z: NDArray[np.float64], r: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Forward differences, each step taken into the box; the K patterns in one batch."""
+        z = z.reshape(-1, 1)
+        steps = np.where(z[:, 0] > 0.5, -_STEP, _STEP)
+        shifted = z + np.diag(steps)
+        jac = (self.residual(shifted) - r.reshape(-1, 1)) / steps
+        self.jacobian = (z[:, 0].copy(), jac)
+        return jac
+
+
+def refine(
+    response: ArrayLike | torch.Tensor | str | os.PathLike[str],
+    model_dir_or_model: str | os.PathLike[str] | TrainedModel,
+    *,
+    noise: NoiseModel = "white",
+    max_simulations: int = 60,
+    structure: Structure | None = None,
+    knots: ArrayLike | None = None,
+    misfit_threshold: float = 3.0,
+    samples: int = 8000,
+    seed: int = 0,
+    tolerance: float = 1e-3,
+) -> Refinement:
+    """Fit the knot values of the unknown to a measured response, starting from its class.
+
+    Args:
+        response: a ``.csv``/``.npy`` record or the response itself, as for
+            :func:`~torchreal.realize.realize`.
+        model_dir_or_model: a model directory or a loaded one.
+        noise: the noise model of the record, ``"white"`` (a fixed std) or
+            ``"proportional"`` (a std following the signal's envelope, as in Table 2).
+        max_simulations: the most simulations the fit may use (the budget's end returns the
+            best point found).
+        structure: the model's structure, if already built (``model.build_structure()``, or
+            ``model.structure.build(knots=knots)`` with ``knots``); default rebuilt from the
+            directory.
+        knots: (K',) fit the curve's values at these knots instead of the model's (more
+            knots follow a curve that is not piecewise linear on the model's; the bounds stay
+            the structure's curves). The class probabilities then come from each posterior
+            curve's values at the model's knots.
+        misfit_threshold: the residual's ratio to the independent noise estimate above which
+            the record is flagged as one the model cannot explain.
+        samples: draws from the posterior for the band and the class probabilities.
+        seed: seed of those draws.
+        tolerance: stop when a step changes no knot value by more than this fraction of its
+            range.
+
+    Returns:
+        Refinement: the values, covariance, band, class probabilities and diagnostics.
+
+    Raises:
+        ValueError: a bad record (see :func:`~torchreal.realize.realize`) or argument.
+    """
+    if noise not in ("white", "proportional"):
+        raise ValueError(f"noise must be 'white' or 'proportional', received {noise!r}")
+    if int(max_simulations) != max_simulations or max_simulations < 2:
+        raise ValueError(f"max_simulations must be an integer >= 2, received {max_simulations!r}")
+    start = time.perf_counter()
+    model = (
+        model_dir_or_model
+        if isinstance(model_dir_or_model, TrainedModel)
+        else load_model(model_dir_or_model)
+    )
+    if isinstance(response, str | os.PathLike):
+        response = load_response(response, dt=model.dt, num_samples=model.num_samples)
+    initial = realize(response, model)  # checks the record; the first stage
+    record = np.asarray(
+        response.detach().cpu().numpy() if isinstance(response, torch.Tensor) else response,
+        dtype=np.float64,
+    )
+    if structure is None:
+        structure = model.build_structure() if knots is None else model.structure.build(knots=knots)
+    if knots is not None and not np.array_equal(structure.knots, np.asarray(knots, float)):
+        raise ValueError(f"structure has knots {structure.knots}, not the knots {knots} asked")
+    space = structure.parameter_space
+    weights = _weights(record, noise)
+    problem = _Problem(structure, record, weights, space.lower, space.upper, int(max_simulations))
+    centre = model.partition.regions[initial.class_index].centre
+    start_values = piecewise_linear(model.partition.space.knots, centre, space.knots)
+    z0 = np.clip((start_values - space.lower) / (space.upper - space.lower), 0.0, 1.0)
+    with contextlib.suppress(_Budget):  # at the budget's end the best point so far stands
+        minimize.least_squares(
+            z0,
+            problem.residual,
+            bounds=[np.zeros_like(z0), np.ones_like(z0)],
+            jacobian=problem.fd_jacobian,
+            xtol=tolerance,
+            gtol=1e-10,
+            max_iter=int(max_simulations),
+            verbose=0,
+        )
+    assert problem.best is not None  # the first residual is always evaluated
+    _, z, residual = problem.best
+    if problem.jacobian is None:
+        raise ValueError(f"max_simulations={max_simulations} leaves none for a Jacobian")
+    # The Jacobian of the last iterate; the fit stopped because the step from it was small.
+    jacobian = problem.jacobian[1]
+    dof = max(record.size - z.size, 1)
+    variance = float(residual @ residual) / dof
+    covariance = laplace_covariance(jacobian, variance, space.upper - space.lower)
+    values = problem.theta(z)
+    posterior = TruncatedGaussian.draw(
+        values, covariance, space.lower, space.upper, samples=samples, seed=seed
+    )
+    probabilities = posterior.class_probabilities(
+        model.partition, None if knots is None else space.knots
+    )
+    ratio = math.sqrt(variance) / max(_independent_noise(record, weights), 1e-300)
+    scale = 1.0 / weights[0] if noise == "white" else 1.0
+    return Refinement(
+        knots=np.array(space.knots),
+        values=values,
+        covariance=covariance,
+        class_probabilities=probabilities,
+        class_index=int(np.argmax(probabilities)),
+        noise_std=math.sqrt(variance) * scale,
+        simulations=problem.simulations,
+        seconds=time.perf_counter() - start,
+        misfit=bool(ratio > misfit_threshold),
+        misfit_ratio=ratio,
+        initial=initial,
+        posterior=posterior,
+        partition=model.partition,
+    )
