@@ -15,6 +15,7 @@ import argparse
 import json
 import sys
 from collections.abc import Sequence
+from typing import Any
 
 __all__ = ["main"]
 
@@ -57,6 +58,28 @@ def _parser() -> argparse.ArgumentParser:
     )
     realize.add_argument("--plot", metavar="PNG", help="draw the response and the class's band")
     realize.add_argument("--json", action="store_true", help="print the result as JSON")
+    realize.add_argument(
+        "--refine",
+        action="store_true",
+        help="also fit the curve with the simulator in the loop: its band, refined class, "
+        "probabilities, simulations and seconds",
+    )
+    realize.add_argument(
+        "--noise",
+        choices=("white", "proportional"),
+        default="white",
+        help="the record's noise model for --refine (default white)",
+    )
+    realize.add_argument(
+        "--level", type=float, default=0.9, help="the band's probability for --refine (0.9)"
+    )
+    realize.add_argument(
+        "--max-simulations",
+        type=int,
+        default=60,
+        metavar="N",
+        help="the most simulations --refine may use (60)",
+    )
     simulate = commands.add_parser(
         "simulate",
         help="simulate the model's structure and write a record (test data for realize)",
@@ -108,7 +131,39 @@ def _summary(result: dict, response: str) -> str:
         "class probabilities: "
         + ", ".join(f"{c}: {p:.3f}" for c, p in enumerate(result["probabilities"]))
     )
+    refined = result.get("refined")
+    if refined is not None:
+        level = 100 * refined["level"]
+        lines += [
+            f"refined: class {refined['class_index']}, {refined['simulations']} simulations in "
+            f"{refined['seconds']:.1f} s; "
+            + (
+                f"MISFIT - the model does not explain this record (residual "
+                f"{refined['misfit_ratio']:.1f} x the noise)"
+                if refined["misfit"]
+                else f"residual {refined['misfit_ratio']:.2f} x the noise"
+            ),
+            f"fitted curve at the knots, {level:g} % band:",
+            f"  {'rate (rad/s)':>14}  {'estimate':>12}  {'lower':>12}  {'upper':>12}",
+        ]
+        for rate, value, low, high in zip(
+            refined["knots"], refined["estimate"], refined["lower"], refined["upper"], strict=True
+        ):
+            lines.append(f"  {rate:>14.4g}  {value:>12.4g}  {low:>12.4g}  {high:>12.4g}")
+        lines.append(
+            "refined probabilities: "
+            + ", ".join(
+                f"{c}: {p:.3f}" for c, p in enumerate(refined["probabilities"]) if p >= 0.001
+            )
+        )
     return "\n".join(lines)
+
+
+def _curve(refinement: Any, level: float) -> tuple[Any, Any, Any, Any]:
+    import numpy as np
+
+    rates = np.linspace(0.0, 1.05 * refinement.knots[-1], 200)
+    return (rates, *refinement.curve(rates, level))
 
 
 def _realize(args: argparse.Namespace) -> int:
@@ -125,6 +180,14 @@ def _realize(args: argparse.Namespace) -> int:
     )
     realization = realize(response, model)
     result = realization.to_dict()
+    refinement = None
+    if args.refine:
+        from torchreal.refine import refine  # on use, as above
+
+        if not 0 < args.level < 1:
+            raise ValueError(f"--level must lie in (0, 1), received {args.level}")
+        refinement = refine(response, model, noise=args.noise, max_simulations=args.max_simulations)
+        result["refined"] = refinement.to_dict(args.level)
     if args.plot:
         labels = model.manifest.get("labels", {})
         path = plot_realization(
@@ -136,6 +199,7 @@ def _realize(args: argparse.Namespace) -> int:
             x_label=labels.get("x", "rate (rad/s)"),
             x_scale=float(labels.get("x_scale", 1.0)),
             y_label=labels.get("y", "damping torque (N m)"),
+            curve=None if refinement is None else _curve(refinement, args.level),
         )
         result["plot"] = str(path)
     if args.json:

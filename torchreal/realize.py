@@ -217,6 +217,8 @@ def plot_realization(
     x_scale: float = 1e3,
     y_label: str = "damping torque (N m)",
     response_label: str = "response",
+    curve: tuple[ArrayLike, ArrayLike, ArrayLike, ArrayLike] | None = None,
+    curve_label: str = "fitted curve",
 ) -> Path:
     """Draw the response over time and its class's band of damping curves; save a PNG.
 
@@ -235,6 +237,10 @@ def plot_realization(
         x_scale: factor from rad/s to the rate axis' unit.
         y_label: the unknown's axis label (with its unit).
         response_label: the response axis' label (with its unit).
+        curve: ``(rates (M,), estimate (M,), lower (M,), upper (M,))``, a fitted curve and its
+            band (rates in rad/s) drawn over the class's band, such as
+            :meth:`torchreal.refine.Refinement.curve` gives.
+        curve_label: the legend's name for it.
 
     Returns:
         Path: ``path``.
@@ -258,6 +264,12 @@ def plot_realization(
     right.fill_between(x_scale * rates, low, high, color="C1", alpha=0.6, label="class band")
     right.plot(x_scale * realization.knots, realization.lower, "v", color="C3", ms=4)
     right.plot(x_scale * realization.knots, realization.upper, "^", color="C3", ms=4)
+    if curve is not None:
+        at, estimate, lowest, highest = (np.asarray(c, dtype=np.float64) for c in curve)
+        right.fill_between(
+            x_scale * at, lowest, highest, color="C0", alpha=0.35, label=f"{curve_label}, band"
+        )
+        right.plot(x_scale * at, estimate, color="C0", lw=1.5, label=curve_label)
     verdict = "REJECTED: fits no class well" if realization.reject else "accepted"
     right.set(
         xlabel=x_label,
