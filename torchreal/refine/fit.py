@@ -67,7 +67,8 @@ class Refinement:
     Attributes:
         knots: (K,) the knot abscissae.
         values: (K,) the fitted values of the unknown at the knots (N m for a torque).
-        covariance: (K, K) the Laplace covariance :math:`s^2 (J^T J)^{-1}` at the solution.
+        covariance: (K, K) the Laplace covariance :math:`s^2 (J^T J)^{-1}` at the solution
+            (the posterior adds the solver's tolerance to it, see ``tolerance``).
         class_probabilities: (C,) the posterior mass of each class, the Laplace posterior
             truncated to the space, under a uniform prior.
         class_index: the class of largest posterior mass.
@@ -236,7 +237,8 @@ def refine(
         samples: draws from the posterior for the band and the class probabilities.
         seed: seed of those draws.
         tolerance: stop when a step changes no knot value by more than this fraction of its
-            range.
+            range; the posterior's spread is at least this much of each range (without noise
+            the Laplace spread falls to rounding, while the estimate is known to about this).
 
     Returns:
         Refinement: the values, covariance, band, class probabilities and diagnostics.
@@ -292,8 +294,12 @@ def refine(
     variance = float(residual @ residual) / dof
     covariance = laplace_covariance(jacobian, variance, space.upper - space.lower)
     values = problem.theta(z)
+    # The fit stops once a step moves no value by more than `tolerance` of its range, so the
+    # estimate is known to about that much however small the noise: the band keeps that width
+    # (it matters without noise, where s^2 (J^T J)^-1 falls to rounding).
+    numerical = np.diag((tolerance * (space.upper - space.lower)) ** 2)
     posterior = TruncatedGaussian.draw(
-        values, covariance, space.lower, space.upper, samples=samples, seed=seed
+        values, covariance + numerical, space.lower, space.upper, samples=samples, seed=seed
     )
     probabilities = posterior.class_probabilities(
         model.partition, None if knots is None else space.knots
