@@ -48,3 +48,29 @@ def test_the_quick_start_has_the_two_commands_ci_runs():
     assert lines[0].startswith("pip install torch==2.13.0") and "scripts/train.py" in lines[0]
     assert lines[1].startswith("pip install torch==2.13.0") and "pytest" in lines[1]
     assert "lint-imports" in (ROOT / ".ci" / "run").read_text()
+
+
+def test_accuracy_tables_render_every_method_and_skip_rows_short_of_the_subset():
+    from torchreal.summary import accuracy_markdown
+
+    results = {
+        "settings": ["inf", "15"],
+        "uniform": {"a": {"inf": 1.0, "15": 0.5}, "slow": {"inf": 1.0, "15": 0.75}},
+        "centre": {"a": {"inf": 1.0, "15": 1.0}, "slow": {"inf": 1.0, "15": 1.0}},
+        "records": {"a": {"total": 40}, "slow": {"total": 4}, "rare": {"total": 1}},
+        "calibration": {"a": 0.0312},
+        "sets": {"a": {"size": 1.25, "hit_rate": 0.9}},
+        "seconds": {"a": {"fit": 2.0, "per_response": 0.001}, "slow": {"per_response": 1.5}},
+        "matched": {
+            "slow": {
+                "uniform": {"a": {"inf": 1.0, "15": 0.25}, "slow": {}, "rare": {}},
+                "centre": {"a": {}, "slow": {}, "rare": {}},
+            }
+        },
+    }
+    table = accuracy_markdown(results)
+    assert "| a | 100.0 | 50.0 |" in table and "| slow | 100.0 | 75.0 |" in table
+    assert "| a | 0.031 | 1.25 | 90.0 | 2.0 | 0.001 | 40 |" in table
+    assert "| slow | - | - | - | - | 1.5 | 4 |" in table
+    subset = accuracy_markdown(results, matched="slow")
+    assert "| a | 100.0 | 25.0 |" in subset and "rare" not in subset and "ECE" not in subset

@@ -21,9 +21,11 @@ def case():
     return station, theta, reference
 
 
-def test_rk4_at_dt_0_01_is_within_5e_3_of_dt_0_001(case):
+def test_rk4_at_dt_0_01_is_within_8_5e_4_of_dt_0_001(case):
+    # The README's figure: 8.5e-4 (measured 8.46e-4 on this pattern).
     station, theta, reference = case
-    assert _relative_error(station.simulate(theta), reference, station.time) < 5e-3
+    error = _relative_error(station.simulate(theta), reference, station.time)
+    assert error == pytest.approx(8.5e-4, abs=0.05e-4)
 
 
 @pytest.mark.parametrize("integrator", ["implicitfast", "implicit", "Euler"])

@@ -24,15 +24,16 @@ def test_shape_and_dtype(station, bound_responses):
 
 
 def test_dominant_mode_is_1_47_hz(station, bound_responses):
+    # The README's figure, 1.475 Hz, to the 8x padded FFT's bin of 0.0025 Hz.
     for response in bound_responses:
-        assert _fft_peak(response, station.dt) == pytest.approx(1.47, abs=0.03)
+        assert _fft_peak(response, station.dt) == pytest.approx(1.475, abs=0.0025)
 
 
 def test_gimbal_takes_part_in_the_dominant_mode(station):
     coefficient = np.mean(station.damping_bounds)
     modes = modal_analysis(station, coefficient)
     k = modes.nearest(1.47)
-    assert modes.frequencies[k] == pytest.approx(1.47, abs=0.03)
+    assert modes.frequencies[k] == pytest.approx(1.474, abs=0.0005)  # the README's 1.474 Hz
     # The gimbals supply most of the mode's damping at mid-range damping...
     assert modes.unknown_share[k] > 0.7
     # ...and the modes hidden from them (the wings flapping in phase) exist but are not dominant.
