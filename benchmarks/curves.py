@@ -2,24 +2,31 @@
 
 The smooth test curves of the training job (``SmoothCurves``: simulated on a 24-knot grid,
 labelled by their values at the model's 4 knots) are realized by the class centre of the
-classifier's answer, by ``refine`` and, with ``--sbi``, by the posterior mean of the sbi NPE of
-``benchmarks/accuracy.py``. The curve error is the rms of (estimate - truth) over the gimbal
-rates the free decay visits, weighted by the time it spends at each (the true curve's own rate
-trajectory, simulated with the station's gimbal-rate sensor), as a fraction of the admissible
-region's width there. The band coverage is how often refine's 90 % band holds the true curve's
-values at the knots.
+classifier's answer, by ``refine`` (on the model's knots and on a finer grid) and by the
+posterior mean of the sbi NPE of ``benchmarks/accuracy.py`` (trained on the same 512
+simulations and noisy copies; left out with ``--no-sbi``). The curve error is the rms of
+(estimate - truth) over the gimbal rates the free decay visits, weighted by the time it spends
+at each (the true curve's own rate trajectory, simulated with the station's gimbal-rate
+sensor), as a fraction of the admissible region's width there. The band coverage is how often
+refine's 90 % band holds the true curve's values at the knots.
 
-    python benchmarks/curves.py [--quick] [--snrs inf 15 7.5] [--json PATH] [--plot PATH]
+    python benchmarks/curves.py [--quick] [--snrs inf 15 7.5] [--json PATH] [--no-sbi]
 """
 
 import argparse
 import json
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import torch
 
+# Run as a script, only benchmarks/ is on the path; the peers live in benchmarks._peers.
+if __package__ in (None, ""):
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from torchreal.features import log_power_features
 from torchreal.lightning import ResponseDataModule
 from torchreal.modeldir import load_model
 from torchreal.realize import realize
@@ -61,6 +68,22 @@ def best_curve(knots, truth_knots, truth, rates, space):
     return values
 
 
+def _fit_npe(data, model, reference_rms):
+    """The accuracy benchmark's sbi NPE, trained on its noisy copies of the 512 simulations."""
+    from benchmarks._peers.npe import PosteriorClasses
+    from benchmarks._peers.records import training_copies
+
+    designed = data.dichotomy
+    records, _, patterns = training_copies(
+        designed.responses,
+        designed.labels,
+        designed.samples,
+        copies=10,
+        reference_rms=reference_rms,
+    )
+    return PosteriorClasses(model.partition).fit(log_power_features(records), patterns)
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--model", default=str(ROOT / "outputs" / "paper"))
@@ -68,6 +91,7 @@ def main():
     parser.add_argument("--quick", action="store_true", help="16 curves, SNR inf and 15")
     parser.add_argument("--snrs", nargs="+", default=["inf", "15", "7.5"])
     parser.add_argument("--json", help="write the results here")
+    parser.add_argument("--no-sbi", action="store_true", help="leave the sbi NPE row out")
     parser.add_argument(
         "--fine-knots",
         nargs="+",
@@ -101,17 +125,24 @@ def main():
     space = model.partition.space
     fine_space = fine_structure.parameter_space
     reference_rms = float(np.sqrt(np.mean(data.dichotomy.responses**2)))
+    npe = None if args.no_sbi else _fit_npe(data, model, reference_rms)
     rng = np.random.default_rng(np.random.SeedSequence(2027))
     results = {"cases": cases, "snrs": {}}
     start = time.perf_counter()
     for snr in snrs:
         std = 0.0 if snr == "inf" else reference_rms / float(snr)
-        rows = {name: [] for name in ("class-centre", "refine", "refine-fine", "best-4-knots")}
+        names = ("class-centre", "refine", "refine-fine", "best-4-knots")
+        rows = {name: [] for name in names + (() if npe is None else ("sbi-mean",))}
         rows["best-fine-knots"] = []
         covered, covered_fine, cost = [], [], []
         for i in range(cases):
             record = clean[i] + std * rng.standard_normal(clean.shape[1])
             centre = model.partition.regions[realize(record, model).class_index].centre
+            if npe is not None:
+                mean = npe.posterior_mean(log_power_features(record[None]))[0]
+                rows["sbi-mean"].append(
+                    time_weighted_error(mean, fine_knots, truth[i], rates[i], space)
+                )
             fitted = refine(record, model, structure=structure)
             rows["class-centre"].append(
                 time_weighted_error(centre, fine_knots, truth[i], rates[i], space)

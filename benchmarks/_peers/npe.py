@@ -150,6 +150,18 @@ class PosteriorClasses:
         self.seconds = time.perf_counter() - start
         return self
 
+    def posterior_mean(self, features: NDArray[np.float64]) -> NDArray[np.float64]:
+        """(N, 256) features -> (N, K) posterior mean of the knot values (in the box)."""
+        if self.posterior is None:
+            raise ValueError("fit the estimator before asking it for a posterior mean")
+        torch.manual_seed(self.seed)
+        x = torch.as_tensor(features, dtype=torch.float32)
+        with torch.no_grad(), _quiet():
+            eta = self.posterior.sample_batched(
+                (self.samples,), x=x, show_progress_bars=False
+            ).numpy()  # (S, N, K)
+        return self.theta(eta.astype(np.float64)).mean(axis=0)
+
     def predict_proba(self, features: NDArray[np.float64]) -> NDArray[np.float64]:
         """(N, 256) features -> (N, C) posterior mass of each class."""
         if self.posterior is None:
