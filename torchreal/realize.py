@@ -25,7 +25,10 @@ projected space is whatever the features give (on the station, far below 1, whic
 posterior under Gaussians of variance :math:`\sigma^2` (default 1: the plain softmax). The
 confidence is :math:`\max_c p_c`. It compares the classes with one another only, so a response
 that fits no class at all can still get a confident answer; the reject flag answers that:
-``d`` beyond the calibrated ``reject_distance``.
+``d`` beyond the calibrated ``reject_distance``. A record whose scale lies far outside the
+calibration responses' (``rms_min``, ``rms_max``), or with values whose power would overflow, is
+refused with a ``ValueError`` rather than classified. :mod:`torchreal.refine` goes on from the
+class to the curve itself.
 """
 
 from __future__ import annotations
