@@ -29,6 +29,7 @@ cases, rounds on 1, sbi trained for at most 30 epochs.
 from __future__ import annotations
 
 import argparse
+import hashlib
 import inspect
 import json
 import math
@@ -59,6 +60,7 @@ from benchmarks._peers.records import (
     draw_records,
     training_copies,
 )
+from torchreal._io import atomic_write, save_npz
 from torchreal.evaluation import linearized_bayes_accuracy
 from torchreal.features import log_power_features
 from torchreal.lightning import ResponseDataModule
@@ -327,8 +329,79 @@ def peer_method(name: str, peer: Any, train: tuple, note: str) -> Method:
 # -- running ----------------------------------------------------------------------------------
 
 
-def run_method(method: Method, tests: dict[str, NoisyRecords]) -> Outcome:
-    """Classify the records of every protocol and setting the method sees."""
+def _digest(arrays: dict[str, NDArray]) -> str:
+    hasher = hashlib.sha256()
+    for name in sorted(arrays):
+        value = np.ascontiguousarray(arrays[name])
+        hasher.update(f"{name}:{value.dtype.str}:{value.shape};".encode())
+        hasher.update(value.tobytes())
+    return hasher.hexdigest()
+
+
+def _cached_predict(
+    method: Method, protocol: str, setting: Setting, records: NDArray, cache: Path | None
+) -> tuple[list[Prediction], float]:
+    """A slow row's predictions for one setting and the seconds they took, kept in ``cache``
+    so that a rerun resumes.
+
+    The file is named by the method, the protocol, the setting and the records' bytes, and
+    holds a SHA-256 of everything in it: a file that does not match is computed again.
+    """
+
+    def compute() -> tuple[list[Prediction], float]:
+        start = time.perf_counter()
+        parts = [
+            method.predict(records[lo : lo + _CHUNK], setting)
+            for lo in range(0, records.shape[0], _CHUNK)
+        ]
+        return parts, time.perf_counter() - start
+
+    if cache is None or method.cases is None:
+        return compute()
+    key = _digest(
+        {
+            "name": np.array(method.name),
+            "protocol": np.array(protocol),
+            "setting": np.array(setting.key),
+            "records": records,
+        }
+    )
+    path = cache / f"{method.name}-{key[:32]}.npz"
+    if path.exists():
+        try:
+            with np.load(path, allow_pickle=False) as stored:
+                arrays = {name: stored[name] for name in stored.files}
+            digest = str(arrays.pop("digest"))
+        except (OSError, ValueError, KeyError) as error:
+            print(f"  {path.name} unreadable ({error}); computing again")
+        else:
+            if digest == _digest(arrays):
+                seconds = float(arrays.pop("seconds"))
+                probabilities = arrays.pop("probabilities", None)
+                classes = arrays.pop("classes")
+                extras = {name[2:]: value for name, value in arrays.items()}
+                return [(classes, probabilities, extras)], seconds
+            print(f"  {path.name} does not match its checksum; computing again")
+    parts, seconds = compute()
+    arrays = {
+        "classes": np.concatenate([part[0] for part in parts]),
+        "seconds": np.array(seconds),
+    }
+    if parts[0][1] is not None:
+        arrays["probabilities"] = np.concatenate([part[1] for part in parts])
+    for name in parts[0][2]:
+        arrays[f"x_{name}"] = np.concatenate([part[2][name] for part in parts])
+    save_npz(path, **arrays, digest=np.array(_digest(arrays)))
+    return parts, seconds
+
+
+def run_method(
+    method: Method, tests: dict[str, NoisyRecords], cache: Path | None = None
+) -> Outcome:
+    """Classify the records of every protocol and setting the method sees.
+
+    A slow row (one with ``cases``) keeps each setting's predictions in ``cache``.
+    """
     outcome = Outcome()
     start_all = time.perf_counter()
     for protocol, test in tests.items():
@@ -339,12 +412,8 @@ def run_method(method: Method, tests: dict[str, NoisyRecords]) -> Outcome:
             draws = stack.shape[0]
             records = stack.reshape(-1, stack.shape[-1])
             truth = np.tile(labels, draws)
-            start = time.perf_counter()
-            parts = [
-                method.predict(records[lo : lo + _CHUNK], setting)
-                for lo in range(0, records.shape[0], _CHUNK)
-            ]
-            outcome.seconds += time.perf_counter() - start
+            parts, seconds = _cached_predict(method, protocol, setting, records, cache)
+            outcome.seconds += seconds
             classes = np.concatenate([part[0] for part in parts])
             outcome.correct[protocol][setting.key] = (classes == truth).reshape(draws, -1)
             outcome.labels[protocol].append(truth)
@@ -363,7 +432,7 @@ def run_method(method: Method, tests: dict[str, NoisyRecords]) -> Outcome:
             if method.cases is not None:  # a slow row: show progress
                 print(
                     f"  {method.name} {protocol} {setting.key}: {records.shape[0]} records, "
-                    f"{time.perf_counter() - start_all:.0f} s so far"
+                    f"{seconds:.0f} s, {time.perf_counter() - start_all:.0f} s so far"
                 )
     return outcome
 
@@ -512,6 +581,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--refine-draws", type=int, default=1, help="draws the refinements see")
     parser.add_argument("--refine-cases", type=int, help="cases refine sees (default all, quick 8)")
     parser.add_argument("--rounds-cases", type=int, help="cases rounds sees (default 8, quick 1)")
+    parser.add_argument(
+        "--resume",
+        type=Path,
+        default=ROOT / "outputs" / "cache" / "accuracy",
+        help="where the refinements' predictions are kept, so that a rerun resumes",
+    )
+    parser.add_argument("--no-resume", action="store_true", help="compute everything again")
     parser.add_argument("--sbi-epochs", type=int, help="most sbi epochs (default until it stops)")
     args = parser.parse_args(argv)
     defaults = {  # (quick, full)
@@ -596,7 +672,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         methods = build_methods(names, problem, args, structure, train)
         outcomes = {}
         for name, method in methods.items():
-            outcomes[name] = run_method(method, tests)
+            outcomes[name] = run_method(method, tests, None if args.no_resume else args.resume)
             print(f"ran {name}: {sum(outcomes[name].records(p) for p in PROTOCOLS)} records")
         bayes = None
         if "bayes-estimate" in args.methods:
@@ -619,8 +695,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     result = summarise(outcomes, methods, bayes, run, space.upper - space.lower)
     print(report.format_tables(result))
     if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(result, indent=1) + "\n")
+        text = json.dumps(result, indent=1) + "\n"
+        atomic_write(args.json, lambda file: file.write(text.encode()))
     if args.plot:
         for path in report.plot(result, args.plot):
             print(f"wrote {path}")
