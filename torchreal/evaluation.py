@@ -1,7 +1,8 @@
 """Performance evaluation as in the paper's section II.D: accuracy under the noise of Tables 1-2.
 
-Also an estimate of the best any classifier could do on the raw responses under the same noise
-(the Bayes limit), so a shortfall can be told apart from the data's own ambiguity.
+Beside it, :func:`linearized_bayes_accuracy` (from :mod:`torchreal.bayes`): an estimate of the
+best any classifier could do on the raw responses under the same noise, so a shortfall can be
+told apart from the data's own ambiguity.
 """
 
 from __future__ import annotations
@@ -10,14 +11,11 @@ import math
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
-import numpy as np
 import torch
-from numpy.typing import NDArray
 from torch import Tensor
 
+from torchreal.bayes import linearized_bayes_accuracy
 from torchreal.data.noise import GaussianNoise, NoiseTransform, ProportionalNoise
-from torchreal.patterns.design import Dichotomy
-from torchreal.patterns.partition import Partition
 
 __all__ = [
     "FIXED_SNRS",
@@ -125,77 +123,6 @@ def noise_tables(
         for level in levels
     ]
     return {"fixed_noise": fixed, "proportional_noise": proportional}
-
-
-def linearized_bayes_accuracy(
-    simulate: Callable[[NDArray[np.float64]], NDArray[np.float64]],
-    partition: Partition | Dichotomy,
-    patterns: NDArray[np.float64],
-    stds: Sequence[float],
-    *,
-    draws: int = 20,
-    samples: int = 4000,
-    step: float = 1e-3,
-    seed: int = 0,
-    responses: NDArray[np.float64] | None = None,
-) -> list[float]:
-    r"""Accuracy of the Bayes classifier of the pattern classes, the response linearised.
-
-    For a test pattern :math:`\theta^*` the response is linearised,
-    :math:`x(\theta) \approx x(\theta^*) + J (\theta - \theta^*)` (J by one-sided finite
-    differences, ``step`` of the space's width), so that under white noise of std
-    :math:`\sigma` and the uniform prior the posterior of the knot values is the Gaussian
-    :math:`N(\hat\theta, \sigma^2 (J^T J)^{-1})` truncated to the space, with
-    :math:`\hat\theta - \theta^* \sim N(0, \sigma^2 (J^T J)^{-1})`. The Bayes decision is
-    the class holding most posterior mass (``samples`` draws); the accuracy is averaged over
-    ``draws`` noise draws per pattern. No classifier of these responses can do better, as far
-    as the response is linear over the posterior's width (check that for the noise levels used).
-
-    Args:
-        simulate: responses (n, T) of patterns (n, K).
-        partition: the pattern classes.
-        patterns: (N, K) test patterns inside the space.
-        stds: white-noise standard deviations; 0 gives 1.0 (the response identifies the pattern).
-        draws: noise draws per test pattern.
-        samples: posterior samples per draw.
-        step: finite-difference step as a fraction of each knot's range.
-        seed: seed of the draws.
-        responses: (N, T) the patterns' responses if already simulated.
-
-    Returns:
-        One accuracy per std.
-    """
-    space = partition.space
-    theta = np.atleast_2d(np.asarray(patterns, dtype=np.float64))
-    truth = partition.classify(theta)
-    base = simulate(theta) if responses is None else np.asarray(responses, dtype=np.float64)
-    jacobian = np.empty(base.shape + (space.dim,))
-    for k in range(space.dim):
-        h = step * (space.upper[k] - space.lower[k])
-        sign = np.where(theta[:, k] + h <= space.upper[k], 1.0, -1.0)
-        moved = theta.copy()
-        moved[:, k] += sign * h
-        jacobian[..., k] = (simulate(moved) - base) / (sign * h)[:, None]
-    rng = np.random.default_rng(seed)
-    results = []
-    for std in stds:
-        if std == 0:
-            results.append(1.0)
-            continue
-        correct = 0
-        for n in range(theta.shape[0]):
-            information = jacobian[n].T @ jacobian[n]
-            root = np.linalg.cholesky(std**2 * np.linalg.inv(information))
-            for _ in range(draws):
-                centre = theta[n] + root @ rng.standard_normal(space.dim)
-                cloud = centre + rng.standard_normal((samples, space.dim)) @ root.T
-                cloud = cloud[space.contains(cloud)]
-                if cloud.shape[0] == 0:
-                    continue
-                votes = np.bincount(partition.classify(cloud), minlength=partition.num_classes)
-                correct += int(np.argmax(votes) == truth[n])
-        results.append(correct / (draws * theta.shape[0]))
-    return results
 
 
 def format_tables(results: dict[str, Any], title: str) -> str:
