@@ -115,12 +115,53 @@ def test_checkpoint_rebuilds_both_classifiers(job):
     assert checkpoint["reference_rms"] > 0
 
 
-def test_lvq_runs_without_autograd(job):
+def test_lvq_moves_the_exemplars_in_every_step_without_autograd(job, tmp_path):
+    """Each training step changes both variants' exemplars, leaves no gradient behind and
+    builds no graph: the LVQ rule is the optimiser's own step, not a backward pass."""
+    import lightning as L
+    import yaml
+
+    from torchreal.lightning import ResponseDataModule
+
     out, _ = job
-    restored = RealizationModule.load_from_checkpoint(out / "checkpoint.ckpt", weights_only=True)
-    assert restored.automatic_optimization is False
-    for classifier in restored.classifiers.values():
-        assert classifier.similarity.exemplars.grad is None
+    options = yaml.safe_load(TINY)
+    data = ResponseDataModule(**options["data"], cache_dir=str(out.parent / "cache"))
+    module = RealizationModule(**options["model"])
+    steps = []
+
+    class Watch(L.Callback):
+        def on_train_batch_start(self, trainer, pl_module, batch, batch_idx):
+            self.before = {
+                v: c.similarity.exemplars.detach().clone() for v, c in pl_module.classifiers.items()
+            }
+
+        def on_train_batch_end(self, trainer, pl_module, outputs, batch, batch_idx):
+            for variant, classifier in pl_module.classifiers.items():
+                exemplars = classifier.similarity.exemplars
+                steps.append(
+                    (
+                        variant,
+                        not torch.equal(exemplars.detach(), self.before[variant]),
+                        exemplars.grad is None and exemplars.grad_fn is None,
+                    )
+                )
+
+    trainer = L.Trainer(
+        max_epochs=1,
+        accelerator="cpu",
+        devices=1,
+        logger=False,
+        enable_progress_bar=False,
+        enable_checkpointing=False,
+        enable_model_summary=False,
+        callbacks=[Watch()],
+        default_root_dir=tmp_path,
+    )
+    trainer.fit(module, datamodule=data)
+    assert module.automatic_optimization is False
+    assert {variant for variant, _, _ in steps} == {"noise_aware", "faithful"}
+    assert all(moved for _, moved, _ in steps), steps
+    assert all(clean for _, _, clean in steps), steps
 
 
 def test_help_lists_the_options():
