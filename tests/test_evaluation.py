@@ -10,6 +10,7 @@ from torchreal.data import GaussianNoise
 from torchreal.evaluation import (
     PAPER_TABLE1,
     accuracy,
+    evaluate,
     format_tables,
     linearized_bayes_accuracy,
     noise_tables,
@@ -67,3 +68,34 @@ def test_noise_tables_and_their_text():
     text = format_tables(tables, "toy")
     assert f"{PAPER_TABLE1[15.0]:8.2f}" in text and "MNL 1e-04" in text
     assert math.isinf(next(iter(PAPER_TABLE1)))
+
+
+def test_every_set_setting_and_draw_has_its_own_noise_and_every_classifier_the_same():
+    """The draws come from streams spawned from one root: no two settings or draws share noise,
+    two classifiers see identical records, and the root alone fixes them."""
+    seen: dict[str, list[bytes]] = {"a": [], "b": []}
+
+    def recorder(name):
+        def classify(x):
+            seen[name].append(x.numpy().tobytes())
+            return torch.zeros(x.shape[0], dtype=torch.int64)
+
+        return classify
+
+    x = torch.ones(2, 6, dtype=torch.float64)
+    y = torch.zeros(2, dtype=torch.int64)
+    sets = {"uniform": (x, y), "centre": (x.clone(), y)}
+    first = evaluate(
+        {"a": recorder("a"), "b": recorder("b")}, sets, reference_rms=1.0, repeats=3, seed=5
+    )
+    noisy = [r for r in seen["a"] if r != x.numpy().tobytes()]  # SNR inf passes the record
+    assert len(noisy) == 2 * (4 + 8 + 4) * 3 and len(set(noisy)) == len(noisy)
+    assert seen["a"] == seen["b"]
+    assert first["a"] == first["b"]
+    again = list(seen["a"])
+    seen["a"].clear()
+    evaluate({"a": recorder("a")}, sets, reference_rms=1.0, repeats=3, seed=5)
+    assert seen["a"] == again
+    seen["a"].clear()
+    evaluate({"a": recorder("a")}, sets, reference_rms=1.0, repeats=3, seed=6)
+    assert not set(seen["a"]) & set(noisy)

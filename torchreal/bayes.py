@@ -77,7 +77,7 @@ def linearized_bayes_correct(
     draws: int = 20,
     samples: int = 4000,
     step: float = 1e-3,
-    seed: int = 0,
+    seed: int | np.random.SeedSequence = 0,
     responses: NDArray[np.float64] | None = None,
 ) -> NDArray[np.bool_]:
     """(S, N, draws) whether the linearised Bayes decision is right, per std, pattern and draw.
@@ -116,7 +116,7 @@ def linearized_bayes_accuracy(
     draws: int = 20,
     samples: int = 4000,
     step: float = 1e-3,
-    seed: int = 0,
+    seed: int | np.random.SeedSequence = 0,
     responses: NDArray[np.float64] | None = None,
 ) -> list[float]:
     r"""Accuracy of the Bayes classifier of the pattern classes, the response linearised.
@@ -140,7 +140,7 @@ def linearized_bayes_accuracy(
         draws: noise draws per test pattern.
         samples: posterior samples per draw.
         step: finite-difference step as a fraction of each knot's range.
-        seed: seed of the draws.
+        seed: seed (or :class:`numpy.random.SeedSequence`) of the draws.
         responses: (N, T) the patterns' responses if already simulated.
 
     Returns:

@@ -11,6 +11,7 @@ import math
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
+import numpy as np
 import torch
 from torch import Tensor
 
@@ -19,6 +20,7 @@ from torchreal.data.noise import GaussianNoise, NoiseTransform, ProportionalNois
 
 __all__ = [
     "FIXED_SNRS",
+    "PAPER_STDS",
     "PAPER_TABLE1",
     "PAPER_TABLE2",
     "PROPORTIONAL_FLOORS",
@@ -34,12 +36,16 @@ __all__ = [
 ]
 
 Classify = Callable[[Tensor], Tensor]
+Seed = int | np.random.SeedSequence
+"""An integer or a :class:`numpy.random.SeedSequence`: the root of a table's noise streams."""
 
 FIXED_SNRS: tuple[float, ...] = (math.inf, 30.0, 15.0, 10.0, 7.5)
 PROPORTIONAL_LEVELS: tuple[float, ...] = (0.05, 0.10, 0.15, 0.20)
 PROPORTIONAL_FLOORS: tuple[float, ...] = (5e-5, 1e-4)
 PAPER_TABLE1 = {math.inf: 100.0, 30.0: 100.0, 15.0: 92.19, 10.0: 79.69, 7.5: 62.75}
 """Table 1: percent correct against the overall SNR (64 test cases)."""
+PAPER_STDS: dict[float, float] = {5e-5: 30.0, 1e-4: 15.0, 1.5e-4: 10.0, 2e-4: 7.5}
+"""Table 1's standard deviations, in rad/s^2, and the SNR the paper gives beside each."""
 PAPER_TABLE2 = {
     5e-5: {0.05: 100.0, 0.10: 95.31, 0.15: 89.06, 0.20: 85.94},
     1e-4: {0.05: 90.62, 0.10: 90.62, 0.15: 87.50, 0.20: 79.69},
@@ -56,19 +62,28 @@ def accuracy(
     noise: NoiseTransform | None = None,
     *,
     repeats: int = 10,
-    seed: int = 0,
+    seed: Seed = 0,
 ) -> float:
     """Fraction of ``responses`` (N, T) classified as ``labels`` (N,), over noise draws.
 
-    Each repeat draws fresh noise from a generator seeded with ``seed``; without noise one pass.
+    Each repeat draws its noise from a stream of its own, spawned from ``seed``; without noise
+    one pass.
     """
-    generator = torch.Generator().manual_seed(seed)
     passes = repeats if noise is not None else 1
     correct = 0
-    for _ in range(passes):
-        x = responses if noise is None else noise(responses, generator)
+    for draw in _sequence(seed).spawn(passes):
+        x = responses if noise is None else noise(responses, _torch_generator(draw))
         correct += int((classify(x) == labels).sum())
     return correct / (passes * labels.numel())
+
+
+def _sequence(seed: Seed) -> np.random.SeedSequence:
+    return seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
+
+
+def _torch_generator(sequence: np.random.SeedSequence) -> torch.Generator:
+    state = sequence.generate_state(1, np.uint64)[0]
+    return torch.Generator().manual_seed(int(state) & (2**63 - 1))
 
 
 def noise_tables(
@@ -80,19 +95,26 @@ def noise_tables(
     snrs: Sequence[float] = FIXED_SNRS,
     levels: Sequence[float] = PROPORTIONAL_LEVELS,
     floors: Sequence[float] = PROPORTIONAL_FLOORS,
+    stds: Sequence[float] = tuple(PAPER_STDS),
     repeats: int = 10,
-    seed: int = 0,
+    seed: Seed = 0,
 ) -> dict[str, list[dict[str, Any]]]:
     """Tables 1 and 2 for one test set.
 
     Table 1's noise has a fixed standard deviation, ``reference_rms / snr`` (the paper's overall
     SNR: ``reference_rms`` is the rms of the training set's clean responses). Table 2's follows
-    each signal's envelope (:class:`ProportionalNoise`) down to the floor.
+    each signal's envelope (:class:`ProportionalNoise`) down to the floor. ``stds`` gives Table
+    1 once more at absolute standard deviations (default the paper's column, which is how the
+    paper set its noise; its SNRs assume its own signal's rms). Every setting draws from a
+    stream of its own spawned from ``seed``, in the order of the tables.
 
     Returns:
         ``{"fixed_noise": [{"snr": "inf" or x, "std": s, "accuracy": a}, ...],
-        "proportional_noise": [{"level": l, "floor": f, "accuracy": a}, ...]}``.
+        "proportional_noise": [{"level": l, "floor": f, "accuracy": a}, ...],
+        "absolute_noise": [{"std": s, "snr": rms / s, "accuracy": a}, ...]}``.
     """
+    count = len(snrs) + len(levels) * len(floors) + len(stds)
+    streams = iter(_sequence(seed).spawn(count))
     fixed = []
     for snr in snrs:
         std = 0.0 if math.isinf(snr) else reference_rms / snr
@@ -102,7 +124,7 @@ def noise_tables(
                 "snr": "inf" if math.isinf(snr) else snr,
                 "std": std,
                 "accuracy": accuracy(
-                    classify, responses, labels, noise, repeats=repeats, seed=seed
+                    classify, responses, labels, noise, repeats=repeats, seed=next(streams)
                 ),
             }
         )
@@ -116,13 +138,28 @@ def noise_tables(
                 labels,
                 ProportionalNoise(level, floor),
                 repeats=repeats,
-                seed=seed,
+                seed=next(streams),
             ),
         }
         for floor in floors
         for level in levels
     ]
-    return {"fixed_noise": fixed, "proportional_noise": proportional}
+    absolute = [
+        {
+            "std": std,
+            "snr": reference_rms / std,
+            "accuracy": accuracy(
+                classify,
+                responses,
+                labels,
+                GaussianNoise(std=std),
+                repeats=repeats,
+                seed=next(streams),
+            ),
+        }
+        for std in stds
+    ]
+    return {"fixed_noise": fixed, "proportional_noise": proportional, "absolute_noise": absolute}
 
 
 def format_tables(results: dict[str, Any], title: str) -> str:
@@ -135,6 +172,14 @@ def format_tables(results: dict[str, Any], title: str) -> str:
             f"    SNR {row['snr']!s:>5} (std {row['std']:.2e})     {100 * row['accuracy']:8.2f} "
             f"{'' if paper is None else f'{paper:8.2f}'}"
         )
+    if results.get("absolute_noise"):
+        lines.append(f"  Table 1 at the paper's std          {'ours':>8} {'paper':>8}")
+        for row in results["absolute_noise"]:
+            paper = PAPER_TABLE1.get(PAPER_STDS.get(row["std"], math.nan))
+            lines.append(
+                f"    std {row['std']:.2e} (SNR {row['snr']:5.1f})   {100 * row['accuracy']:8.2f} "
+                f"{'' if paper is None else f'{paper:8.2f}'}"
+            )
     lines.append(f"  Table 2, proportional noise         {'ours':>8} {'paper':>8}")
     for row in results["proportional_noise"]:
         paper = PAPER_TABLE2.get(row["floor"], {}).get(row["level"])
@@ -151,7 +196,7 @@ def evaluate(
     *,
     reference_rms: float,
     repeats: int = 10,
-    seed: int = 1,
+    seed: Seed = 1,
 ) -> dict[str, dict[str, dict[str, list[dict[str, Any]]]]]:
     """Tables 1 and 2 (:func:`noise_tables`) of every classifier on every test set.
 
@@ -160,16 +205,26 @@ def evaluate(
         test_sets: ``{name: (clean responses (N, T), labels (N,))}``.
         reference_rms: the training set's overall rms (Table 1's SNR scale).
         repeats: noise draws per case.
-        seed: seed of the noise draws (the same draws for every classifier).
+        seed: root of the noise draws: each test set, setting and draw has a stream of its
+            own spawned from it, and every classifier sees the same draws.
 
     Returns:
         ``{variant: {test set: {"fixed_noise": [...], "proportional_noise": [...]}}}``.
     """
+    streams = dict(zip(test_sets, _sequence(seed).spawn(len(test_sets)), strict=True))
     with torch.no_grad():
         return {
             variant: {
                 name: noise_tables(
-                    classify, x, y, reference_rms=reference_rms, repeats=repeats, seed=seed
+                    classify,
+                    x,
+                    y,
+                    reference_rms=reference_rms,
+                    repeats=repeats,
+                    # a copy per variant: spawning advances a sequence's children
+                    seed=np.random.SeedSequence(
+                        streams[name].entropy, spawn_key=streams[name].spawn_key
+                    ),
                 )
                 for name, (x, y) in test_sets.items()
             }

@@ -7,6 +7,7 @@ exits with status 2 before anything is simulated.
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from pathlib import Path
@@ -15,10 +16,21 @@ from typing import Any
 from torchreal.evaluation import print_tables
 from torchreal.lightning import RealizationModule, ResponseDataModule
 from torchreal.lightning.cli import TrainCLI
-from torchreal.recipes import VARIANTS
+from torchreal.recipes import DEFAULT_TRAIN_SNRS, VARIANTS
 from torchreal.report import write_report
 
 __all__ = ["main"]
+
+
+def _training_noise(module: RealizationModule) -> dict[str, Any]:
+    """What the noise-aware variant was trained on, for ``results.json``: the protocol."""
+    settings = module.settings
+    snrs = DEFAULT_TRAIN_SNRS if settings.train_snrs is None else settings.train_snrs
+    return {
+        "snrs": ["inf" if math.isinf(s) else s for s in snrs],
+        "levels": list(settings.train_levels),
+        "floor": settings.train_floor if settings.train_levels else None,
+    }
 
 
 def main(args: list[str] | None = None, default_config: str | Path | None = None) -> Any:
@@ -73,6 +85,7 @@ def main(args: list[str] | None = None, default_config: str | Path | None = None
         world_size=cli.trainer.world_size,
         fit_seconds=time.perf_counter() - start,
         repeats=cli.config["repeats"],
+        training_noise=_training_noise(module),
     )
     print(print_tables(results))
     print(f"\nwrote {output}/: the model directory (model.pt2, model.pt, manifest.json, ...),")

@@ -13,6 +13,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch
 
 from torchreal._io import atomic_write
@@ -46,6 +47,7 @@ def write_report(
     world_size: int = 1,
     fit_seconds: float | None = None,
     repeats: int = 10,
+    training_noise: Mapping[str, Any] | None = None,
     plots: bool = True,
 ) -> dict[str, Any]:
     """Evaluate every variant, write the model directory, ``results.json`` and the figures.
@@ -63,6 +65,8 @@ def write_report(
         world_size: ranks that trained.
         fit_seconds: wall time of the job so far.
         repeats: noise draws per test case.
+        training_noise: what the noise-aware variant was trained on (``snrs``, ``levels``,
+            ``floor``), kept in ``results.json`` beside the tables it explains.
         plots: write the figures.
 
     Returns:
@@ -85,13 +89,15 @@ def write_report(
     )
     rows = tables[recommended]["uniform"]["fixed_noise"]
     bayes = {}
-    for name in ("uniform", "centre"):
+    # Streams of their own, one per test set, apart from the classifiers' draws (root 1).
+    bayes_seeds = np.random.SeedSequence(2).spawn(2)
+    for name, seed in zip(("uniform", "centre"), bayes_seeds, strict=True):
         limits = linearized_bayes_accuracy(
             structure.simulate,
             dichotomy.partition,
             datasets[name].patterns,
             [r["std"] for r in rows],
-            seed=1,
+            seed=seed,
         )
         bayes[name] = [{"snr": r["snr"], "accuracy": a} for r, a in zip(rows, limits, strict=True)]
     main = tables[recommended]["uniform"]
@@ -102,6 +108,8 @@ def write_report(
         "variant": recommended,
         "fixed_noise": main["fixed_noise"],
         "proportional_noise": main["proportional_noise"],
+        "absolute_noise": main["absolute_noise"],
+        "training_noise": dict(training_noise or {}),
         "reference_rms": reference_rms,
         "repeats": repeats,
         "test_sets": tables[recommended],
