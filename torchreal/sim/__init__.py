@@ -4,6 +4,7 @@ NumPy and MuJoCo only: nothing here imports torch.
 """
 
 from torchreal.sim.description import StructureDescription
+from torchreal.sim.knots import quantile_knots, segment_times
 from torchreal.sim.models import APPENDAGE_MJCF, STATION_MJCF
 from torchreal.sim.modes import ModalAnalysis, modal_analysis
 from torchreal.sim.station import MJCF_PATH, SpaceStation
@@ -19,4 +20,6 @@ __all__ = [
     "Structure",
     "StructureDescription",
     "modal_analysis",
+    "quantile_knots",
+    "segment_times",
 ]
