@@ -88,6 +88,7 @@ def test_load_answers_as_the_classifier(written):
     assert model.partition.to_dict() == written["designed"].partition.to_dict()
 
 
+@pytest.mark.slow  # a fresh interpreter: imports torch again
 def test_a_copied_directory_works_elsewhere_with_no_cache(written, tmp_path):
     moved = Path(shutil.copytree(written["dir"], tmp_path / "elsewhere" / "model"))
     shutil.rmtree(written["dir"].parent / "cache", ignore_errors=True)

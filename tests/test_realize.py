@@ -184,6 +184,7 @@ def test_cli_bad_input_exits_2_without_traceback(model, tmp_path, capsys, conten
     assert "has no manifest.json" in capsys.readouterr().err
 
 
+@pytest.mark.slow  # a fresh interpreter: imports torch again
 def test_cli_as_a_module_process(model, response_csv):
     # The console script calls main(); ``python -m torchreal.cli`` runs the same function.
     done = subprocess.run(

@@ -13,6 +13,10 @@ from torchreal.job import main
 from torchreal.lightning import RealizationModule
 from torchreal.patterns import Partition
 
+# The whole job on a tiny station, then its outputs: end to end, under the slow marker (CI
+# runs it); tests/test_own_structure.py keeps a small end-to-end run in the default suite.
+pytestmark = pytest.mark.slow
+
 ROOT = Path(__file__).resolve().parents[2]
 TINY = """
 repeats: 1
