@@ -59,6 +59,16 @@ def _station_config(shortcuts: dict[str, Any], structure: dict[str, Any] | None)
     return {"station": given}
 
 
+def _fine_grid(knots: np.ndarray, count: int) -> np.ndarray:
+    """The smooth test curves' grid: ``count`` knots evenly spaced on (0, last knot].
+
+    The model's own knots are added where the even grid misses one.
+    """
+    grid = np.linspace(0.0, knots[-1], count + 1)[1:]
+    missing = [k for k in knots if not np.isclose(grid, k, rtol=1e-12, atol=0.0).any()]
+    return np.sort(np.concatenate([grid, np.asarray(missing, dtype=np.float64)]))
+
+
 class ResponseDataModule(L.LightningDataModule):
     """Builds (or loads from ``cache_dir``) the pattern classes and the datasets of the experiment.
 
@@ -89,7 +99,8 @@ class ResponseDataModule(L.LightningDataModule):
         relative_threshold: the dichotomy's threshold relative to the whole space's variation.
         max_regions: bound on the number of classes.
         num_test: cases in each test set (and in validation).
-        fine_knots: knots of the fine grid the smooth curves are simulated on.
+        fine_knots: knots of the fine grid the smooth curves are simulated on, evenly spaced
+            (the model's knots are added where the even grid misses one).
         train_snr: optional SNRs of white noise added to training items (augmentation; the
             module's noise-aware variant adds its own noise either way).
         batch_size: batch size of every loader.
@@ -236,7 +247,7 @@ class ResponseDataModule(L.LightningDataModule):
         if h.train_snr:
             augment = RandomNoise(*(GaussianNoise(snr=s) for s in h.train_snr))
         fine = self.description.build(
-            knots=np.linspace(0.0, structure.knots[-1], h.fine_knots + 1)[1:], nthread=h.nthread
+            knots=_fine_grid(structure.knots, h.fine_knots), nthread=h.nthread
         )
         common: dict[str, Any] = {"partition": partition, "cache": cache, "progress": h.progress}
         self.datasets = {
