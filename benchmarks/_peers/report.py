@@ -116,6 +116,7 @@ def plot(result: dict[str, Any], path: Path) -> list[Path]:
         ("Table 2: proportional noise, level/MNL", [k for k in result["settings"] if "%" in k]),
     ]
     tables = [(title, keys) for title, keys in tables if keys]
+    most = max((r.get("total", 0) for r in result.get("records", {}).values()), default=0)
     fig, axes = plt.subplots(
         len(PROTOCOLS), len(tables), figsize=(6 * len(tables), 7), squeeze=False, sharey=True
     )
@@ -126,7 +127,11 @@ def plot(result: dict[str, Any], path: Path) -> list[Path]:
                 values = [result[protocol].get(name, {}).get(key) for key in keys]
                 y = [np.nan if v is None else 100 * v for v in values]
                 style = "--" if name == "bayes-estimate" else "-"
-                ax.plot(range(len(keys)), y, style, marker="o", color=f"C{n % 10}", label=name)
+                label = name
+                seen = result.get("records", {}).get(name, {}).get("total")
+                if seen is not None and seen < most:  # a slow row: say how little it saw
+                    label, style = f"{name} ({seen} records)", ":"
+                ax.plot(range(len(keys)), y, style, marker="o", color=f"C{n % 10}", label=label)
             ax.set_xticks(range(len(keys)), keys, rotation=30 if column else 0)
             ax.set_title(f"{protocol}: {title}", fontsize=10)
             ax.grid(alpha=0.3)
