@@ -1,43 +1,100 @@
-"""Write the README's result tables from the committed results, or check that they agree.
+"""Write the generated result tables of README.md and docs/, or check that they agree.
 
-``python scripts/readme_tables.py`` rewrites the generated blocks of README.md from
-``results/*.json``; ``--check`` exits with status 1 when README.md differs from them. Refresh a
-results file by copying a run's ``results.json`` (``outputs/paper/results.json`` after
-``python scripts/train.py``) over it.
+``python scripts/readme_tables.py`` rewrites every generated block (``<!-- generated: NAME -->``
+... ``<!-- end generated -->``) of README.md and docs/reproduction.md from ``results/*.json``;
+``--check`` exits with status 1 when a file differs from them. Refresh a results file by
+copying a run's ``results.json`` (``outputs/paper/results.json`` after ``python
+scripts/train.py``) or a benchmark's ``--json`` output over it.
 """
 
 import argparse
 import json
 import sys
 from pathlib import Path
+from typing import Any
 
-from torchreal.summary import markdown_tables, replace_block
+from torchreal.summary import (
+    accuracy_markdown,
+    bayes_check_markdown,
+    costs_markdown,
+    curves_markdown,
+    knots_markdown,
+    markdown_tables,
+    protocols_markdown,
+    refinement_markdown,
+    replace_block,
+    reproduction_markdown,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
-# README block name -> (results file, whether the paper's rows belong beside it)
-BLOCKS = {"paper": ("results/paper.json", True), "appendage": ("results/appendage.json", False)}
+PROTOCOLS = {
+    "default": "results/paper.json",
+    "other SNRs": "results/paper_other_snrs.json",
+    "with Table 2": "results/paper_proportional.json",
+}
+KNOTS = {
+    "current": "results/paper.json",
+    "proposed": "results/paper_quantile_knots.json",
+    "proposed, at most 16 classes": "results/paper_quantile_knots_16.json",
+}
 
 
-def render(readme: str) -> str:
-    for name, (path, paper) in BLOCKS.items():
-        results = json.loads((ROOT / path).read_text())
-        readme = replace_block(readme, name, markdown_tables(results, paper=paper))
-    return readme
+def _load(path: str) -> Any:
+    return json.loads((ROOT / path).read_text())
+
+
+# document -> {block name: (results file or files, how to render it)}
+BLOCKS = {
+    "README.md": {
+        "paper": ("results/paper.json", lambda r: markdown_tables(r, paper=True)),
+        "appendage": ("results/appendage.json", lambda r: markdown_tables(r, paper=False)),
+        "accuracy-matched": (
+            "results/accuracy.json",
+            lambda r: accuracy_markdown(r, matched="torchreal-refine"),
+        ),
+        "accuracy-all": ("results/accuracy.json", accuracy_markdown),
+        "accuracy-costs": ("results/accuracy.json", costs_markdown),
+        "curves": ("results/curves.json", curves_markdown),
+        "refinement": ("results/refinement.json", refinement_markdown),
+        "protocols": (
+            tuple(PROTOCOLS.values()),
+            lambda *runs: protocols_markdown(dict(zip(PROTOCOLS, runs, strict=True))),
+        ),
+    },
+    "docs/reproduction.md": {
+        "reproduction": ("results/reproduction.json", reproduction_markdown),
+        "bayes-check": ("results/bayes_check.json", bayes_check_markdown),
+        "knots": (
+            ("results/knots.json", *KNOTS.values()),
+            lambda knots, *runs: knots_markdown(knots, dict(zip(KNOTS, runs, strict=True))),
+        ),
+    },
+}
+
+
+def render(document: str, text: str) -> str:
+    """``text`` of ``document`` (a key of :data:`BLOCKS`) with its blocks regenerated."""
+    for name, (paths, markdown) in BLOCKS[document].items():
+        files = (paths,) if isinstance(paths, str) else paths
+        text = replace_block(text, name, markdown(*(_load(path) for path in files)))
+    return text
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--check", action="store_true", help="only compare; exit 1 on a change")
     args = parser.parse_args()
-    readme = (ROOT / "README.md").read_text()
-    rendered = render(readme)
-    if args.check:
-        if rendered != readme:
-            print("README.md differs from results/*.json: run scripts/readme_tables.py")
-            return 1
-        return 0
-    (ROOT / "README.md").write_text(rendered)
-    return 0
+    status = 0
+    for document in BLOCKS:
+        text = (ROOT / document).read_text()
+        rendered = render(document, text)
+        if args.check:
+            if rendered != text:
+                print(f"{document} differs from results/*.json: run scripts/readme_tables.py")
+                status = 1
+        else:
+            (ROOT / document).write_text(rendered)
+    return status
 
 
 if __name__ == "__main__":

@@ -51,7 +51,7 @@ def test_the_quick_start_has_the_two_commands_ci_runs():
 
 
 def test_accuracy_tables_render_every_method_and_skip_rows_short_of_the_subset():
-    from torchreal.summary import accuracy_markdown
+    from torchreal.summary import accuracy_markdown, costs_markdown
 
     results = {
         "settings": ["inf", "15"],
@@ -70,7 +70,42 @@ def test_accuracy_tables_render_every_method_and_skip_rows_short_of_the_subset()
     }
     table = accuracy_markdown(results)
     assert "| a | 100.0 | 50.0 |" in table and "| slow | 100.0 | 75.0 |" in table
-    assert "| a | 0.031 | 1.25 | 90.0 | 2.0 | 0.001 | 40 |" in table
-    assert "| slow | - | - | - | - | 1.5 | 4 |" in table
+    costs = costs_markdown(results)
+    assert "| a | 0.031 | 1.25 | 90.0 | 2.0 | 0.001 | 40 |" in costs
+    assert "| slow | - | - | - | - | 1.5 | 4 |" in costs
     subset = accuracy_markdown(results, matched="slow")
     assert "| a | 100.0 | 25.0 |" in subset and "rare" not in subset and "ECE" not in subset
+
+
+def test_protocol_and_knot_rows_are_their_runs():
+    from torchreal.summary import knots_markdown, protocols_markdown
+
+    def run(value, snrs):
+        def rows(key, **extra):
+            return [{key: k, "accuracy": value, **extra} for k in ("inf", 30.0)]
+
+        tables = {
+            "fixed_noise": rows("snr"),
+            "absolute_noise": [{"std": 5e-5, "snr": 21.5, "accuracy": value}],
+            "proportional_noise": [{"level": 0.05, "floor": 5e-5, "accuracy": value}],
+        }
+        return {
+            "num_classes": 16,
+            "training_noise": {"snrs": snrs, "levels": [], "floor": None},
+            "noise_aware": {"uniform": tables, "centre": tables, "smooth": tables},
+        }
+
+    table = protocols_markdown({"a": run(0.5, ["inf", 30.0]), "b": run(0.25, ["inf", 8.0])})
+    assert "| a: SNR inf, 30 | 50.0 | 50.0 | 50.0 |" in table
+    assert "| b: SNR inf, 8 | 25.0 | 25.0 | 25.0 |" in table
+    assert "| paper, Table 1 | 100.00 | 100.00 | 100.00 |" in table  # 5e-5 is the paper's SNR 30
+    knots = {
+        "knots": {"current": [1.0, 2.0], "proposed": [0.5, 1.5]},
+        "segment_times": {
+            "current": {"mean": [0.9, 0.1, 0.0]},
+            "proposed": {"mean": [0.5, 0.4, 0.1]},
+        },
+    }
+    table = knots_markdown(knots, {"current": run(0.5, []), "proposed": run(0.75, [])})
+    assert "| proposed | 0.5, 1.5 | 50.0 | 40.0 | 10.0 |" in table
+    assert "| proposed | 16 | 75.0 | - | - | 75.0 |" in table  # this run has no SNR 15 or 7.5

@@ -12,14 +12,19 @@ import re
 from collections.abc import Mapping
 from typing import Any
 
-from torchreal.evaluation import PAPER_TABLE1, PAPER_TABLE2, PROPORTIONAL_FLOORS
+from torchreal.evaluation import PAPER_STDS, PAPER_TABLE1, PAPER_TABLE2, PROPORTIONAL_FLOORS
 
 __all__ = [
     "accuracy_markdown",
+    "bayes_check_markdown",
+    "costs_markdown",
     "curves_markdown",
+    "knots_markdown",
     "markdown_tables",
+    "protocols_markdown",
     "refinement_markdown",
     "replace_block",
+    "reproduction_markdown",
 ]
 
 _ROWS = (
@@ -81,7 +86,68 @@ def markdown_tables(results: Mapping[str, Any], *, paper: bool = True) -> str:
         if variant in results and name in results[variant]:
             rows = results[variant][name]["proportional_noise"]
             table2.append(_line([f"{name}, {variant}", *_percent(rows)]))
-    return "\n".join(table1) + "\n\n" + "\n".join(table2)
+    blocks = ["\n".join(table1), "\n".join(table2)]
+    absolute = results[results["variant"]]["uniform"].get("absolute_noise")
+    if paper and absolute:
+        header = [f"std {r['std']:.1e} (SNR {r['snr']:.1f} here)" for r in absolute]
+        table3 = [_line(["test set, variant", *header]), _line(["---"] * (len(header) + 1))]
+        paper_values = [PAPER_TABLE1.get(PAPER_STDS.get(r["std"], math.nan)) for r in absolute]
+        table3.append(_line(["paper, Table 1", *(_cell(v, 2, 1.0) for v in paper_values)]))
+        for name, variant in (_ROWS[0], _ROWS[1], _ROWS[4], _ROWS[5]):
+            if variant in results and name in results[variant]:
+                rows = results[variant][name]["absolute_noise"]
+                table3.append(_line([f"{name}, {variant}", *_percent(rows)]))
+        blocks.append("\n".join(table3))
+    return "\n\n".join(blocks)
+
+
+def _protocol(results: Mapping[str, Any]) -> str:
+    noise = results.get("training_noise") or {}
+    snrs = ", ".join(str(s) if isinstance(s, str) else f"{s:g}" for s in noise.get("snrs", []))
+    text = f"SNR {snrs}" if snrs else "?"
+    if noise.get("levels"):
+        levels = ", ".join(f"{100 * v:g} %" for v in noise["levels"])
+        text += f"; proportional {levels} (MNL {noise['floor']:g})"
+    return text
+
+
+def protocols_markdown(runs: Mapping[str, Mapping[str, Any]]) -> str:
+    """The noise-aware variant on uniform draws, one row per training protocol.
+
+    Args:
+        runs: ``{label: results.json}`` of paper-config jobs that differ in what the
+            noise-aware variant was trained on (``results["training_noise"]``).
+    """
+    first = next(iter(runs.values()))["noise_aware"]["uniform"]
+    snrs = [r["snr"] for r in first["fixed_noise"]]
+    stds = [r["std"] for r in first["absolute_noise"]]
+    header = [
+        "trained on",
+        *(f"SNR {s if isinstance(s, str) else f'{s:g}'}" for s in snrs),
+        *(f"std {s:.1e}" for s in stds),
+    ]
+    lines = [_line(header), _line(["---"] * len(header))]
+    paper = [*PAPER_TABLE1.values()][: len(snrs)]
+    absolute = [PAPER_TABLE1.get(PAPER_STDS.get(s, math.nan)) for s in stds]
+    lines.append(_line(["paper, Table 1", *(_cell(v, 2, 1.0) for v in paper + absolute)]))
+    for label, results in runs.items():
+        uniform = results["noise_aware"]["uniform"]
+        cells = _percent(uniform["fixed_noise"]) + _percent(uniform["absolute_noise"])
+        lines.append(_line([f"{label}: {_protocol(results)}", *cells]))
+    table2_header = [
+        "trained on",
+        *(
+            f"{100 * r['level']:.0f} %" + (f", MNL {r['floor']:.0e}" if i % 4 == 0 else "")
+            for i, r in enumerate(first["proportional_noise"])
+        ),
+    ]
+    table2 = [_line(table2_header), _line(["---"] * len(table2_header))]
+    values = [f"{PAPER_TABLE2[f][lvl]:.2f}" for f in PROPORTIONAL_FLOORS for lvl in PAPER_TABLE2[f]]
+    table2.append(_line(["paper, Table 2", *values]))
+    for label, results in runs.items():
+        rows = results["noise_aware"]["uniform"]["proportional_noise"]
+        table2.append(_line([f"{label}: {_protocol(results)}", *_percent(rows)]))
+    return "\n".join(lines) + "\n\n" + "\n".join(table2)
 
 
 def _cell(value: Any, digits: int = 1, scale: float = 100.0) -> str:
@@ -91,17 +157,15 @@ def _cell(value: Any, digits: int = 1, scale: float = 100.0) -> str:
 
 
 def accuracy_markdown(results: Mapping[str, Any], *, matched: str | None = None) -> str:
-    """``benchmarks/accuracy.py``'s JSON as Markdown: accuracy per protocol, then the costs.
+    """``benchmarks/accuracy.py``'s JSON as Markdown: one accuracy table per protocol.
 
-    One table per protocol (methods as rows, Table 1's SNRs and Table 2's settings as
-    columns, percent correct), then expected calibration error, the smallest 90 % class sets
-    (mean size, hit rate), fit seconds, seconds per response and the records each saw.
+    Methods as rows, Table 1's SNRs and Table 2's settings as columns, percent correct.
 
     Args:
         results: the JSON.
         matched: a method that saw a subset of the records (``torchreal-refine``): show every
-            method's accuracy on exactly that subset instead (``results["matched"]``), and no
-            cost table.
+            method's accuracy on exactly that subset instead (``results["matched"]``), leaving
+            out the methods that saw fewer records.
     """
     blocks = []
     for protocol in ("uniform", "centre"):
@@ -115,8 +179,11 @@ def accuracy_markdown(results: Mapping[str, Any], *, matched: str | None = None)
                 continue  # saw fewer records than the subset: it has no number on all of them
             lines.append(_line([method, *(_cell(values.get(key)) for key in settings)]))
         blocks.append("\n".join(lines))
-    if matched is not None:
-        return "\n\n".join(blocks)
+    return "\n\n".join(blocks)
+
+
+def costs_markdown(results: Mapping[str, Any]) -> str:
+    """Calibration (ECE), the smallest 90 % class sets, seconds and records of every method."""
     header = ["method", "ECE", "90 % set: size", "hit %", "fit s", "s / response", "records"]
     lines = [_line(header), _line(["---"] * len(header))]
     for method in results["uniform"]:
@@ -138,8 +205,7 @@ def accuracy_markdown(results: Mapping[str, Any], *, matched: str | None = None)
                 ]
             )
         )
-    blocks.append("\n".join(lines))
-    return "\n\n".join(blocks)
+    return "\n".join(lines)
 
 
 def refinement_markdown(results: Mapping[str, Any]) -> str:
@@ -172,6 +238,131 @@ def curves_markdown(results: Mapping[str, Any]) -> str:
         coverage = [_cell(row["band_coverage"], 0), _cell(row["band_coverage_fine"], 0)]
         lines.append(_line([snr, *errors, *coverage]))
     return "\n".join(lines)
+
+
+def reproduction_markdown(results: Mapping[str, Any]) -> str:
+    """``benchmarks/reproduction.py``'s JSON: the faithful variant with one change per row."""
+    snrs = [row["snr"] for row in next(iter(results["rows"].values()))["fixed_noise"]]
+    header = [
+        "row",
+        "what changed",
+        *(f"SNR {s if isinstance(s, str) else f'{s:g}'}" for s in snrs),
+    ]
+    lines = [_line(header), _line(["---"] * len(header))]
+    lines.append(_line(["paper", "Table 1", *(f"{v:.2f}" for v in PAPER_TABLE1.values())]))
+    for name, row in results["rows"].items():
+        cells = [_cell(r["accuracy"]) for r in row["fixed_noise"]]
+        lines.append(_line([f"`{name}`", row["note"], *cells]))
+    features = results.get("features")
+    if not features:
+        return "\n".join(lines)
+    distance = features["median_nearest_class_distance"]
+    header = [
+        "noise",
+        "log-power curve under the noise's power %",
+        "projected shift / class distance (median, mean)",
+        "mean shift / shift (bias)",
+        "noise / clean within-class variance along the Fisher directions (min, median, max)",
+    ]
+    diagnostics = [_line(header), _line(["---"] * len(header))]
+    for snr in ("30", "7.5"):
+        row = features[snr]
+        ratio = sorted(row["noise_over_within_variance_per_component"])
+        diagnostics.append(
+            _line(
+                [
+                    f"SNR {snr}",
+                    _cell(row["share_of_curve_under_noise"]),
+                    f"{row['median_projected_shift'] / distance:.1f}, "
+                    f"{row['mean_projected_shift'] / distance:.1f}",
+                    f"{row['bias']:.2f}",
+                    f"{ratio[0]:.0f}, {ratio[len(ratio) // 2]:.0f}, {ratio[-1]:.0f}",
+                ]
+            )
+        )
+    counts = features["within_scatter_eigenvalues_over_largest"]
+    spectrum = ", ".join(f"{n} above {k}" for k, n in counts.items())
+    return (
+        "\n".join(lines)
+        + "\n\n"
+        + "\n".join(diagnostics)
+        + "\n\nEigenvalues of the clean within-class scatter of the 256 features, as a fraction"
+        + f" of the largest: {spectrum}."
+    )
+
+
+def bayes_check_markdown(results: Mapping[str, Any]) -> str:
+    """``benchmarks/bayes_check.py``'s JSON: the linearised and the sampled Bayes decisions."""
+    header = [
+        "case",
+        "SNR",
+        "right, linearised %",
+        "right, sampled %",
+        "same class %",
+        "total variation",
+        "ESS",
+        "nonlinearity",
+    ]
+    lines = [_line(header), _line(["---"] * len(header))]
+    for row in results["checks"]:
+        lines.append(
+            _line(
+                [
+                    str(row["case"]),
+                    f"{row['snr']:g}",
+                    _cell(row["linearized_correct"]),
+                    _cell(row["sampled_correct"]),
+                    _cell(row["agreement"]),
+                    f"{row['mass_difference']:.3f}",
+                    f"{row['effective_samples_median']:.0f}",
+                    f"{row['nonlinearity']:.2g}",
+                ]
+            )
+        )
+    errors = [_line(["SNR", "estimate %", "standard error (cases)", "standard error (binomial)"])]
+    errors.append(_line(["---"] * 4))
+    for snr, row in results["sampling_error"].items():
+        errors.append(
+            _line(
+                [
+                    snr,
+                    _cell(row["accuracy"]),
+                    _cell(row["standard_error_cases"]),
+                    _cell(row["standard_error_binomial"]),
+                ]
+            )
+        )
+    return "\n".join(lines) + "\n\n" + "\n".join(errors)
+
+
+def knots_markdown(knots: Mapping[str, Any], runs: Mapping[str, Mapping[str, Any]]) -> str:
+    """``benchmarks/knots.py``'s JSON and a job run per knot placement, side by side.
+
+    Args:
+        knots: the time per segment of each placement (``"current"``, ``"proposed"``).
+        runs: ``{placement: results.json}`` of paper-scale jobs on those knots.
+    """
+    names = list(knots["knots"])
+    count = len(knots["knots"][names[0]])
+    header = ["knots", "rad/s", *(f"time in segment {k + 1} %" for k in range(count))]
+    header.append(f"past knot {count} %")
+    lines = [_line(header), _line(["---"] * len(header))]
+    for name in names:
+        values = ", ".join(f"{v:.3g}" for v in knots["knots"][name])
+        shares = [_cell(v) for v in knots["segment_times"][name]["mean"]]
+        lines.append(_line([name, values, *shares]))
+    header = ["knots", "classes"]
+    keys = ("uniform", "centre", "smooth")
+    snrs = ("inf", 15.0, 7.5)
+    header += [f"{k}, SNR {s if isinstance(s, str) else f'{s:g}'}" for k in keys for s in snrs]
+    table = [_line(header), _line(["---"] * len(header))]
+    for name, results in runs.items():
+        cells = [str(results["num_classes"])]
+        for key in keys:
+            rows = {r["snr"]: r["accuracy"] for r in results["noise_aware"][key]["fixed_noise"]}
+            cells += [_cell(rows.get(snr)) for snr in snrs]
+        table.append(_line([name, *cells]))
+    return "\n".join(lines) + "\n\n" + "\n".join(table)
 
 
 def replace_block(text: str, name: str, content: str) -> str:
