@@ -181,7 +181,7 @@ def rows(responses, labels, num_classes, reference_rms, samples):
             lambda: faithful(torch.round(responses / 1e-6) * 1e-6, labels, num_classes),
         ),
         "jitter-snr300": (
-            "fit on 4 copies with white noise at SNR 300, ten times below Table 1's least",
+            "fit on 4 copies with white noise at SNR 300 (a tenth of the std of Table 1's SNR 30)",
             lambda: split_fit(
                 responses,
                 labels,
