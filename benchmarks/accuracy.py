@@ -51,6 +51,7 @@ if __package__ in (None, ""):
 
 from benchmarks._peers import classical, report
 from benchmarks._peers.metrics import expected_calibration_error, reliability_bins, smallest_sets
+from benchmarks._peers.paper import paper_data, write_json
 from benchmarks._peers.records import (
     PROTOCOLS,
     ROOT_SEED,
@@ -60,7 +61,7 @@ from benchmarks._peers.records import (
     draw_records,
     training_copies,
 )
-from torchreal._io import atomic_write, save_npz
+from torchreal._io import save_npz
 from torchreal.evaluation import linearized_bayes_accuracy
 from torchreal.features import log_power_features
 from torchreal.lightning import ResponseDataModule
@@ -144,14 +145,7 @@ def _tree(partition: Any) -> dict[str, Any]:
 
 def load_problem(cases: int) -> Problem:
     """The paper config's data module (cached classes and test sets) and its model directory."""
-    data = ResponseDataModule(
-        samples_per_region=32,
-        relative_threshold=0.05,
-        num_test=64,
-        cache_dir=str(ROOT / "outputs" / "cache"),
-        progress=False,
-    )
-    data.setup()
+    data = paper_data(ROOT / "outputs" / "cache")
     model = load_model(MODEL_DIR)
     if _tree(model.partition) != _tree(data.partition):
         raise ValueError(f"{MODEL_DIR}'s classes are not the paper config's dichotomy")
@@ -695,8 +689,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     result = summarise(outcomes, methods, bayes, run, space.upper - space.lower)
     print(report.format_tables(result))
     if args.json:
-        text = json.dumps(result, indent=1) + "\n"
-        atomic_write(args.json, lambda file: file.write(text.encode()))
+        write_json(args.json, result)
     if args.plot:
         for path in report.plot(result, args.plot):
             print(f"wrote {path}")

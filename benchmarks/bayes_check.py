@@ -16,7 +16,6 @@ cases as the unit (their per-case accuracies over ``--draws`` draws), beside the
 """
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
@@ -27,9 +26,8 @@ from threadpoolctl import threadpool_limits
 if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from torchreal._io import atomic_write
+from benchmarks._peers.paper import paper_data, write_json
 from torchreal.bayes import linearized_bayes_correct, sampled_bayes_check
-from torchreal.lightning import ResponseDataModule
 from torchreal.modeldir import load_model
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -48,14 +46,7 @@ def main(argv=None):
     args = parser.parse_args(argv)
     start = time.perf_counter()
     model = load_model(args.model)
-    data = ResponseDataModule(
-        samples_per_region=32,
-        relative_threshold=0.05,
-        num_test=64,
-        cache_dir=args.cache_dir,
-        progress=False,
-    )
-    data.setup()
+    data = paper_data(args.cache_dir)
     structure = model.build_structure(nthread=2)
     partition = model.partition
     reference_rms = float(data.datasets["train"].clean.pow(2).mean().sqrt())
@@ -139,8 +130,7 @@ def main(argv=None):
         f"{result['wall_seconds']:.0f} s"
     )
     if args.json:
-        text = json.dumps(result, indent=1) + "\n"
-        atomic_write(args.json, lambda file: file.write(text.encode()))
+        write_json(args.json, result)
     return result
 
 

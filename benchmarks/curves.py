@@ -14,7 +14,6 @@ refine's 90 % band holds the true curve's values at the knots.
 """
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
@@ -26,8 +25,8 @@ import torch
 if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from benchmarks._peers.paper import paper_data, write_json
 from torchreal.features import log_power_features
-from torchreal.lightning import ResponseDataModule
 from torchreal.modeldir import load_model
 from torchreal.realize import realize
 from torchreal.refine import refine
@@ -103,14 +102,7 @@ def main():
     torch.set_num_threads(1)
 
     model = load_model(args.model)
-    data = ResponseDataModule(
-        samples_per_region=32,
-        relative_threshold=0.05,
-        num_test=64,
-        cache_dir=args.cache_dir,
-        progress=False,
-    )
-    data.setup()
+    data = paper_data(args.cache_dir)
     smooth = data.datasets["smooth"]
     fine_knots = np.linspace(0.0, model.partition.space.knots[-1], smooth.patterns.shape[1] + 1)[1:]
     cases = 16 if args.quick else smooth.patterns.shape[0]
@@ -195,7 +187,7 @@ def main():
         )
     print(f"{results['seconds']:.0f} s")
     if args.json:
-        Path(args.json).write_text(json.dumps(results, indent=2))
+        write_json(args.json, results, indent=2)
 
 
 if __name__ == "__main__":

@@ -10,7 +10,6 @@ with ``python scripts/train.py --data.knots "[...]"``; the README compares the t
 """
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
@@ -20,7 +19,7 @@ import numpy as np
 if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from torchreal._io import atomic_write
+from benchmarks._peers.paper import write_json
 from torchreal.data.sources import RandomPatterns
 from torchreal.sim import SpaceStation, quantile_knots, segment_times
 from torchreal.sim.station import RATE_SENSORS
@@ -58,8 +57,7 @@ def main(argv=None):
     result["wall_seconds"] = time.perf_counter() - start
     print(f"largest rate {result['max_rate']:.3e} rad/s; {result['wall_seconds']:.0f} s")
     if args.json:
-        text = json.dumps(result, indent=1) + "\n"
-        atomic_write(args.json, lambda file: file.write(text.encode()))
+        write_json(args.json, result)
     return result
 
 

@@ -12,14 +12,18 @@ fraction of the admissible width).
 """
 
 import argparse
-import json
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import torch
 
-from torchreal.lightning import ResponseDataModule
+# Run as a script, only benchmarks/ is on the path; the shared helpers live in benchmarks._peers.
+if __package__ in (None, ""):
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from benchmarks._peers.paper import paper_data, write_json
 from torchreal.modeldir import load_model
 from torchreal.refine import refine, refine_rounds
 from torchreal.sim import SpaceStation
@@ -49,14 +53,7 @@ def main():
     torch.set_num_threads(1)
 
     model = load_model(args.model)
-    data = ResponseDataModule(
-        samples_per_region=32,
-        relative_threshold=0.05,
-        num_test=64,
-        cache_dir=args.cache_dir,
-        progress=False,
-    )
-    data.setup()
+    data = paper_data(args.cache_dir)
     uniform = data.datasets["uniform"]
     theta = uniform.patterns[: args.cases]
     clean = uniform.clean[: args.cases].double().numpy()
@@ -110,9 +107,7 @@ def main():
             f"{row['band_holds_truth']:>12.2f} {row['curve_error']:>12.4f}"
         )
     if args.json:
-        Path(args.json).write_text(
-            json.dumps({"cases": args.cases, "snr": args.snr, "summary": summary}, indent=2)
-        )
+        write_json(args.json, {"cases": args.cases, "snr": args.snr, "summary": summary}, indent=2)
     if args.plot:
         from torchreal._plotting import pyplot, save_figure
 

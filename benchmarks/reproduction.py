@@ -26,11 +26,10 @@ import torch
 if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from torchreal._io import atomic_write
+from benchmarks._peers.paper import paper_data, write_json
 from torchreal.data import GaussianNoise
 from torchreal.evaluation import noise_tables
 from torchreal.features import LogPowerDecay
-from torchreal.lightning import ResponseDataModule
 from torchreal.nn import fit_classifier, init_exemplars
 from torchreal.optim import LVQ
 from torchreal.recipes import noisy_copies, training_noise
@@ -257,14 +256,7 @@ def main(argv=None):
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
     start = time.perf_counter()
-    data = ResponseDataModule(
-        samples_per_region=32,
-        relative_threshold=0.05,
-        num_test=64,
-        cache_dir=args.cache_dir,
-        progress=False,
-    )
-    data.setup()
+    data = paper_data(args.cache_dir)
     train, uniform = data.datasets["train"], data.datasets["uniform"]
     responses, labels = train.clean.float(), train.labels
     num_classes = data.partition.num_classes
@@ -302,8 +294,7 @@ def main(argv=None):
     print(json.dumps(results["features"], indent=1))
     results["wall_seconds"] = time.perf_counter() - start
     if args.json:
-        text = json.dumps(results, indent=1) + "\n"
-        atomic_write(args.json, lambda file: file.write(text.encode()))
+        write_json(args.json, results)
     return results
 
 

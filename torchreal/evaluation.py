@@ -16,7 +16,12 @@ import torch
 from torch import Tensor
 
 from torchreal.bayes import linearized_bayes_accuracy
-from torchreal.data.noise import GaussianNoise, NoiseTransform, ProportionalNoise
+from torchreal.data.noise import (
+    GaussianNoise,
+    NoiseTransform,
+    ProportionalNoise,
+    seeded_generator,
+)
 
 __all__ = [
     "FIXED_SNRS",
@@ -72,18 +77,13 @@ def accuracy(
     passes = repeats if noise is not None else 1
     correct = 0
     for draw in _sequence(seed).spawn(passes):
-        x = responses if noise is None else noise(responses, _torch_generator(draw))
+        x = responses if noise is None else noise(responses, seeded_generator(draw))
         correct += int((classify(x) == labels).sum())
     return correct / (passes * labels.numel())
 
 
 def _sequence(seed: Seed) -> np.random.SeedSequence:
     return seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
-
-
-def _torch_generator(sequence: np.random.SeedSequence) -> torch.Generator:
-    state = sequence.generate_state(1, np.uint64)[0]
-    return torch.Generator().manual_seed(int(state) & (2**63 - 1))
 
 
 def noise_tables(

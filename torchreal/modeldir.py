@@ -54,6 +54,7 @@ __all__ = [
     "Calibration",
     "ModelDirectoryError",
     "TrainedModel",
+    "as_model",
     "load_model",
     "save_model",
     "verify_files",
@@ -423,6 +424,11 @@ def _agree(file: str, name: str, value: Any, expected: Any) -> None:
         raise ModelDirectoryError(
             f"{file}: field {name} is {value!r}, the manifest says {expected!r}"
         )
+
+
+def as_model(model: str | os.PathLike[str] | TrainedModel) -> TrainedModel:
+    """``model`` itself when already loaded, else :func:`load_model` of that directory."""
+    return model if isinstance(model, TrainedModel) else load_model(model)
 
 
 def load_model(model_dir: str | os.PathLike[str]) -> TrainedModel:

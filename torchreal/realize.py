@@ -44,7 +44,7 @@ import torch
 from numpy.typing import ArrayLike, NDArray
 
 from torchreal._plotting import pyplot, save_figure
-from torchreal.modeldir import Calibration, TrainedModel, load_model
+from torchreal.modeldir import Calibration, TrainedModel, as_model, load_model
 from torchreal.patterns import Partition, PiecewiseLinearSpace
 from torchreal.records import load_response
 
@@ -181,7 +181,7 @@ def realize(
         FileNotFoundError: a missing response file or model file.
         ValueError: a bad response (format, sampling, length, non-finite values) or model.
     """
-    model = model_dir if isinstance(model_dir, TrainedModel) else load_model(model_dir)
+    model = as_model(model_dir)
     x = torch.from_numpy(_as_response(response, model.calibration)).to(model.dtype)[None]
     with torch.no_grad():
         try:

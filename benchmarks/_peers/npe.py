@@ -150,31 +150,26 @@ class PosteriorClasses:
         self.seconds = time.perf_counter() - start
         return self
 
-    def posterior_mean(self, features: NDArray[np.float64]) -> NDArray[np.float64]:
-        """(N, 256) features -> (N, K) posterior mean of the knot values (in the box)."""
+    def _knot_samples(self, features: NDArray[np.float64], purpose: str) -> NDArray[np.float64]:
+        """(N, 256) features -> (S, N, K) posterior samples of the knot values (in the box)."""
         if self.posterior is None:
-            raise ValueError("fit the estimator before asking it for a posterior mean")
+            raise ValueError(f"fit the estimator before asking it for {purpose}")
         torch.manual_seed(self.seed)
         x = torch.as_tensor(features, dtype=torch.float32)
         with torch.no_grad(), _quiet():
             eta = self.posterior.sample_batched(
                 (self.samples,), x=x, show_progress_bars=False
             ).numpy()  # (S, N, K)
-        return self.theta(eta.astype(np.float64)).mean(axis=0)
+        return self.theta(eta.astype(np.float64))
+
+    def posterior_mean(self, features: NDArray[np.float64]) -> NDArray[np.float64]:
+        """(N, 256) features -> (N, K) posterior mean of the knot values (in the box)."""
+        return self._knot_samples(features, "a posterior mean").mean(axis=0)
 
     def predict_proba(self, features: NDArray[np.float64]) -> NDArray[np.float64]:
         """(N, 256) features -> (N, C) posterior mass of each class."""
-        if self.posterior is None:
-            raise ValueError("fit the estimator before asking it for probabilities")
-        torch.manual_seed(self.seed)
-        x = torch.as_tensor(features, dtype=torch.float32)
-        with torch.no_grad(), _quiet():
-            eta = self.posterior.sample_batched(
-                (self.samples,), x=x, show_progress_bars=False
-            ).numpy()  # (S, N, K)
-        labels = self.partition.classify(
-            self.theta(eta.astype(np.float64)).reshape(-1, eta.shape[-1])
-        )
+        theta = self._knot_samples(features, "probabilities")
+        labels = self.partition.classify(theta.reshape(-1, theta.shape[-1]))
         labels = labels.reshape(self.samples, -1)
         c = self.partition.num_classes
         counts = np.stack([np.bincount(row[row >= 0], minlength=c) for row in labels.T])

@@ -10,7 +10,7 @@ from numpy.typing import ArrayLike, NDArray
 from torch.utils.data import Dataset
 
 from torchreal.data.cache import ResponseCache
-from torchreal.data.noise import NoiseTransform
+from torchreal.data.noise import NoiseTransform, seeded_generator
 from torchreal.data.sources import PatternSet
 from torchreal.patterns.design import Dichotomy
 from torchreal.patterns.partition import Partition
@@ -113,8 +113,7 @@ class SimulatedResponses(Dataset[tuple[torch.Tensor, torch.Tensor]]):
     def generator(self, index: int) -> torch.Generator:
         """The noise generator of item ``index`` in the current epoch."""
         epoch = 0 if self.frozen else self.epoch
-        state = np.random.SeedSequence([self.seed, epoch, int(index)]).generate_state(1, np.uint64)
-        return torch.Generator().manual_seed(int(state[0]) & (2**63 - 1))
+        return seeded_generator(np.random.SeedSequence([self.seed, epoch, int(index)]))
 
     def __getitem__(self, index: int) -> tuple[torch.Tensor, torch.Tensor]:
         if not -len(self) <= index < len(self):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 from torch import Tensor
 
@@ -11,8 +12,15 @@ __all__ = [
     "NoiseTransform",
     "ProportionalNoise",
     "RandomNoise",
+    "seeded_generator",
     "snr",
 ]
+
+
+def seeded_generator(sequence: np.random.SeedSequence) -> torch.Generator:
+    """A torch generator seeded from ``sequence`` (63 bits of its state): one noise stream."""
+    state = sequence.generate_state(1, np.uint64)[0]
+    return torch.Generator().manual_seed(int(state) & (2**63 - 1))
 
 
 def _rms(x: Tensor, dim: int = -1) -> Tensor:

@@ -38,7 +38,7 @@ from mujoco import minimize
 from numpy.typing import ArrayLike, NDArray
 
 from torchreal.data.noise import local_rms
-from torchreal.modeldir import TrainedModel, load_model
+from torchreal.modeldir import TrainedModel, as_model
 from torchreal.patterns import Partition
 from torchreal.realize import Realization, realize
 from torchreal.records import load_response
@@ -251,11 +251,7 @@ def refine(
     if int(max_simulations) != max_simulations or max_simulations < 2:
         raise ValueError(f"max_simulations must be an integer >= 2, received {max_simulations!r}")
     start = time.perf_counter()
-    model = (
-        model_dir_or_model
-        if isinstance(model_dir_or_model, TrainedModel)
-        else load_model(model_dir_or_model)
-    )
+    model = as_model(model_dir_or_model)
     if isinstance(response, str | os.PathLike):
         response = load_response(response, dt=model.dt, num_samples=model.num_samples)
     initial = realize(response, model)  # checks the record; the first stage

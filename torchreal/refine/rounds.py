@@ -21,7 +21,7 @@ import torch
 from numpy.typing import ArrayLike, NDArray
 
 from torchreal.features import LogPowerDecay, log_power_features
-from torchreal.modeldir import TrainedModel, load_model
+from torchreal.modeldir import TrainedModel, as_model
 from torchreal.nn import fit_classifier
 from torchreal.patterns import Region, dichotomy
 from torchreal.realize import Realization, realize
@@ -107,11 +107,7 @@ def refine_rounds(
     if not 0 <= margin <= 1:
         raise ValueError(f"margin must lie in [0, 1], received {margin!r}")
     start = time.perf_counter()
-    model = (
-        model_dir_or_model
-        if isinstance(model_dir_or_model, TrainedModel)
-        else load_model(model_dir_or_model)
-    )
+    model = as_model(model_dir_or_model)
     if isinstance(response, str | os.PathLike):
         response = load_response(response, dt=model.dt, num_samples=model.num_samples)
     initial = realize(response, model)
