@@ -38,18 +38,25 @@ def partition(station):
 
 
 class Counting:
-    """Wraps ``structure.simulate``, counting the patterns simulated; can fail on a call."""
+    """Wraps ``structure.simulate``, counting the patterns simulated; can fail on a chunk."""
 
     def __init__(self, structure, fail_on=None):
         self.structure, self.fail_on, self.calls, self.patterns = structure, fail_on, 0, 0
+        self.chunks = 0
         self.original = structure.simulate
 
-    def __call__(self, torques, **kwargs):
+    def __call__(self, torques, on_chunk=None, **kwargs):
         self.calls += 1
-        if self.calls == self.fail_on:
-            raise KeyboardInterrupt("interrupted")
         self.patterns += np.atleast_2d(torques).shape[0]
-        return self.original(torques, **kwargs)
+
+        def counted(offset, block):
+            self.chunks += 1
+            if self.chunks == self.fail_on:
+                raise KeyboardInterrupt("interrupted")
+            if on_chunk is not None:
+                on_chunk(offset, block)
+
+        return self.original(torques, on_chunk=counted, **kwargs)
 
 
 def test_items_over_a_partition(station, partition):
@@ -113,8 +120,8 @@ def test_cache_reuses_resumes_and_rebuilds(station, tmp_path, monkeypatch):
     expected = station.simulate(patterns)
     cache = ResponseCache(tmp_path, block=4)
 
-    # An interrupted first run leaves its finished blocks behind...
-    interrupted = Counting(station, fail_on=3)
+    # An interrupted first run (killed in its second chunk of 8) leaves the first behind...
+    interrupted = Counting(station, fail_on=2)
     monkeypatch.setattr(station, "simulate", interrupted)
     with pytest.raises(KeyboardInterrupt):
         cache.simulate(station, patterns)

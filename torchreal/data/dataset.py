@@ -43,6 +43,9 @@ class SimulatedResponses(Dataset[tuple[torch.Tensor, torch.Tensor]]):
             source.
         frozen: keep the same noise in every epoch.
         progress: show a progress bar while simulating.
+        executor: where to simulate (a ``distributed.Client``, its ``get_executor()``, any
+            ``concurrent.futures`` executor), as in :meth:`~torchreal.sim.Structure.simulate`;
+            default this process.
     """
 
     def __init__(
@@ -56,6 +59,7 @@ class SimulatedResponses(Dataset[tuple[torch.Tensor, torch.Tensor]]):
         partition: Partition | Dichotomy | None = None,
         frozen: bool = False,
         progress: bool = False,
+        executor: object | None = None,
     ) -> None:
         self.structure, self.noise, self.seed, self.frozen = structure, noise, int(seed), frozen
         self.epoch = 0
@@ -88,9 +92,13 @@ class SimulatedResponses(Dataset[tuple[torch.Tensor, torch.Tensor]]):
             self.patterns = np.atleast_2d(patterns_set.patterns)
             structure.validate(self.patterns)
             if cache is not None:
-                clean = ResponseCache(cache).simulate(structure, self.patterns, progress=progress)
+                clean = ResponseCache(cache).simulate(
+                    structure, self.patterns, executor=executor, progress=progress
+                )
             else:
-                clean = np.atleast_2d(structure.simulate(self.patterns, progress=progress))
+                clean = np.atleast_2d(
+                    structure.simulate(self.patterns, executor=executor, progress=progress)
+                )
             if partition is None:
                 labels = np.full(self.patterns.shape[0], -1, dtype=np.int64)
             else:

@@ -23,7 +23,7 @@ from torchreal.data import (
 )
 from torchreal.features import LogPowerDecay, log_power_features
 from torchreal.patterns import Dichotomy, Partition, dichotomy
-from torchreal.sim import Structure, StructureDescription
+from torchreal.sim import Structure, StructureDescription, connect_scheduler
 
 __all__ = ["ResponseDataModule"]
 
@@ -45,6 +45,7 @@ class _Settings:
     seed: int
     nthread: int | None
     progress: bool
+    scheduler: str | None
 
 
 def _station_config(shortcuts: dict[str, Any], structure: dict[str, Any] | None) -> Any:
@@ -108,6 +109,10 @@ class ResponseDataModule(L.LightningDataModule):
         seed: seed of the dichotomy and of the test draws.
         nthread: MuJoCo threads; default all available.
         progress: show simulation progress bars.
+        scheduler: a Dask scheduler to simulate on (``tcp://host:8786``; ``"local"`` or
+            ``"local:N"`` for a cluster of N worker processes here): the dichotomy's batches
+            and the test sets run there. Default ``DASK_SCHEDULER_ADDRESS`` when set, else this
+            process. The workers need torchreal; the responses are the same either way.
         config_dir: the directory a relative ``structure.mjcf`` is relative to; default the
             working directory.
 
@@ -136,6 +141,7 @@ class ResponseDataModule(L.LightningDataModule):
         nthread: int | None = None,
         progress: bool = True,
         config_dir: str | None = None,
+        scheduler: str | None = None,
     ) -> None:
         super().__init__()
         self.save_hyperparameters()
@@ -151,7 +157,9 @@ class ResponseDataModule(L.LightningDataModule):
             seed,
             nthread,
             progress,
+            scheduler,
         )
+        self._client: Any | None = None
         shortcuts = {
             "knots": knots,
             "duration": duration,
@@ -174,6 +182,32 @@ class ResponseDataModule(L.LightningDataModule):
     def station(self) -> Structure:
         """The structure (the station by default); the name older code used."""
         return self.structure
+
+    @property
+    def executor(self) -> Any | None:
+        """The Dask client the simulations run on (connected on first use), or None."""
+        if self._client is None:
+            self._client = connect_scheduler(self.settings.scheduler)
+            if self._client is not None and self.settings.progress:
+                workers = len(self._client.scheduler_info().get("workers", {}))
+                print(
+                    f"simulating on the Dask scheduler {self._client.scheduler.address} "
+                    f"({workers} workers)"
+                )
+        return self._client
+
+    def teardown(self, stage: str | None = None) -> None:
+        """Close the Dask client this module opened (a ``local`` cluster with it)."""
+        client, self._client = self._client, None
+        if client is not None:
+            cluster = client.cluster
+            client.close()
+            if (
+                cluster is not None
+                and self.settings.scheduler is not None
+                and (self.settings.scheduler.startswith("local"))
+            ):
+                cluster.close()
 
     def _feature_options(self, options: dict[str, Any]) -> dict[str, Any]:
         unknown = sorted(set(options) - set(_FEATURE_KEYS))
@@ -222,7 +256,7 @@ class ResponseDataModule(L.LightningDataModule):
                 print(f"rebuilding the pattern classes: {error}")
         designed = dichotomy(
             self.structure.parameter_space,
-            self.structure.simulate,
+            functools.partial(self.structure.simulate, executor=self.executor),
             features=self._feature_map(),
             samples_per_region=h.samples_per_region,
             relative_threshold=h.relative_threshold,
@@ -249,7 +283,12 @@ class ResponseDataModule(L.LightningDataModule):
         fine = self.description.build(
             knots=_fine_grid(structure.knots, h.fine_knots), nthread=h.nthread
         )
-        common: dict[str, Any] = {"partition": partition, "cache": cache, "progress": h.progress}
+        common: dict[str, Any] = {
+            "partition": partition,
+            "cache": cache,
+            "progress": h.progress,
+            "executor": self.executor,
+        }
         self.datasets = {
             "train": SimulatedResponses(structure, designed, noise=augment, seed=h.seed),
             "val": SimulatedResponses(

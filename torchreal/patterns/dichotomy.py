@@ -80,6 +80,15 @@ def _choose_cut(
     return best[2], best[3]
 
 
+def _fingerprint(simulate: Simulate) -> str | None:
+    """The fingerprint of the structure whose bound method simulates, when it has one.
+
+    ``functools.partial(structure.simulate, executor=client)`` counts as that method.
+    """
+    method = getattr(simulate, "func", simulate)
+    return getattr(getattr(method, "__self__", None), "fingerprint", None)
+
+
 def dichotomy(
     space: PiecewiseLinearSpace,
     simulate: Simulate,
@@ -106,7 +115,8 @@ def dichotomy(
     Args:
         space: the parameter space.
         simulate: ``simulate(patterns (n, K)) -> responses (n, T)``, for instance
-            ``station.simulate``.
+            ``station.simulate``, or ``functools.partial(station.simulate, executor=client)``
+            to run each level's batch on a Dask cluster.
         samples_per_region: p, the samples that characterise a region's variation.
         threshold: absolute variation threshold, in squared feature units.
         relative_threshold: threshold as a fraction of the whole space's variation (measured
@@ -200,8 +210,7 @@ def dichotomy(
         "simulate_calls": simulate_calls,
         "seconds": time.perf_counter() - start,
         "converged": all(variations[r] <= limit for r in range(len(boxes))),
-        # The fingerprint of the structure whose bound method simulated, when it has one.
-        "structure": getattr(getattr(simulate, "__self__", None), "fingerprint", None),
+        "structure": _fingerprint(simulate),
     }
     partition = Partition(
         space=space,

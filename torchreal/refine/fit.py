@@ -168,8 +168,10 @@ class _Problem:
         lower: NDArray[np.float64],
         upper: NDArray[np.float64],
         budget: int,
+        executor: object | None = None,
     ) -> None:
         self.structure, self.record, self.weights = structure, record, weights
+        self.executor = executor
         self.lower, self.width = lower, upper - lower
         self.budget, self.simulations = budget, 0
         self.best: tuple[float, NDArray[np.float64], NDArray[np.float64]] | None = None
@@ -184,7 +186,7 @@ class _Problem:
         if self.simulations + z.shape[1] > self.budget:
             raise _Budget
         self.simulations += z.shape[1]
-        simulated = np.atleast_2d(self.structure.simulate(self.theta(z.T)))
+        simulated = np.atleast_2d(self.structure.simulate(self.theta(z.T), executor=self.executor))
         residuals = ((simulated - self.record) * self.weights).T
         for column in range(z.shape[1]):
             objective = float(residuals[:, column] @ residuals[:, column])
@@ -214,6 +216,7 @@ def refine(
     samples: int = 8000,
     seed: int = 0,
     tolerance: float = 1e-3,
+    executor: object | None = None,
 ) -> Refinement:
     """Fit the knot values of the unknown to a measured response, starting from its class.
 
@@ -239,6 +242,10 @@ def refine(
         tolerance: stop when a step changes no knot value by more than this fraction of its
             range; the posterior's spread is at least this much of each range (without noise
             the Laplace spread falls to rounding, while the estimate is known to about this).
+        executor: where the fit's batches (a Jacobian's K patterns at a time) are simulated,
+            as in :meth:`~torchreal.sim.Structure.simulate`; default this process. To refine
+            many records at once, run one refine per record on the workers instead
+            (``torchreal realize --refine --scheduler``).
 
     Returns:
         Refinement: the values, covariance, band, class probabilities and diagnostics.
@@ -265,7 +272,9 @@ def refine(
         raise ValueError(f"structure has knots {structure.knots}, not the knots {knots} asked")
     space = structure.parameter_space
     weights = _weights(record, noise)
-    problem = _Problem(structure, record, weights, space.lower, space.upper, int(max_simulations))
+    problem = _Problem(
+        structure, record, weights, space.lower, space.upper, int(max_simulations), executor
+    )
     centre = model.partition.regions[initial.class_index].centre
     start_values = piecewise_linear(model.partition.space.knots, centre, space.knots)
     z0 = np.clip((start_values - space.lower) / (space.upper - space.lower), 0.0, 1.0)

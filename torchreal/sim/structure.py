@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import copy
 import hashlib
 import os
 from collections.abc import Callable, Sequence
@@ -17,6 +16,7 @@ from numpy.typing import ArrayLike, NDArray
 from torchreal._progress import progress_bar
 from torchreal.sim._engine import RolloutEngine
 from torchreal.sim._options import number as _number
+from torchreal.sim._remote import executor_slots, remote_chunk_size, run_chunks
 from torchreal.sim.elements import (
     UnknownKind,
     add_clamped_elements,
@@ -468,53 +468,59 @@ class Structure:
         self,
         torques: ArrayLike,
         *,
-        executor: Executor | None = None,
+        executor: Executor | Any | None = None,
+        chunk_size: int | None = None,
+        on_chunk: Callable[[int, NDArray[np.float64]], None] | None = None,
         progress: bool = False,
     ) -> NDArray[np.float64]:
         """Simulate the experiment for each pattern of the unknown.
 
         Args:
             torques: (N, K) or (K,) values of the unknown at the knots (N m for a hinge's torque).
-            executor: optional ``concurrent.futures``-style executor (``submit`` returning futures
-                with ``result()``, as a dask client does); each worker simulates whole chunks with
-                this structure, pickled, on its own ``nthread`` threads.
+            executor: where to simulate: None for this process (``nthread`` MuJoCo threads), a
+                ``distributed.Client`` or its ``get_executor()`` (the structure is sent once to
+                every worker), or any ``concurrent.futures`` executor. Each task simulates a
+                chunk of patterns on one MuJoCo thread; the workers need torchreal installed.
+            chunk_size: patterns per task on an executor; default about two tasks per worker
+                thread, at most 64. The responses do not depend on it.
+            on_chunk: ``on_chunk(offset, responses)`` is called with each chunk's (n, T)
+                responses, patterns ``offset`` to ``offset + n``, as it completes (on an executor,
+                in completion order), so the caller can keep what is done.
             progress: show a progress bar with rate and ETA.
 
         Returns:
             float64 (N, num_samples) responses, or (num_samples,) for a (K,) input: for the
             station, the angular acceleration of the solar panels about the gimbal axis in rad/s^2,
-            sample k at time k dt after the gimbal servo is switched off.
+            sample k at time k dt after the gimbal servo is switched off. They are bit-identical
+            whatever the executor, its worker count or the chunking.
 
         Raises:
-            ValueError: the patterns fail :meth:`validate`.
+            ValueError: the patterns fail :meth:`validate`, or ``chunk_size`` is not positive.
             SimulationError: a simulation diverged; the message names the pattern.
         """
         array = self.validate(torques)
         single = np.ndim(torques) == 1
-        chunk = self._get_engine().chunk_size
-        starts = range(0, array.shape[0], chunk)
+        if chunk_size is not None and (
+            isinstance(chunk_size, bool) or int(chunk_size) != chunk_size or chunk_size < 1
+        ):
+            raise ValueError(f"chunk_size must be a positive integer, received {chunk_size!r}")
         out = np.empty((array.shape[0], self.num_samples))
         bar = progress_bar(progress, total=array.shape[0], desc="simulate")
+
+        def done(start: int, block: NDArray[np.float64]) -> None:
+            out[start : start + block.shape[0]] = block
+            bar.update(block.shape[0])
+            if on_chunk is not None:
+                on_chunk(start, block)
+
         try:
             if executor is None:
-                for start in starts:
-                    block = array[start : start + chunk]
-                    out[start : start + block.shape[0]] = self._simulate_chunk(block, start)
-                    bar.update(block.shape[0])
+                chunk = self._get_engine().chunk_size
+                for start in range(0, array.shape[0], chunk):
+                    done(start, self._simulate_chunk(array[start : start + chunk], start))
             else:
-                futures = [
-                    (
-                        start,
-                        executor.submit(
-                            _simulate_detached, self, array[start : start + chunk], start
-                        ),
-                    )
-                    for start in starts
-                ]
-                for start, future in futures:
-                    block = future.result()
-                    out[start : start + block.shape[0]] = block
-                    bar.update(block.shape[0])
+                chunk = chunk_size or remote_chunk_size(array.shape[0], executor_slots(executor))
+                run_chunks(self, array, executor, int(chunk), done)
         finally:
             bar.close()
         return out[0] if single else out
@@ -542,15 +548,3 @@ class Structure:
             f"{type(self).__name__}(joints={self.joints}, unknown={self.unknown!r}, "
             f"knots={self.knots}, dt={self.dt}, num_samples={self.num_samples})"
         )
-
-
-def _simulate_detached(
-    structure: Structure, torques: NDArray[np.float64], offset: int
-) -> NDArray[np.float64]:
-    """Simulate a chunk on an executor's worker, with rollout buffers of the task's own."""
-    detached = copy.copy(structure)
-    detached._engine = None
-    try:
-        return detached._simulate_chunk(torques, offset)
-    finally:
-        detached.close()
