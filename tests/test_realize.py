@@ -204,3 +204,77 @@ def test_cli_as_a_module_process(model, response_csv):
     )
     assert done.returncode == 2
     assert done.stderr.startswith("error: no response file") and "Traceback" not in done.stderr
+
+
+# -- many records -------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def records(model, centre_responses, tmp_path_factory):
+    """A directory of the class centres' records (csv and npy) and one bad record."""
+    directory = tmp_path_factory.mktemp("fleet")
+    time = DT * np.arange(NUM_SAMPLES)
+    for c, response in enumerate(centre_responses):
+        if c % 2:
+            np.save(directory / f"record_{c}.npy", response)
+        else:
+            _save_csv(directory / f"record_{c}.csv", [time, response], header="t,a")
+    (directory / "record_9_bad.csv").write_text("0,1\n0.01,nan\n")
+    return directory
+
+
+def _lines(out):
+    return [json.loads(line) for line in out.strip().splitlines()]
+
+
+def test_many_records_give_one_json_line_each_and_a_bad_one_its_error(model, records, capsys):
+    argv = ["realize", str(records), "--model", str(model["dir"]), "--json", "--quiet"]
+    assert main(argv) == 2  # one record could not be realized
+    captured = capsys.readouterr()
+    lines = _lines(captured.out)
+    names = sorted(p.name for p in records.iterdir())
+    assert [Path(line["response"]).name for line in lines] == names  # every record, in order
+    good, bad = lines[:-1], lines[-1]
+    assert [line["class_index"] for line in good] == list(range(len(good)))
+    for line in good:
+        single = realize(line["response"], model["dir"]).to_dict()
+        assert line["probabilities"] == single["probabilities"]
+    assert "line 2 holds a non-finite value" in bad["error"] and "class_index" not in bad
+    assert captured.err.startswith("error: 1 of 5 records")
+    # A glob and a list of files name the same records; the summary lines say the same.
+    assert main(["realize", str(records / "record_[0-3].*"), "--model", str(model["dir"])]) == 0
+    summary = capsys.readouterr().out.strip().splitlines()
+    assert len(summary) == 4 and "record_2.csv: class 2 of 4" in summary[2]
+
+
+def test_many_records_refuse_what_cannot_apply(model, records, tmp_path, capsys):
+    pattern = str(tmp_path / "*.csv")
+    assert main(["realize", pattern, "--model", str(model["dir"])]) == 2
+    assert "no record matches this pattern" in capsys.readouterr().err
+    argv = ["realize", str(records), "--model", str(model["dir"]), "--plot", "x.png"]
+    assert main(argv) == 2
+    assert "--plot draws one record" in capsys.readouterr().err
+    assert main(["realize", str(records), "--model", str(model["dir"]), "--jobs", "0"]) == 2
+    assert "jobs must be a positive integer" in capsys.readouterr().err
+
+
+@pytest.mark.slow  # worker processes and a Dask cluster import torch afresh
+def test_many_records_on_local_processes_and_a_dask_cluster(model, records, capsys):
+    from torchreal.batch import find_records, realize_records
+
+    names = find_records([str(records)])
+    here = list(realize_records(names, str(model["dir"])))
+    on_processes = list(realize_records(names, str(model["dir"]), jobs=2))
+    on_cluster = list(realize_records(names, str(model["dir"]), scheduler="local:2"))
+    assert on_processes == here and on_cluster == here
+    assert "error" in here[-1] and all("error" not in r for r in here[:-1])
+    # refine's batches on the workers: the same fits as here.
+    options = dict(refine=True, max_simulations=12)
+    refined = list(realize_records(names[:2], str(model["dir"]), **options))
+    remote = list(realize_records(names[:2], str(model["dir"]), scheduler="local:2", **options))
+    drop = ("seconds",)
+    for a, b in zip(refined, remote, strict=True):
+        assert {k: v for k, v in a["refined"].items() if k not in drop} == {
+            k: v for k, v in b["refined"].items() if k not in drop
+        }
+        assert a["refined"]["simulations"] <= 12

@@ -1,6 +1,9 @@
 """The ``torchreal`` command line.
 
 - ``torchreal realize RESPONSE --model DIR [--plot PNG] [--json]``: classify a measured record.
+- ``torchreal realize DIR_OR_GLOB ... --model DIR [--json] [--jobs N | --scheduler ADDR]``:
+  classify many, one line per record (JSON Lines with ``--json``), in parallel, with a progress
+  bar; a bad record gets its error line and the others go on.
 - ``torchreal simulate --model DIR --output CSV [--class C | --pattern V,...] [--snr S]``:
   simulate the model's own structure, rebuilt from the directory, and write a record.
 
@@ -37,9 +40,12 @@ def _parser() -> argparse.ArgumentParser:
     realize.add_argument(
         "response",
         metavar="RESPONSE",
+        nargs="+",
         help=(
             "a .csv (one column of values, or time,value; optional header) or .npy ((N,) or "
-            "(N, 2)) record; another sampling interval is resampled to the model's"
+            "(N, 2)) record; another sampling interval is resampled to the model's. Several "
+            "records, a directory of them or a quoted glob pattern ('runs/*.csv') realize "
+            "each, one line per record"
         ),
     )
     realize.add_argument(
@@ -80,6 +86,21 @@ def _parser() -> argparse.ArgumentParser:
         metavar="N",
         help="the most simulations --refine may use (60)",
     )
+    realize.add_argument(
+        "--jobs",
+        type=int,
+        default=1,
+        metavar="N",
+        help="local worker processes for many records (default 1: this process)",
+    )
+    realize.add_argument(
+        "--scheduler",
+        metavar="ADDR",
+        default=None,
+        help="realize many records on this Dask scheduler (tcp://host:8786, or local[:N]); "
+        "default DASK_SCHEDULER_ADDRESS when set",
+    )
+    realize.add_argument("--quiet", action="store_true", help="no progress bar for many records")
     simulate = commands.add_parser(
         "simulate",
         help="simulate the model's structure and write a record (test data for realize)",
@@ -166,7 +187,68 @@ def _curve(refinement: Any, level: float) -> tuple[Any, Any, Any, Any]:
     return (rates, *refinement.curve(rates, level))
 
 
+def _one_line(result: dict) -> str:
+    if "error" in result:
+        return f"{result['response']}: error: {result['error']}"
+    line = (
+        f"{result['response']}: class {result['class_index']} of {result['num_classes']} "
+        f"(confidence {result['confidence']:.3f}), "
+        + ("REJECTED" if result["reject"] else "accepted")
+    )
+    refined = result.get("refined")
+    if refined is not None:
+        line += f"; refined class {refined['class_index']}" + (
+            ", MISFIT" if refined["misfit"] else ""
+        )
+    return line
+
+
+def _realize_many(args: argparse.Namespace) -> int:
+    import os
+
+    from torchreal.batch import find_records, realize_records
+
+    if args.plot:
+        raise ValueError("--plot draws one record: give a single RESPONSE file")
+    if args.refine and not 0 < args.level < 1:
+        raise ValueError(f"--level must lie in (0, 1), received {args.level}")
+    records = find_records(args.response)
+    scheduler = args.scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS") or None
+    failed = 0
+    for result in realize_records(
+        records,
+        args.model,
+        refine=args.refine,
+        noise=args.noise,
+        level=args.level,
+        max_simulations=args.max_simulations,
+        source_dt=args.source_dt,
+        jobs=args.jobs,
+        scheduler=scheduler,
+        progress=not args.quiet,
+    ):
+        failed += "error" in result
+        print(json.dumps(result) if args.json else _one_line(result), flush=True)
+    if failed:
+        print(
+            f"error: {failed} of {len(records)} records could not be realized (see their lines)",
+            file=sys.stderr,
+        )
+        return 2
+    return 0
+
+
+def _is_many(responses: list[str]) -> bool:
+    import glob
+    import os
+
+    return len(responses) > 1 or os.path.isdir(responses[0]) or glob.has_magic(responses[0])
+
+
 def _realize(args: argparse.Namespace) -> int:
+    if _is_many(args.response):
+        return _realize_many(args)
+    args.response = args.response[0]
     # Imported here, not at the top: ``torchreal --help`` should not wait for torch to load.
     from torchreal.realize import load_model, load_response, plot_realization, realize
 
