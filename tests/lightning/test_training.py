@@ -205,3 +205,63 @@ def test_realize_reads_the_jobs_output(job):
     assert hits >= 2
     noise = np.random.default_rng(0).normal(0, 1e-3, 600)
     assert realize(noise, model).reject
+
+
+DDP = """
+repeats: 2
+trainer:
+  max_epochs: 4
+  accelerator: cpu
+  devices: 1
+  logger: false
+  enable_progress_bar: false
+data:
+  structure:
+    station:
+      duration: 10.0
+  samples_per_region: 8
+  max_regions: 4
+  num_test: 32
+  progress: false
+model:
+  exemplars_per_class: 3
+  copies: 2
+"""
+
+
+def _pooled_accuracy(results):
+    """The noise-aware accuracy pooled over every test set and SNR row: 4 x 5 x 32 x 2 draws."""
+    rows = [row for rows in results["noise_aware"].values() for row in rows["fixed_noise"]]
+    return float(np.mean([row["accuracy"] for row in rows]))
+
+
+def test_ddp_on_two_cpu_ranks_reaches_the_single_process_accuracy(tmp_path):
+    # The launcher re-runs the command per rank, so the job runs as the user runs it.
+    config = tmp_path / "ddp.yaml"
+    config.write_text(DDP)
+    common = ["--config", str(config), "--data.cache_dir", str(tmp_path / "cache")]
+    runs = {}
+    for name, extra in (
+        ("one", []),
+        ("ddp", ["--trainer.strategy", "ddp", "--trainer.devices", "2"]),
+    ):
+        out = tmp_path / name
+        done = subprocess.run(
+            [
+                sys.executable,
+                str(ROOT / "scripts" / "train.py"),
+                *common,
+                "--output-dir",
+                str(out),
+                *extra,
+            ],
+            capture_output=True,
+            text=True,
+            cwd=ROOT,
+            timeout=600,
+        )
+        assert done.returncode == 0, done.stderr[-3000:]
+        runs[name] = json.loads((out / "results.json").read_text())
+    assert runs["one"]["world_size"] == 1 and runs["ddp"]["world_size"] == 2
+    # on_train_end raised had the ranks' exemplars differed; the accuracy is within a point.
+    assert abs(_pooled_accuracy(runs["ddp"]) - _pooled_accuracy(runs["one"])) <= 0.01

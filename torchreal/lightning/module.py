@@ -4,6 +4,13 @@ Two variants are trained side by side on the same batches (:mod:`torchreal.recip
 ``faithful`` (Fisher projection and exemplars fit on clean responses, as the paper did) and
 ``noise_aware`` (both fit on noisy copies of the training responses at the noise levels the
 classifier will meet). This module is the Lightning glue around those recipes.
+
+Under data parallelism (``--trainer.strategy ddp --trainer.devices W``) each rank embeds its own
+batch, the W batches are gathered (``all_gather``, in rank order) and every rank applies the
+same LVQ step to the gathered (W B)-sample batch: the step one process takes on that batch, so
+the ranks' exemplars stay identical without a broadcast, in either LVQ mode. An epoch then has
+1/W of the steps, each on W times the samples. The Fisher projections are fit on the whole
+training set on every rank, before training, so they agree too.
 """
 
 from __future__ import annotations
@@ -12,10 +19,12 @@ from dataclasses import dataclass
 from typing import Any, cast
 
 import lightning as L
+import numpy as np
 import torch
 from torch import Tensor
 
 from torchreal.data import GaussianNoise, RandomNoise
+from torchreal.data.noise import seeded_generator
 from torchreal.features import LogPowerDecay
 from torchreal.nn import FisherProjection, HammingSimilarity, MaxNet, RealizationClassifier
 from torchreal.optim import LVQ
@@ -183,8 +192,28 @@ class RealizationModule(L.LightningModule):
         return optimizers, schedulers
 
     def _generator(self, batch_idx: int) -> torch.Generator:
-        seed = (self.settings.seed * 1_000_003 + self.current_epoch) * 1_000_003 + batch_idx
-        return torch.Generator().manual_seed(seed)
+        """The noisy copies' generator of this batch, on this rank.
+
+        Rank 0 (and a single process) keeps the stream the shipped models were trained with;
+        every other rank draws from its own, so the ranks' copies are independent.
+        """
+        rank = self.global_rank if self._trainer is not None else 0
+        if rank == 0:
+            seed = (self.settings.seed * 1_000_003 + self.current_epoch) * 1_000_003 + batch_idx
+            return torch.Generator().manual_seed(seed)
+        entropy = [self.settings.seed, self.current_epoch, batch_idx, rank]
+        return seeded_generator(np.random.SeedSequence(entropy))
+
+    def _global_batch(self, x: Tensor, y: Tensor) -> tuple[Tensor, Tensor]:
+        """Every rank's batch, in rank order (see the module docstring).
+
+        Each rank then takes the same LVQ step, the one a single process takes on the
+        (W B)-sample batch.
+        """
+        if self._trainer is None or self.trainer.world_size == 1:
+            return x, y
+        gathered = (cast(Tensor, self.all_gather(t)) for t in (x, y))
+        return cast(tuple[Tensor, Tensor], tuple(g.flatten(0, 1) for g in gathered))
 
     def training_step(self, batch: tuple[Tensor, Tensor], batch_idx: int) -> None:
         """One LVQ step per variant on this batch (noisy copies for the noise-aware one)."""
@@ -200,11 +229,8 @@ class RealizationModule(L.LightningModule):
             else:
                 x, y = responses, labels
             with torch.no_grad():
-                embedded = self.classifier(variant).embed(x)
+                embedded, y = self._global_batch(self.classifier(variant).embed(x), y)
             wrong = optimizer.step(features=embedded, targets=y)
-            exemplars = self.classifier(variant).similarity.exemplars
-            # Keep the ranks' exemplars identical under data parallelism.
-            exemplars.data.copy_(self.trainer.strategy.reduce(exemplars.data, reduce_op="mean"))
             self.log(
                 f"train_error/{variant}",
                 float(wrong) / y.numel(),
@@ -217,6 +243,19 @@ class RealizationModule(L.LightningModule):
         datamodule = getattr(self.trainer, "datamodule", None)
         if datamodule is not None and "train" in getattr(datamodule, "datasets", {}):
             datamodule.datasets["train"].set_epoch(self.current_epoch)
+
+    def on_train_end(self) -> None:
+        """Under data parallelism, check that every rank holds the same exemplars."""
+        if self.trainer.world_size == 1:
+            return
+        for variant in VARIANTS:
+            exemplars = self.classifier(variant).similarity.exemplars.detach()
+            gathered = cast(Tensor, self.all_gather(exemplars))
+            if not bool((gathered == exemplars).all()):
+                raise RuntimeError(
+                    f"the ranks' {variant} exemplars differ after training (rank "
+                    f"{self.global_rank}); the LVQ steps were not the same on every rank"
+                )
 
     def on_train_epoch_end(self) -> None:  # noqa: D102
         for optimizer in self._optimizer_list():
