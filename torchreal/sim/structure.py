@@ -17,6 +17,7 @@ from torchreal._progress import progress_bar
 from torchreal.sim._engine import RolloutEngine
 from torchreal.sim._options import number as _number
 from torchreal.sim._remote import executor_slots, remote_chunk_size, run_chunks
+from torchreal.sim._warp import simulate_warp
 from torchreal.sim.elements import (
     UnknownKind,
     add_clamped_elements,
@@ -24,6 +25,7 @@ from torchreal.sim.elements import (
     segment_slopes,
     set_clamped_elements,
 )
+from torchreal.sim.errors import SimulationError
 from torchreal.sim.space import PiecewiseLinearSpace
 
 __all__ = ["Structure", "SimulationError"]
@@ -36,10 +38,6 @@ _INTEGRATORS = {
     "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
     "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
 }
-
-
-class SimulationError(ValueError):
-    """A simulation diverged or produced values that cannot be physical."""
 
 
 def _available_cpus() -> int:
@@ -472,6 +470,8 @@ class Structure:
         chunk_size: int | None = None,
         on_chunk: Callable[[int, NDArray[np.float64]], None] | None = None,
         progress: bool = False,
+        backend: str = "mujoco",
+        device: str | None = None,
     ) -> NDArray[np.float64]:
         """Simulate the experiment for each pattern of the unknown.
 
@@ -487,6 +487,12 @@ class Structure:
                 responses, patterns ``offset`` to ``offset + n``, as it completes (on an executor,
                 in completion order), so the caller can keep what is done.
             progress: show a progress bar with rate and ETA.
+            backend: ``"mujoco"`` (MuJoCo's rollouts on the CPU, float64) or ``"warp"``: all N
+                patterns as the worlds of one MuJoCo Warp batch on ``device`` (float32; the
+                ``warp`` extra), within a relative error of 2e-3 of this engine on the station
+                (``tests/sim/test_warp.py``).
+            device: the warp device for ``backend="warp"`` (default the first CUDA device,
+                else warp's CPU device).
 
         Returns:
             float64 (N, num_samples) responses, or (num_samples,) for a (K,) input: for the
@@ -495,8 +501,10 @@ class Structure:
             whatever the executor, its worker count or the chunking.
 
         Raises:
-            ValueError: the patterns fail :meth:`validate`, or ``chunk_size`` is not positive.
+            ValueError: the patterns fail :meth:`validate`, ``chunk_size`` is not positive, an
+                unknown ``backend``, or an executor with ``backend="warp"``.
             SimulationError: a simulation diverged; the message names the pattern.
+            ImportError, RuntimeError: ``backend="warp"`` without its packages or its device.
         """
         array = self.validate(torques)
         single = np.ndim(torques) == 1
@@ -504,6 +512,15 @@ class Structure:
             isinstance(chunk_size, bool) or int(chunk_size) != chunk_size or chunk_size < 1
         ):
             raise ValueError(f"chunk_size must be a positive integer, received {chunk_size!r}")
+        if backend not in ("mujoco", "warp"):
+            raise ValueError(f"backend must be 'mujoco' or 'warp', received {backend!r}")
+        if backend == "warp":
+            if executor is not None:
+                raise ValueError("backend='warp' runs one batch on one device: give no executor")
+            responses = simulate_warp(self, array, device=device)
+            if on_chunk is not None:
+                on_chunk(0, responses)
+            return responses[0] if single else responses
         out = np.empty((array.shape[0], self.num_samples))
         bar = progress_bar(progress, total=array.shape[0], desc="simulate")
 
