@@ -1,6 +1,6 @@
 """Speed of the classifier stages against their natural baselines, all measured in one run.
 
-    python benchmarks/classifier.py [--threads 1] [--batch 256] [--repeats 15]
+    python benchmarks/classifier.py [--threads 1] [--batch 256] [--repeats 15] [--device cuda]
 
 Three tables, medians over ``--repeats`` runs after a warm-up, each ratio against the first row of
 its table:
@@ -10,6 +10,10 @@ its table:
 2. maxnet (adaptive and the paper's plain epsilon = 1/65 form) against argmax, with iterations;
 3. one LVQ epoch (sequential, vectorised) against a hand-written per-sample loop, and
    scikit-learn's NearestCentroid and LDA (eigen) fits on the same features.
+
+With ``--device cuda`` the classifier, its exports and the LVQ epochs run on the GPU (each timing
+synchronised); the classifier is fit on the CPU first, as the training job does, and
+scikit-learn's fits stay on the CPU.
 """
 
 import argparse
@@ -22,13 +26,17 @@ import torch
 from torchreal import LVQ, FisherProjection, maxnet
 from torchreal.nn import fit_classifier
 
+SYNC = [lambda: None]  # torch.cuda.synchronize on a GPU: a kernel launch is not its run
+
 
 def median_seconds(fn, repeats):
     fn()
+    SYNC[0]()
     times = []
     for _ in range(repeats):
         start = time.perf_counter()
         fn()
+        SYNC[0]()
         times.append(time.perf_counter() - start)
     return statistics.median(times)
 
@@ -58,10 +66,19 @@ def main():
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--batch", type=int, default=256)
     parser.add_argument("--repeats", type=int, default=15)
+    parser.add_argument("--device", default="cpu", help="cpu (default) or cuda")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
+    device = torch.device(args.device)
+    if device.type == "cuda":
+        if not torch.cuda.is_available():
+            parser.error("--device cuda: no CUDA device is visible to torch")
+        SYNC[0] = torch.cuda.synchronize
+        where = torch.cuda.get_device_name(device)
+    else:
+        where = "CPU"
     num_classes, per_class, b, r = 8, 4, args.batch, args.repeats
-    print(f"torch {torch.__version__}, {torch.get_num_threads()} thread(s), float32, CPU")
+    print(f"torch {torch.__version__}, {torch.get_num_threads()} thread(s), float32, {where}")
 
     # Fit a classifier on 800 training responses.
     x_train, y_train = responses(800, num_classes)
@@ -72,6 +89,8 @@ def main():
         shrinkage=1e-3,
         generator=torch.Generator().manual_seed(0),
     ).eval()
+    clf = clf.to(device)
+    x_train, y_train = x_train.to(device), y_train.to(device)
     features, similarity = clf.features, clf.similarity
     with torch.no_grad():
         f_train = features(x_train)
@@ -81,7 +100,7 @@ def main():
     for _ in range(5):
         opt.step(z_train, y_train)
         opt.end_epoch()
-    x, y = responses(b, num_classes, seed=1)
+    x, y = (t.to(device) for t in responses(b, num_classes, seed=1))
     with torch.no_grad():
         accuracy = float((clf(x) == y).float().mean())
         scripted = torch.jit.script(clf)
@@ -114,7 +133,7 @@ def main():
     n = 64
     for batch in (1, 1024):
         mrows = []
-        s = torch.randn(batch, n, generator=torch.Generator().manual_seed(batch))
+        s = torch.randn(batch, n, generator=torch.Generator().manual_seed(batch)).to(device)
         fast, plain = maxnet(s), maxnet(s, epsilon=1 / (n + 1))
         same = torch.equal(fast.winners, s.argmax(-1)) and torch.equal(plain.winners, s.argmax(-1))
         mrows += [
@@ -159,8 +178,8 @@ def main():
         for start in range(0, len(yn), batch_size):
             o.step(zn[start : start + batch_size], yn[start : start + batch_size])
 
-    zf, ff = zn.numpy().astype(np.float64), f_train.numpy().astype(np.float64)
-    yf = yn.numpy()
+    zf, ff = zn.cpu().numpy().astype(np.float64), f_train.cpu().numpy().astype(np.float64)
+    yf = yn.cpu().numpy()
     lrows = [
         ("hand-written per-sample loop", median_seconds(hand_loop, max(3, r // 3)), ""),
         (

@@ -265,3 +265,20 @@ def test_ddp_on_two_cpu_ranks_reaches_the_single_process_accuracy(tmp_path):
     assert runs["one"]["world_size"] == 1 and runs["ddp"]["world_size"] == 2
     # on_train_end raised had the ranks' exemplars differed; the accuracy is within a point.
     assert abs(_pooled_accuracy(runs["ddp"]) - _pooled_accuracy(runs["one"])) <= 0.01
+
+
+@pytest.mark.cuda
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
+def test_the_job_trains_on_a_gpu_as_on_the_cpu(job, tmp_path):
+    out, on_cpu = job
+    config = tmp_path / "tiny.yaml"
+    config.write_text(TINY)
+    cache = out.parent / "cache"  # the CPU run's simulations
+    argv = ["--config", str(config), "--output-dir", str(tmp_path / "gpu"), "--data.cache_dir"]
+    on_gpu = main([*argv, str(cache), "--trainer.accelerator", "gpu", "--trainer.devices", "1"])
+    # float32 on another device: the same classes within a case per test set.
+    for name, rows in on_cpu["noise_aware"].items():
+        for a, b in zip(
+            rows["fixed_noise"], on_gpu["noise_aware"][name]["fixed_noise"], strict=True
+        ):
+            assert abs(a["accuracy"] - b["accuracy"]) <= 1.0 / on_cpu["num_test"] + 1e-9

@@ -53,3 +53,18 @@ def test_bad_input(classifier):
         RealizationClassifier(
             LogPowerDecay(num_points=100), classifier.projection, classifier.similarity, MaxNet()
         )
+
+
+@pytest.mark.cuda
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
+def test_cuda_classifier_and_its_export_match_cpu(classifier):
+    import copy
+
+    x, _ = damped_responses(64, seed=3)
+    on_gpu = copy.deepcopy(classifier).cuda()
+    torch.testing.assert_close(
+        on_gpu.scores(x.cuda()).cpu(), classifier.scores(x), rtol=1e-4, atol=1e-4
+    )
+    assert torch.equal(on_gpu(x.cuda()).cpu(), classifier(x))
+    exported = torch.export.export(on_gpu, (x.cuda(),)).module()
+    assert torch.equal(exported(x.cuda()).cpu(), classifier(x))
