@@ -204,6 +204,17 @@ class RealizationModule(L.LightningModule):
         entropy = [self.settings.seed, self.current_epoch, batch_idx, rank]
         return seeded_generator(np.random.SeedSequence(entropy))
 
+    def _monitor_generator(self) -> torch.Generator:
+        """The noise of the logged SNR-15 accuracy: a stream of its own, no training batch's.
+
+        The training streams are torch seeds below 2**62 built from (seed, epoch, batch) on
+        rank 0, and SeedSequence streams of (seed, epoch, batch, rank) elsewhere; this one is
+        the SeedSequence of (seed, epoch) spawned apart, and the evaluation's test noise comes
+        from SeedSequence streams of its own root (:mod:`torchreal.evaluation`).
+        """
+        sequence = np.random.SeedSequence([self.settings.seed, self.current_epoch], spawn_key=(1,))
+        return seeded_generator(sequence)
+
     def _global_batch(self, x: Tensor, y: Tensor) -> tuple[Tensor, Tensor]:
         """Every rank's batch, in rank order (see the module docstring).
 
@@ -267,7 +278,7 @@ class RealizationModule(L.LightningModule):
 
     def _accuracy_step(self, batch: tuple[Tensor, Tensor], prefix: str) -> None:
         responses, labels = batch
-        noisy = GaussianNoise(std=self.reference_rms / 15.0)(responses, self._generator(7))
+        noisy = GaussianNoise(std=self.reference_rms / 15.0)(responses, self._monitor_generator())
         for variant in VARIANTS:
             for name, x in (("clean", responses), ("snr15", noisy)):
                 correct = (self.classifier(variant)(x) == labels).float().mean()
