@@ -24,6 +24,7 @@ from torchreal.summary import (
     refinement_markdown,
     replace_block,
     reproduction_markdown,
+    scaling_markdown,
 )
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -56,6 +57,7 @@ BLOCKS = {
         "accuracy-costs": ("results/accuracy.json", costs_markdown),
         "curves": ("results/curves.json", curves_markdown),
         "refinement": ("results/refinement.json", refinement_markdown),
+        "scaling": ("results/scaling.json", scaling_markdown),
         "protocols": (
             tuple(PROTOCOLS.values()),
             lambda *runs: protocols_markdown(dict(zip(PROTOCOLS, runs, strict=True))),

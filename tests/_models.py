@@ -1,5 +1,8 @@
 """A real model directory, written the way the training job writes one, from a small dichotomy."""
 
+import json
+import shutil
+import tempfile
 from pathlib import Path
 
 import torch
@@ -11,11 +14,30 @@ from torchreal.patterns import Dichotomy, dichotomy
 from torchreal.recipes import calibrate
 from torchreal.sim import Structure, StructureDescription
 
+# What this process has written, by its arguments: test modules asking for the same model get a
+# copy of the first one's directory (the build is deterministic) instead of a rebuild.
+_WRITTEN: dict[tuple[str, int, int], tuple[Path, tuple[Dichotomy, torch.nn.Module, Structure]]] = {}
+
 
 def write_model_dir(
     directory: Path, description: StructureDescription, *, regions: int = 4, samples: int = 16
 ) -> tuple[Dichotomy, torch.nn.Module, Structure]:
     """Design ``regions`` classes, fit a one-exemplar classifier, save the model directory."""
+    key = (json.dumps(description.to_dict(), sort_keys=True), regions, samples)
+    if key in _WRITTEN:
+        source, built = _WRITTEN[key]
+        shutil.copytree(source, directory, dirs_exist_ok=True)
+        return built
+    built = _write(directory, description, regions=regions, samples=samples)
+    pristine = Path(tempfile.mkdtemp(prefix="torchreal-model-")) / "model"
+    shutil.copytree(directory, pristine)  # kept apart from the tests' edits
+    _WRITTEN[key] = (pristine, built)
+    return built
+
+
+def _write(
+    directory: Path, description: StructureDescription, *, regions: int, samples: int
+) -> tuple[Dichotomy, torch.nn.Module, Structure]:
     structure = description.build(nthread=2)
     designed = dichotomy(
         structure.parameter_space,

@@ -22,6 +22,7 @@ def responses():
     return damped_responses(8, seed=7)[0]
 
 
+@pytest.mark.slow  # a fresh interpreter: imports torch again
 def test_torchscript_save_and_load_in_a_fresh_process(classifier, responses, tmp_path):
     scripted = torch.jit.script(classifier)
     scripted.save(str(tmp_path / "classifier.pt"))

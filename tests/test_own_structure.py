@@ -65,12 +65,14 @@ def trained(tmp_path_factory):
     (configs / "tiny.yaml").write_text(TINY)
     work = tmp_path_factory.mktemp("work")  # the job runs elsewhere than the config
     out = work / "model"
-    done = train(
-        ["--config", str(configs / "tiny.yaml"), "--output-dir", str(out)]
-        + ["--data.cache_dir", str(work / "cache")],
-        cwd=work,
-    )
-    assert done.returncode == 0, done.stderr[-3000:]
+    # In this process (the script's own process is tested under slow): the relative MJCF path
+    # must resolve beside the config, not in the working directory.
+    with pytest.MonkeyPatch.context() as patch:
+        patch.chdir(work)
+        main(
+            ["--config", str(configs / "tiny.yaml"), "--output-dir", str(out)]
+            + ["--data.cache_dir", str(work / "cache")]
+        )
     return out, configs
 
 
@@ -129,6 +131,7 @@ def test_a_bad_structure_is_refused_before_anything_is_simulated(
     assert not (tmp_path / "cache").exists()  # nothing was simulated or cached
 
 
+@pytest.mark.slow  # the script's own process: imports torch and Lightning afresh
 def test_the_script_exits_2_without_a_traceback(tmp_path):
     config = tmp_path / "bad.yaml"
     config.write_text("data:\n  structure: {station: {duration: -1}}\n")

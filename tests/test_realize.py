@@ -236,8 +236,9 @@ def test_many_records_give_one_json_line_each_and_a_bad_one_its_error(model, rec
     assert [Path(line["response"]).name for line in lines] == names  # every record, in order
     good, bad = lines[:-1], lines[-1]
     assert [line["class_index"] for line in good] == list(range(len(good)))
+    loaded = load_model(model["dir"])
     for line in good:
-        single = realize(line["response"], model["dir"]).to_dict()
+        single = realize(line["response"], loaded).to_dict()
         assert line["probabilities"] == single["probabilities"]
     assert "line 2 holds a non-finite value" in bad["error"] and "class_index" not in bad
     assert captured.err.startswith("error: 1 of 5 records")

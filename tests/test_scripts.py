@@ -5,6 +5,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 import yaml
 
 from torchreal.sim import SpaceStation
@@ -18,6 +19,7 @@ def test_station_config_is_the_default_station():
     assert SpaceStation(**options).fingerprint == SpaceStation().fingerprint
 
 
+@pytest.mark.slow  # the script's own process
 def test_simulate_script_writes_responses(tmp_path):
     config = tmp_path / "short.yaml"
     config.write_text("duration: 2.0\nslew_duration: 3.0\n")

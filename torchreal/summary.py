@@ -25,6 +25,7 @@ __all__ = [
     "refinement_markdown",
     "replace_block",
     "reproduction_markdown",
+    "scaling_markdown",
 ]
 
 _ROWS = (
@@ -379,3 +380,60 @@ def replace_block(text: str, name: str, content: str) -> str:
     if not pattern.search(text):
         raise ValueError(f"no block '<!-- generated: {name} -->' ... '<!-- end generated -->'")
     return pattern.sub(lambda m: m.group(1) + content.rstrip("\n") + "\n" + m.group(3), text)
+
+
+def scaling_markdown(results: Mapping[str, Any]) -> str:
+    """``benchmarks/scaling.py``'s JSON: the throughput rows, then the sizing table."""
+    header = ["engine", "cores", "seconds", "simulations / s", "time vs local, same cores"]
+    lines = [_line(header), _line(["---"] * len(header))]
+    for row in results["rows"]:
+        engine = "local threads" if row["engine"] == "local" else "Dask LocalCluster"
+        lines.append(
+            _line(
+                [
+                    engine,
+                    str(row["cores"]),
+                    f"{row['seconds']:.1f}",
+                    f"{row['simulations_per_second']:.2f}",
+                    f"{row['vs_local_same_cores']:.3f}",
+                ]
+            )
+        )
+    sizing = results["sizing"]
+    lines += [
+        "",
+        f"{results['simulations']} simulations of {results['record_seconds']:g} s station "
+        f"records, median of {results['rounds']} alternating rounds; bit-identical responses "
+        f"on every row: {'yes' if results['bit_identical'] else 'NO'}. One core simulates "
+        f"{sizing['simulations_per_core_hour']:,.0f} station records an hour.",
+        "",
+    ]
+    header = [
+        "plan",
+        "knots",
+        "classes",
+        "records refined",
+        "design (p x classes)",
+        "test sets",
+        "refine",
+        "simulations",
+        "core-hours",
+    ]
+    lines += [_line(header), _line(["---"] * len(header))]
+    for plan in sizing["plans"]:
+        lines.append(
+            _line(
+                [
+                    plan["plan"],
+                    str(plan["knots"]),
+                    str(plan["classes"]),
+                    f"{plan['records']:,}",
+                    f"{plan['design']:,}",
+                    f"{plan['test_sets']:,}",
+                    f"{plan['refine']:,}",
+                    f"{plan['simulations']:,}",
+                    f"{plan['core_hours']:.2f}",
+                ]
+            )
+        )
+    return "\n".join(lines)

@@ -282,3 +282,21 @@ def test_the_job_trains_on_a_gpu_as_on_the_cpu(job, tmp_path):
             rows["fixed_noise"], on_gpu["noise_aware"][name]["fixed_noise"], strict=True
         ):
             assert abs(a["accuracy"] - b["accuracy"]) <= 1.0 / on_cpu["num_test"] + 1e-9
+
+
+def test_the_job_on_a_dask_cluster_gives_the_same_model(job, tmp_path):
+    out, here = job
+    config = tmp_path / "tiny.yaml"
+    config.write_text(TINY)
+    argv = ["--config", str(config), "--output-dir", str(tmp_path / "out")]
+    there = main(
+        [*argv, "--data.cache_dir", str(tmp_path / "cache"), "--data.scheduler", "local:2"]
+    )
+    # The dichotomy and the test sets were simulated on two worker processes, from scratch.
+    assert there["partition"]["simulations"] == here["partition"]["simulations"]
+    for variant in ("noise_aware", "faithful"):
+        assert there[variant] == here[variant]
+    a = Partition.load(out / "partition.json")
+    b = Partition.load(tmp_path / "out" / "partition.json")
+    same = ("knots", "lower", "upper", "tree", "variations", "threshold")  # info: wall time
+    assert {k: a.to_dict()[k] for k in same} == {k: b.to_dict()[k] for k in same}

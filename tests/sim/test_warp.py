@@ -14,6 +14,7 @@ The bounds asserted below leave a factor of about 2 over those figures. On a GPU
 are asserted; they were not measured there (no CUDA device was at hand when they were set).
 """
 
+import functools
 import sys
 
 import numpy as np
@@ -26,10 +27,40 @@ from torchreal.sim._warp import simulate_warp, warp_available
 CANTILEVER_BOUND = 2e-5
 STATION_BOUND = 2e-3
 
-CPU_OK, CPU_REASON = warp_available("cpu")
-CUDA_OK, CUDA_REASON = warp_available("cuda:0")
-needs_warp_cpu = pytest.mark.skipif(not CPU_OK, reason=CPU_REASON)
-needs_cuda = pytest.mark.skipif(not CUDA_OK, reason=CUDA_REASON)
+
+@functools.cache
+def _available(device):
+    """Whether warp runs on ``device``, and why not; asked when a test needs it (warp's init
+    takes seconds, which the suites that skip these tests should not pay at collection)."""
+    return warp_available(device)
+
+
+def _require(device):
+    ok, reason = _available(device)
+    if not ok:
+        pytest.skip(reason)
+
+
+def needs_warp_cpu(test):
+    """Warp's CPU device: slow (its kernels compile for half a minute), skipped without warp."""
+
+    @functools.wraps(test)
+    def run(*args, **kwargs):
+        _require("cpu")
+        return test(*args, **kwargs)
+
+    return pytest.mark.slow(run)
+
+
+def needs_cuda(test):
+    """A CUDA device that warp can use; skipped, with warp's reason, without one."""
+
+    @functools.wraps(test)
+    def run(*args, **kwargs):
+        _require("cuda:0")
+        return test(*args, **kwargs)
+
+    return run
 
 
 def patterns(structure, n, seed=0):
@@ -112,13 +143,14 @@ def test_bad_patterns_and_devices_are_refused(cantilever):
         simulate_warp(cantilever, cantilever.parameter_space.upper, device=0)
 
 
-@pytest.mark.skipif(not CPU_OK or CUDA_OK, reason="needs warp installed and no CUDA device")
 def test_cuda_without_a_gpu_says_why(cantilever):
+    _require("cpu")
+    if _available("cuda:0")[0]:
+        pytest.skip("a CUDA device is present")
     with pytest.raises(RuntimeError, match="no CUDA device"):
         simulate_warp(cantilever, cantilever.parameter_space.upper, device="cuda:0")
 
 
-@pytest.mark.slow
 @needs_warp_cpu
 def test_short_station_matches_cpu_engine_on_warp_cpu(short_station):
     assert_matches_cpu(short_station, patterns(short_station, 4), "cpu", STATION_BOUND)

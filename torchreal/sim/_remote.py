@@ -174,7 +174,7 @@ def connect_scheduler(address: str | None, *, timeout: float = 10.0) -> Any | No
             threads_per_worker=1,
             processes=True,
             host="127.0.0.1",
-            dashboard_address=None,
+            dashboard_address="127.0.0.1:0",
         )
         return Client(cluster)
     try:
