@@ -27,10 +27,16 @@ from numpy.typing import NDArray
 
 from torchreal._io import atomic_write
 from torchreal._progress import progress_bar
-from torchreal.modeldir import MANIFEST, TrainedModel, load_model, verify_files
+from torchreal.modeldir import (
+    MANIFEST,
+    ModelDirectoryError,
+    TrainedModel,
+    load_model,
+    verify_files,
+)
 from torchreal.realize import load_response, realize
 from torchreal.refine import refine
-from torchreal.sim import Structure, connect_scheduler
+from torchreal.sim import Structure, close_client, connect_scheduler
 from torchreal.sim._remote import executor_slots
 
 __all__ = ["RECORD_SUFFIXES", "find_records", "realize_records"]
@@ -49,6 +55,7 @@ def find_records(arguments: Sequence[str]) -> list[str]:
         ValueError: a directory or a pattern holds no record.
     """
     found: list[str] = []
+    seen: set[str] = set()
     for argument in arguments:
         if os.path.isdir(argument):
             matches = sorted(
@@ -62,7 +69,10 @@ def find_records(arguments: Sequence[str]) -> list[str]:
                 raise ValueError(f"{argument}: no record matches this pattern")
         else:
             matches = [argument]
-        found += [m for m in matches if m not in found]
+        for match in matches:
+            if match not in seen:
+                seen.add(match)
+                found.append(match)
     return found
 
 
@@ -82,12 +92,12 @@ class _ModelSource:
         files = {n: (Path(path) / n).read_bytes() for n in names} if carry_files else None
         return cls(path, digest, files)
 
-    def _directory(self) -> str:
+    def _directory(self, rewrite: bool = False) -> str:
         if self.files is None:
             return self.path
         # One copy per model on each worker machine, written atomically and verified on load.
         directory = Path(tempfile.gettempdir()) / "torchreal-models" / self.digest[:32]
-        if not (directory / MANIFEST).is_file():
+        if rewrite or not (directory / MANIFEST).is_file():
             directory.mkdir(parents=True, exist_ok=True)
             for name, data in self.files.items():
                 if name != MANIFEST:
@@ -99,7 +109,10 @@ class _ModelSource:
         """The model (and its structure, for refine), loaded once per process."""
         cached = _PROCESS_MODELS.get(self.digest)
         if cached is None or (with_structure and cached[1] is None):
-            model = load_model(self._directory())
+            try:
+                model = load_model(self._directory())
+            except ModelDirectoryError:  # a copy damaged since it was written: write it again
+                model = load_model(self._directory(rewrite=True))
             structure = model.build_structure(nthread=1) if with_structure else None
             cached = _PROCESS_MODELS[self.digest] = (model, structure)
         return cached
@@ -127,14 +140,19 @@ def _realize_one(
         model, structure = source.load(options["refine"])
         result: dict[str, Any] = {"response": name, "model": source.path}
         result |= realize(response, model).to_dict()
-        if options["refine"]:
-            refined = refine(
-                response,
-                model,
-                structure=structure,
-                noise=options["noise"],
-                max_simulations=options["max_simulations"],
-            )
+        if options["refine"] and structure is not None:
+            # Its own rollout buffers: a worker may run several tasks in threads at once.
+            own = structure.detached()
+            try:
+                refined = refine(
+                    response,
+                    model,
+                    structure=own,
+                    noise=options["noise"],
+                    max_simulations=options["max_simulations"],
+                )
+            finally:
+                own.close()
             result["refined"] = refined.to_dict(options["level"])
         return result
     except (OSError, ValueError, TypeError, RuntimeError) as error:
@@ -190,13 +208,14 @@ def realize_records(
         "level": level,
         "max_simulations": max_simulations,
     }
-    client = connect_scheduler(scheduler)
-    source = _ModelSource.of(model_dir, carry_files=client is not None)
-    model, _ = source.load(False)
+    model = load_model(model_dir)  # a bad model directory stops everything, before any cluster
+    client: Any = None
     bar = progress_bar(progress, total=len(records), desc="realize", unit="record")
     pool: ProcessPoolExecutor | None = None
     pending: deque[Future[dict[str, Any]] | dict[str, Any]] = deque()
     try:
+        client = connect_scheduler(scheduler)
+        source = _ModelSource.of(model_dir, carry_files=client is not None)
         shared: Any = source
         submit: Any = None
         if client is not None:
@@ -231,7 +250,7 @@ def realize_records(
         if pool is not None:
             pool.shutdown(cancel_futures=True)
         if client is not None:
-            _close(client, scheduler)
+            close_client(client)
 
 
 def _result(item: Future[dict[str, Any]] | dict[str, Any], bar: Any) -> dict[str, Any]:
@@ -240,10 +259,3 @@ def _result(item: Future[dict[str, Any]] | dict[str, Any], bar: Any) -> dict[str
         bar.update(1)
         return item
     return item.result()
-
-
-def _close(client: Any, scheduler: str | None) -> None:
-    cluster = client.cluster
-    client.close()
-    if cluster is not None and (scheduler or "").startswith("local"):
-        cluster.close()

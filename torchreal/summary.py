@@ -400,12 +400,15 @@ def scaling_markdown(results: Mapping[str, Any]) -> str:
             )
         )
     sizing = results["sizing"]
+    per_record = results["refine_simulations_per_record"]
     lines += [
         "",
         f"{results['simulations']} simulations of {results['record_seconds']:g} s station "
         f"records, median of {results['rounds']} alternating rounds; bit-identical responses "
         f"on every row: {'yes' if results['bit_identical'] else 'NO'}. One core simulates "
-        f"{sizing['simulations_per_core_hour']:,.0f} station records an hour.",
+        f"{sizing['simulations_per_core_hour']:,.0f} station records an hour. Refine takes "
+        f"{per_record['4']:g} simulations per record with 4 knots and {per_record['7']:g} with 7 "
+        "(`results/curves.json`, SNR 15).",
         "",
     ]
     header = [

@@ -11,9 +11,10 @@ def _first_draws(generator):
 
 def test_the_monitor_noise_is_no_training_batch_stream():
     module = RealizationModule(seed=0)
-    monitor = _first_draws(module._monitor_generator())
+    monitor = _first_draws(module._monitor_generator(0))
     batches = [_first_draws(module._generator(b)) for b in range(256)]
     assert all(not torch.equal(monitor, b) for b in batches)
+    assert not torch.equal(monitor, _first_draws(module._monitor_generator(1)))
     # ...and the batches' streams are distinct from one another.
     assert len({tuple(b.tolist()) for b in batches}) == len(batches)
     # The shipped models' stream on rank 0 (a single process) is kept as trained.

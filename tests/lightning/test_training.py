@@ -284,15 +284,28 @@ def test_the_job_trains_on_a_gpu_as_on_the_cpu(job, tmp_path):
             assert abs(a["accuracy"] - b["accuracy"]) <= 1.0 / on_cpu["num_test"] + 1e-9
 
 
-def test_the_job_on_a_dask_cluster_gives_the_same_model(job, tmp_path):
+def test_the_job_on_a_dask_cluster_gives_the_same_model(job, tmp_path, monkeypatch):
+    import torchreal.sim.structure as structure_module
+    from torchreal.sim._remote import dask_client
+
     out, here = job
     config = tmp_path / "tiny.yaml"
     config.write_text(TINY)
+    sent = []
+    run_chunks = structure_module.run_chunks
+
+    def counted(structure, torques, executor, chunk, on_chunk):
+        sent.append((dask_client(executor) is not None, len(torques)))
+        return run_chunks(structure, torques, executor, chunk, on_chunk)
+
+    monkeypatch.setattr(structure_module, "run_chunks", counted)
     argv = ["--config", str(config), "--output-dir", str(tmp_path / "out")]
     there = main(
         [*argv, "--data.cache_dir", str(tmp_path / "cache"), "--data.scheduler", "local:2"]
     )
-    # The dichotomy and the test sets were simulated on two worker processes, from scratch.
+    # The dichotomy and the test sets were simulated on the cluster, from scratch.
+    assert sent and all(on_cluster for on_cluster, _ in sent)
+    assert sum(n for _, n in sent) == here["partition"]["simulations"] + 4 * here["num_test"]
     assert there["partition"]["simulations"] == here["partition"]["simulations"]
     for variant in ("noise_aware", "faithful"):
         assert there[variant] == here[variant]

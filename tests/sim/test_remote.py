@@ -14,7 +14,6 @@ from torchreal.data import ResponseCache, cache_key
 from torchreal.features import log_power_features
 from torchreal.patterns import dichotomy
 from torchreal.sim import SimulationError, connect_scheduler
-from torchreal.sim._remote import remote_chunk_size
 
 
 @pytest.fixture(scope="module")
@@ -99,9 +98,10 @@ def test_a_diverged_simulation_on_a_worker_is_raised_here(client, short_station,
 
     broken = Diverging.__new__(Diverging)
     broken.__dict__.update(short_station.__getstate__())
-    for executor in (client, ThreadPoolExecutor(1)):
-        with pytest.raises(SimulationError, match="pattern 3 diverged"):
-            broken.simulate(patterns[:4], executor=executor, chunk_size=1)
+    with ThreadPoolExecutor(1) as pool:
+        for executor in (client, pool):
+            with pytest.raises(SimulationError, match="pattern 3 diverged"):
+                broken.simulate(patterns[:4], executor=executor, chunk_size=1)
 
 
 @pytest.mark.slow  # a cluster of two worker processes: seconds to start
@@ -123,40 +123,43 @@ def test_a_stopped_cached_run_keeps_the_chunks_done_in_any_order(
     tmp_path, short_station, patterns, local
 ):
     cache = ResponseCache(tmp_path, block=1)
-    seen = []
     original = short_station.simulate
 
-    def stop_after_three(torques, on_chunk=None, **kwargs):
-        def counted(offset, block):
-            if len(seen) == 3:
-                raise KeyboardInterrupt("stopped")
-            seen.append(offset)
-            on_chunk(offset, block)
+    def out_of_order(torques, on_chunk=None, **kwargs):
+        # As a cluster may: the chunks at 18 and 6 finish, then the run is lost.
+        responses = original(torques)
+        for offset in (18, 6):
+            on_chunk(offset, responses[offset : offset + 6])
+        raise KeyboardInterrupt("the cluster went away")
 
-        return original(torques, on_chunk=counted, **kwargs)
+    short_station.simulate = out_of_order
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            cache.simulate(short_station, patterns)
+    finally:
+        del short_station.simulate
+    _, partial = cache.paths(cache_key(short_station, patterns))
+    with np.load(partial) as file:
+        rows = file["rows"]
+        np.testing.assert_array_equal(file["responses"], local[rows])
+    np.testing.assert_array_equal(rows, [*range(6, 12), *range(18, 24)])
+    # The rerun simulates the two gaps only, on two threads, and puts every row in its place.
+    asked = []
 
-    with ThreadPoolExecutor(2) as pool:
-        short_station.simulate = stop_after_three
-        try:
-            with pytest.raises(KeyboardInterrupt):
-                cache.simulate(short_station, patterns, executor=pool)
-        finally:
-            del short_station.simulate
-        _, partial = cache.paths(cache_key(short_station, patterns))
-        with np.load(partial) as file:
-            rows = np.sort(file["rows"])
-        assert rows.size == 3 * remote_chunk_size(24, 2)
-        asked = []
-        short_station.simulate = lambda torques, **kw: (
-            asked.append(len(torques)) or original(torques, **kw)
-        )
-        try:
-            np.testing.assert_array_equal(
-                cache.simulate(short_station, patterns, executor=pool), local
-            )
-        finally:
-            del short_station.simulate
-    assert asked == [24 - rows.size] and not partial.exists()
+    def counted(torques, **kwargs):
+        asked.append(np.asarray(torques).copy())
+        return original(torques, **kwargs)
+
+    short_station.simulate = counted
+    try:
+        with ThreadPoolExecutor(2) as pool:
+            got = cache.simulate(short_station, patterns, executor=pool)
+    finally:
+        del short_station.simulate
+    np.testing.assert_array_equal(got, local)
+    assert len(asked) == 1
+    np.testing.assert_array_equal(asked[0], patterns[[*range(6), *range(12, 18)]])
+    assert not partial.exists()
 
 
 def test_connect_scheduler(monkeypatch):

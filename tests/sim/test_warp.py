@@ -143,6 +143,7 @@ def test_bad_patterns_and_devices_are_refused(cantilever):
         simulate_warp(cantilever, cantilever.parameter_space.upper, device=0)
 
 
+@pytest.mark.slow  # asks warp, whose start takes seconds
 def test_cuda_without_a_gpu_says_why(cantilever):
     _require("cpu")
     if _available("cuda:0")[0]:

@@ -143,7 +143,12 @@ class ResponseCache:
         responses = np.empty((n, structure.num_samples))
         done = np.zeros(n, dtype=bool)
         read = self._read(partial, key, structure.num_samples)
-        if read is not None and (read[0].size == 0 or (read[0].min() >= 0 and read[0].max() < n)):
+        if read is not None and read[0].size and (read[0].min() < 0 or read[0].max() >= n):
+            warnings.warn(
+                f"{partial}: rows outside the {n} patterns; rebuilding", CacheWarning, stacklevel=2
+            )
+            read = None
+        if read is not None:
             responses[read[0]] = read[1]
             done[read[0]] = True
         todo = np.flatnonzero(~done)

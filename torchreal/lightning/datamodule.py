@@ -23,7 +23,7 @@ from torchreal.data import (
 )
 from torchreal.features import LogPowerDecay, log_power_features
 from torchreal.patterns import Dichotomy, Partition, dichotomy
-from torchreal.sim import Structure, StructureDescription, connect_scheduler
+from torchreal.sim import Structure, StructureDescription, close_client, connect_scheduler
 
 __all__ = ["ResponseDataModule"]
 
@@ -198,16 +198,12 @@ class ResponseDataModule(L.LightningDataModule):
 
     def teardown(self, stage: str | None = None) -> None:
         """Close the Dask client this module opened (a ``local`` cluster with it)."""
+        self._close_client()
+
+    def _close_client(self) -> None:
         client, self._client = self._client, None
         if client is not None:
-            cluster = client.cluster
-            client.close()
-            if (
-                cluster is not None
-                and self.settings.scheduler is not None
-                and (self.settings.scheduler.startswith("local"))
-            ):
-                cluster.close()
+            close_client(client)
 
     def _feature_options(self, options: dict[str, Any]) -> dict[str, Any]:
         unknown = sorted(set(options) - set(_FEATURE_KEYS))
@@ -304,6 +300,7 @@ class ResponseDataModule(L.LightningDataModule):
                 fine, SmoothCurves(fine.parameter_space, space, h.num_test, h.seed + 4), **common
             ),
         }
+        self._close_client()  # everything is simulated: no cluster held through training
 
     def _loader(self, name: str, shuffle: bool = False) -> DataLoader:
         return DataLoader(self.datasets[name], batch_size=self.settings.batch_size, shuffle=shuffle)

@@ -204,15 +204,16 @@ class RealizationModule(L.LightningModule):
         entropy = [self.settings.seed, self.current_epoch, batch_idx, rank]
         return seeded_generator(np.random.SeedSequence(entropy))
 
-    def _monitor_generator(self) -> torch.Generator:
+    def _monitor_generator(self, batch_idx: int) -> torch.Generator:
         """The noise of the logged SNR-15 accuracy: a stream of its own, no training batch's.
 
         The training streams are torch seeds below 2**62 built from (seed, epoch, batch) on
         rank 0, and SeedSequence streams of (seed, epoch, batch, rank) elsewhere; this one is
-        the SeedSequence of (seed, epoch) spawned apart, and the evaluation's test noise comes
-        from SeedSequence streams of its own root (:mod:`torchreal.evaluation`).
+        the SeedSequence of (seed, epoch, batch) spawned apart, and the evaluation's test
+        noise comes from SeedSequence streams of its own root (:mod:`torchreal.evaluation`).
         """
-        sequence = np.random.SeedSequence([self.settings.seed, self.current_epoch], spawn_key=(1,))
+        entropy = [self.settings.seed, self.current_epoch, batch_idx]
+        sequence = np.random.SeedSequence(entropy, spawn_key=(1,))
         return seeded_generator(sequence)
 
     def _global_batch(self, x: Tensor, y: Tensor) -> tuple[Tensor, Tensor]:
@@ -276,19 +277,21 @@ class RealizationModule(L.LightningModule):
             if scheduler is not None:
                 scheduler.step()
 
-    def _accuracy_step(self, batch: tuple[Tensor, Tensor], prefix: str) -> None:
+    def _accuracy_step(self, batch: tuple[Tensor, Tensor], batch_idx: int, prefix: str) -> None:
         responses, labels = batch
-        noisy = GaussianNoise(std=self.reference_rms / 15.0)(responses, self._monitor_generator())
+        # Drawn on the CPU (the generator's device), then moved: the same noise on any device.
+        noise = GaussianNoise(std=self.reference_rms / 15.0)
+        noisy = noise(responses.cpu(), self._monitor_generator(batch_idx)).to(responses.device)
         for variant in VARIANTS:
             for name, x in (("clean", responses), ("snr15", noisy)):
                 correct = (self.classifier(variant)(x) == labels).float().mean()
                 self.log(f"{prefix}_accuracy/{variant}/{name}", correct, batch_size=labels.numel())
 
     def validation_step(self, batch: tuple[Tensor, Tensor], batch_idx: int) -> None:  # noqa: D102
-        self._accuracy_step(batch, "val")
+        self._accuracy_step(batch, batch_idx, "val")
 
     def test_step(self, batch: tuple[Tensor, Tensor], batch_idx: int) -> None:  # noqa: D102
-        self._accuracy_step(batch, "test")
+        self._accuracy_step(batch, batch_idx, "test")
 
     # -- checkpoints -------------------------------------------------------------------------------
 

@@ -15,7 +15,6 @@ completion order, with its offset), so a cache can keep what is done.
 from __future__ import annotations
 
 import concurrent.futures
-import copy
 import math
 import os
 from collections.abc import Callable, Iterator
@@ -27,7 +26,14 @@ from numpy.typing import NDArray
 if TYPE_CHECKING:
     from torchreal.sim.structure import Structure
 
-__all__ = ["connect_scheduler", "dask_client", "executor_slots", "remote_chunk_size", "run_chunks"]
+__all__ = [
+    "close_client",
+    "connect_scheduler",
+    "dask_client",
+    "executor_slots",
+    "remote_chunk_size",
+    "run_chunks",
+]
 
 Chunk = Callable[[int, NDArray[np.float64]], None]
 
@@ -73,9 +79,7 @@ def simulate_chunk(
     Runs where the task runs (a worker): the structure is copied, not touched, so tasks that
     share one scattered structure do not share its rollout buffers.
     """
-    detached = copy.copy(structure)
-    detached._engine = None
-    detached.nthread = 1
+    detached = structure.detached(nthread=1)
     try:
         size = detached._get_engine().chunk_size
         blocks = [
@@ -181,3 +185,11 @@ def connect_scheduler(address: str | None, *, timeout: float = 10.0) -> Any | No
         return Client(address, timeout=f"{timeout}s")
     except (OSError, TimeoutError) as error:
         raise OSError(f"cannot reach the Dask scheduler at {address}: {error}") from None
+
+
+def close_client(client: Any) -> None:
+    """Close ``client``, and the LocalCluster :func:`connect_scheduler` started with it."""
+    cluster = client.cluster  # None for a client of a remote scheduler
+    client.close()
+    if cluster is not None:
+        cluster.close()

@@ -544,6 +544,18 @@ class Structure:
 
     # -- lifecycle ------------------------------------------------------------------------------
 
+    def detached(self, *, nthread: int | None = None) -> Structure:
+        """A copy sharing the compiled model but not the rollout buffers, for another thread.
+
+        Args:
+            nthread: its MuJoCo threads; default this structure's.
+        """
+        twin = object.__new__(type(self))
+        twin.__dict__.update(self.__getstate__())
+        if nthread is not None:
+            twin.nthread = int(nthread)
+        return twin
+
     def close(self) -> None:
         """Release the MuJoCo thread pool and the rollout buffers (they are rebuilt on demand)."""
         if self._engine is not None:
