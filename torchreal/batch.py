@@ -216,6 +216,7 @@ def realize_records(
     try:
         client = connect_scheduler(scheduler)
         source = _ModelSource.of(model_dir, carry_files=client is not None)
+        _PROCESS_MODELS.setdefault(source.digest, (model, None))  # loaded once here
         shared: Any = source
         submit: Any = None
         if client is not None:
