@@ -39,10 +39,27 @@ WINDOW = 136  # samples in the paper's 1.36 s power window at dt = 0.01 s
 SNRS = (math.inf, 30.0, 15.0, 10.0, 7.5)
 
 
-def train_lvq(classifier, responses, labels, *, epochs=20, lr=0.05, mode="vectorized", seed=0):
-    """The job's LVQ schedule outside Lightning: shuffled batches of 64, linear decay to 0."""
+def train_lvq(
+    classifier,
+    responses,
+    labels,
+    *,
+    epochs=20,
+    lr=0.05,
+    attract_epochs=2,
+    mode="vectorized",
+    seed=0,
+):
+    """The job's LVQ schedule outside Lightning: shuffled batches of 64, linear decay to 0, the
+    first two epochs attracting (``configs/paper.yaml``)."""
     similarity = classifier.similarity
-    optimizer = LVQ([similarity.exemplars], similarity.exemplar_labels, lr=lr, mode=mode)
+    optimizer = LVQ(
+        [similarity.exemplars],
+        similarity.exemplar_labels,
+        lr=lr,
+        attract_epochs=attract_epochs,
+        mode=mode,
+    )
     schedule = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda e: max(1.0 - e / epochs, 0.0))
     generator = torch.Generator().manual_seed(seed)
     with torch.no_grad():
@@ -285,7 +302,7 @@ def main(argv=None):
                 reference_rms=reference_rms,
                 snrs=SNRS,
                 repeats=10,
-                seed=np.random.SeedSequence(root.entropy),
+                seed=root,
             )
         results["rows"][name] = {"note": note, **tables, "seconds": time.perf_counter() - began}
         cells = " ".join(f"{100 * r['accuracy']:5.1f}" for r in tables["fixed_noise"])
