@@ -29,12 +29,12 @@ cases, rounds on 1, sbi trained for at most 30 epochs.
 from __future__ import annotations
 
 import argparse
-import hashlib
 import inspect
 import json
 import math
 import sys
 import time
+import zipfile
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -61,7 +61,7 @@ from benchmarks._peers.records import (
     draw_records,
     training_copies,
 )
-from torchreal._io import save_npz
+from torchreal._io import array_digest, save_npz
 from torchreal.evaluation import linearized_bayes_accuracy
 from torchreal.features import log_power_features
 from torchreal.lightning import ResponseDataModule
@@ -323,23 +323,15 @@ def peer_method(name: str, peer: Any, train: tuple, note: str) -> Method:
 # -- running ----------------------------------------------------------------------------------
 
 
-def _digest(arrays: dict[str, NDArray]) -> str:
-    hasher = hashlib.sha256()
-    for name in sorted(arrays):
-        value = np.ascontiguousarray(arrays[name])
-        hasher.update(f"{name}:{value.dtype.str}:{value.shape};".encode())
-        hasher.update(value.tobytes())
-    return hasher.hexdigest()
-
-
 def _cached_predict(
     method: Method, protocol: str, setting: Setting, records: NDArray, cache: Path | None
 ) -> tuple[list[Prediction], float]:
     """A slow row's predictions for one setting and the seconds they took, kept in ``cache``
     so that a rerun resumes.
 
-    The file is named by the method, the protocol, the setting and the records' bytes, and
-    holds a SHA-256 of everything in it: a file that does not match is computed again.
+    The file is named by the method, the protocol, the setting, the records' bytes and the
+    model directory's manifest (a retrained model misses), and holds a SHA-256 of everything in
+    it: a file that does not match, or cannot be read, is computed again.
     """
 
     def compute() -> tuple[list[Prediction], float]:
@@ -352,12 +344,13 @@ def _cached_predict(
 
     if cache is None or method.cases is None:
         return compute()
-    key = _digest(
+    key = array_digest(
         {
             "name": np.array(method.name),
             "protocol": np.array(protocol),
             "setting": np.array(setting.key),
             "records": records,
+            "model": np.frombuffer((MODEL_DIR / "manifest.json").read_bytes(), dtype=np.uint8),
         }
     )
     path = cache / f"{method.name}-{key[:32]}.npz"
@@ -366,10 +359,10 @@ def _cached_predict(
             with np.load(path, allow_pickle=False) as stored:
                 arrays = {name: stored[name] for name in stored.files}
             digest = str(arrays.pop("digest"))
-        except (OSError, ValueError, KeyError) as error:
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as error:
             print(f"  {path.name} unreadable ({error}); computing again")
         else:
-            if digest == _digest(arrays):
+            if digest == array_digest(arrays):
                 seconds = float(arrays.pop("seconds"))
                 probabilities = arrays.pop("probabilities", None)
                 classes = arrays.pop("classes")
@@ -385,7 +378,7 @@ def _cached_predict(
         arrays["probabilities"] = np.concatenate([part[1] for part in parts])
     for name in parts[0][2]:
         arrays[f"x_{name}"] = np.concatenate([part[2][name] for part in parts])
-    save_npz(path, **arrays, digest=np.array(_digest(arrays)))
+    save_npz(path, **arrays, digest=np.array(array_digest(arrays)))
     return parts, seconds
 
 

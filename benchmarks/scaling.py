@@ -28,14 +28,13 @@ import time
 from pathlib import Path
 
 import numpy as np
-from distributed import Client, LocalCluster
 
 # Run as a script, only benchmarks/ is on the path; the helpers live in benchmarks._peers.
 if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks._peers.paper import write_json
-from torchreal.sim import SpaceStation
+from torchreal.sim import SpaceStation, close_client, connect_scheduler
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -92,22 +91,15 @@ def main():
     stations[2].simulate(patterns[:4])  # warm the thread pool and buffers
     clusters = {}
     for workers in (1, 2):
-        cluster = LocalCluster(
-            n_workers=workers,
-            threads_per_worker=1,
-            processes=True,
-            host="127.0.0.1",
-            dashboard_address="127.0.0.1:0",
-        )
-        client = Client(cluster)
+        client = connect_scheduler(f"local:{workers}")
         stations[1].simulate(patterns[:workers], executor=client)  # workers import torchreal
-        clusters[workers] = (cluster, client)
+        clusters[workers] = client
 
     rows = {
         ("local", 1): lambda: stations[1].simulate(patterns),
         ("local", 2): lambda: stations[2].simulate(patterns),
-        ("dask", 1): lambda: stations[1].simulate(patterns, executor=clusters[1][1]),
-        ("dask", 2): lambda: stations[1].simulate(patterns, executor=clusters[2][1]),
+        ("dask", 1): lambda: stations[1].simulate(patterns, executor=clusters[1]),
+        ("dask", 2): lambda: stations[1].simulate(patterns, executor=clusters[2]),
     }
     times = {key: [] for key in rows}
     reference = None
@@ -120,9 +112,8 @@ def main():
                 reference = out
             identical &= bool(np.array_equal(out, reference))
             print(f"round {round_ + 1}: {key[0]} x{key[1]}: {seconds:.1f} s", flush=True)
-    for cluster, client in clusters.values():
-        client.close()
-        cluster.close()
+    for client in clusters.values():
+        close_client(client)
 
     measured = []
     for (engine, cores), values in times.items():

@@ -8,6 +8,7 @@ scripts/train.py``) or a benchmark's ``--json`` output over it.
 """
 
 import argparse
+import functools
 import json
 import sys
 from pathlib import Path
@@ -40,6 +41,7 @@ KNOTS = {
 }
 
 
+@functools.cache  # several blocks render the same file
 def _load(path: str) -> Any:
     return json.loads((ROOT / path).read_text())
 

@@ -78,7 +78,7 @@ def test_every_set_setting_and_draw_has_its_own_noise_and_every_classifier_the_s
     def recorder(name):
         def classify(x):
             seen[name].append(x.numpy().tobytes())
-            return torch.zeros(x.shape[0], dtype=torch.int64)
+            return (x[:, 0] > 1.0).long()  # right when the noise pushes the first sample down
 
         return classify
 
@@ -92,6 +92,8 @@ def test_every_set_setting_and_draw_has_its_own_noise_and_every_classifier_the_s
     assert len(noisy) == 2 * (4 + 8 + 4) * 3 and len(set(noisy)) == len(noisy)
     assert seen["a"] == seen["b"]
     assert first["a"] == first["b"]
+    accuracies = [r["accuracy"] for r in first["a"]["uniform"]["fixed_noise"][1:]]
+    assert all(0 < a < 1 for a in accuracies)  # the tables depend on the noise drawn
     again = list(seen["a"])
     seen["a"].clear()
     evaluate({"a": recorder("a")}, sets, reference_rms=1.0, repeats=3, seed=5)

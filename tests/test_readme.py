@@ -75,6 +75,7 @@ def test_accuracy_tables_render_every_method_and_skip_rows_short_of_the_subset()
     assert "| slow | - | - | - | - | 1.5 | 4 |" in costs
     subset = accuracy_markdown(results, matched="slow")
     assert "| a | 100.0 | 25.0 |" in subset and "rare" not in subset and "ECE" not in subset
+    assert "ECE" in costs  # the calibration columns are the costs table's, not the accuracy's
 
 
 def test_protocol_and_knot_rows_are_their_runs():

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import os
 import tempfile
 from collections.abc import Callable
@@ -40,3 +41,13 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[bytes]], Any]
 def save_npz(path: str | os.PathLike[str], **arrays: np.ndarray) -> Path:
     """Write arrays to an ``.npz`` file atomically (no pickled objects)."""
     return atomic_write(path, lambda file: np.savez(file, allow_pickle=False, **arrays))
+
+
+def array_digest(arrays: dict[str, Any]) -> str:
+    """SHA-256 over named arrays: each name, dtype, shape and bytes, in name order."""
+    digest = hashlib.sha256()
+    for name in sorted(arrays):
+        array = np.ascontiguousarray(arrays[name])
+        digest.update(f"{name}:{array.dtype.str}:{array.shape}".encode())
+        digest.update(array.tobytes())
+    return digest.hexdigest()

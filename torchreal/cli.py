@@ -204,16 +204,11 @@ def _one_line(result: dict) -> str:
 
 
 def _realize_many(args: argparse.Namespace) -> int:
-    import os
-
     from torchreal.batch import find_records, realize_records
 
     if args.plot:
         raise ValueError("--plot draws one record: give a single RESPONSE file")
-    if args.refine and not 0 < args.level < 1:
-        raise ValueError(f"--level must lie in (0, 1), received {args.level}")
     records = find_records(args.response)
-    scheduler = args.scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS") or None
     failed = 0
     for result in realize_records(
         records,
@@ -224,7 +219,7 @@ def _realize_many(args: argparse.Namespace) -> int:
         max_simulations=args.max_simulations,
         source_dt=args.source_dt,
         jobs=args.jobs,
-        scheduler=scheduler,
+        scheduler=args.scheduler,  # None: DASK_SCHEDULER_ADDRESS when set
         progress=not args.quiet,
     ):
         failed += "error" in result
@@ -246,6 +241,8 @@ def _is_many(responses: list[str]) -> bool:
 
 
 def _realize(args: argparse.Namespace) -> int:
+    if args.refine and not 0 < args.level < 1:
+        raise ValueError(f"--level must lie in (0, 1), received {args.level}")
     if _is_many(args.response):
         return _realize_many(args)
     args.response = args.response[0]
@@ -266,8 +263,6 @@ def _realize(args: argparse.Namespace) -> int:
     if args.refine:
         from torchreal.refine import refine  # on use, as above
 
-        if not 0 < args.level < 1:
-            raise ValueError(f"--level must lie in (0, 1), received {args.level}")
         refinement = refine(response, model, noise=args.noise, max_simulations=args.max_simulations)
         result["refined"] = refinement.to_dict(args.level)
     if args.plot:

@@ -83,7 +83,15 @@ def accuracy(
 
 
 def _sequence(seed: Seed) -> np.random.SeedSequence:
-    return seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
+    """A fresh copy of ``seed``'s sequence, so that spawning leaves the caller's untouched.
+
+    One sequence handed to several tables then gives each of them the same streams.
+    """
+    if isinstance(seed, np.random.SeedSequence):
+        return np.random.SeedSequence(
+            seed.entropy, spawn_key=seed.spawn_key, pool_size=seed.pool_size
+        )
+    return np.random.SeedSequence(seed)
 
 
 def noise_tables(
@@ -221,10 +229,7 @@ def evaluate(
                     y,
                     reference_rms=reference_rms,
                     repeats=repeats,
-                    # a copy per variant: spawning advances a sequence's children
-                    seed=np.random.SeedSequence(
-                        streams[name].entropy, spawn_key=streams[name].spawn_key
-                    ),
+                    seed=streams[name],  # the same streams for every variant
                 )
                 for name, (x, y) in test_sets.items()
             }

@@ -38,6 +38,11 @@ _ROWS = (
 )
 
 
+def _snr(value: str | float) -> str:
+    """An SNR as the tables write it: ``inf`` as stored in JSON, a number in its shortest form."""
+    return value if isinstance(value, str) else f"{value:g}"
+
+
 def _percent(rows: list[dict[str, Any]]) -> list[str]:
     return [f"{100 * row['accuracy']:.1f}" for row in rows]
 
@@ -54,11 +59,7 @@ def markdown_tables(results: Mapping[str, Any], *, paper: bool = True) -> str:
         paper: add the paper's rows (for the station; another structure has no paper row).
     """
     snrs = [row["snr"] for row in results[results["variant"]]["uniform"]["fixed_noise"]]
-    table1 = [
-        _line(
-            ["test set, variant", *(f"SNR {s if isinstance(s, str) else f'{s:g}'}" for s in snrs)]
-        )
-    ]
+    table1 = [_line(["test set, variant", *(f"SNR {_snr(s)}" for s in snrs)])]
     table1.append(_line(["---"] * (len(snrs) + 1)))
     if paper:
         table1.append(
@@ -104,7 +105,7 @@ def markdown_tables(results: Mapping[str, Any], *, paper: bool = True) -> str:
 
 def _protocol(results: Mapping[str, Any]) -> str:
     noise = results.get("training_noise") or {}
-    snrs = ", ".join(str(s) if isinstance(s, str) else f"{s:g}" for s in noise.get("snrs", []))
+    snrs = ", ".join(_snr(s) for s in noise.get("snrs", []))
     text = f"SNR {snrs}" if snrs else "?"
     if noise.get("levels"):
         levels = ", ".join(f"{100 * v:g} %" for v in noise["levels"])
@@ -124,7 +125,7 @@ def protocols_markdown(runs: Mapping[str, Mapping[str, Any]]) -> str:
     stds = [r["std"] for r in first["absolute_noise"]]
     header = [
         "trained on",
-        *(f"SNR {s if isinstance(s, str) else f'{s:g}'}" for s in snrs),
+        *(f"SNR {_snr(s)}" for s in snrs),
         *(f"std {s:.1e}" for s in stds),
     ]
     lines = [_line(header), _line(["---"] * len(header))]
@@ -247,7 +248,7 @@ def reproduction_markdown(results: Mapping[str, Any]) -> str:
     header = [
         "row",
         "what changed",
-        *(f"SNR {s if isinstance(s, str) else f'{s:g}'}" for s in snrs),
+        *(f"SNR {_snr(s)}" for s in snrs),
     ]
     lines = [_line(header), _line(["---"] * len(header))]
     lines.append(_line(["paper", "Table 1", *(f"{v:.2f}" for v in PAPER_TABLE1.values())]))
@@ -355,7 +356,7 @@ def knots_markdown(knots: Mapping[str, Any], runs: Mapping[str, Mapping[str, Any
     header = ["knots", "classes"]
     keys = ("uniform", "centre", "smooth")
     snrs = ("inf", 15.0, 7.5)
-    header += [f"{k}, SNR {s if isinstance(s, str) else f'{s:g}'}" for k in keys for s in snrs]
+    header += [f"{k}, SNR {_snr(s)}" for k in keys for s in snrs]
     table = [_line(header), _line(["---"] * len(header))]
     for name, results in runs.items():
         cells = [str(results["num_classes"])]

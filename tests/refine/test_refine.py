@@ -87,6 +87,27 @@ def test_the_budget_is_kept(model, patterns):
         refine(record, model["loaded"], noise="pink")
 
 
+def test_an_executor_runs_the_fits_batches_with_the_same_result(model, patterns):
+    from concurrent.futures import ThreadPoolExecutor
+
+    class Counting(ThreadPoolExecutor):
+        tasks = 0
+
+        def submit(self, *args, **kwargs):
+            Counting.tasks += 1
+            return super().submit(*args, **kwargs)
+
+    record = model["structure"].simulate(patterns[2])
+    here = refine(record, model["loaded"], structure=model["structure"], max_simulations=12)
+    with Counting(2) as pool:
+        there = refine(
+            record, model["loaded"], structure=model["structure"], max_simulations=12, executor=pool
+        )
+    assert Counting.tasks > 0  # the batches went to the executor
+    np.testing.assert_array_equal(there.values, here.values)
+    assert there.simulations == here.simulations and there.class_index == here.class_index
+
+
 def test_proportional_noise_estimates_the_level(model, patterns):
     from torchreal.data import ProportionalNoise
 

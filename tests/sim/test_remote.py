@@ -8,27 +8,18 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
-from distributed import Client, LocalCluster
 
 from torchreal.data import ResponseCache, cache_key
 from torchreal.features import log_power_features
 from torchreal.patterns import dichotomy
-from torchreal.sim import SimulationError, connect_scheduler
+from torchreal.sim import SimulationError, close_client, connect_scheduler
 
 
 @pytest.fixture(scope="module")
 def client():
-    with (
-        LocalCluster(
-            n_workers=2,
-            threads_per_worker=1,
-            processes=True,
-            host="127.0.0.1",
-            dashboard_address="127.0.0.1:0",
-        ) as cluster,
-        Client(cluster) as client,
-    ):
-        yield client
+    client = connect_scheduler("local:2")  # two single-threaded worker processes, loopback
+    yield client
+    close_client(client)
 
 
 @pytest.fixture(scope="module")
@@ -139,7 +130,7 @@ def test_a_stopped_cached_run_keeps_the_chunks_done_in_any_order(
     finally:
         del short_station.simulate
     _, partial = cache.paths(cache_key(short_station, patterns))
-    with np.load(partial) as file:
+    with np.load(partial, allow_pickle=False) as file:
         rows = file["rows"]
         np.testing.assert_array_equal(file["responses"], local[rows])
     np.testing.assert_array_equal(rows, [*range(6, 12), *range(18, 24)])

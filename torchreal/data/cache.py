@@ -66,9 +66,9 @@ class ResponseCache:
         return self.directory / f"{stem}.npz", self.directory / f"{stem}.partial.npz"
 
     def _read(
-        self, path: Path, key: str, num_samples: int
+        self, path: Path, key: str, num_samples: int, num_rows: int
     ) -> tuple[NDArray[np.int64], NDArray[np.float64]] | None:
-        """The rows a file holds and their responses, or None (with a warning) when damaged."""
+        """The rows a file holds (of ``num_rows``) and their responses; None when damaged."""
         if not path.exists():
             return None
         try:
@@ -102,6 +102,13 @@ class ResponseCache:
             return None
         if rows is None:
             rows = np.arange(responses.shape[0])
+        if rows.size and (rows.min() < 0 or rows.max() >= num_rows):
+            warnings.warn(
+                f"{path}: rows outside the {num_rows} patterns; rebuilding",
+                CacheWarning,
+                stacklevel=3,
+            )
+            return None
         return rows, responses
 
     def _write(
@@ -137,17 +144,12 @@ class ResponseCache:
         key = cache_key(structure, patterns)
         final, partial = self.paths(key)
         n = patterns.shape[0]
-        read = self._read(final, key, structure.num_samples)
+        read = self._read(final, key, structure.num_samples, n)
         if read is not None and read[1].shape[0] == n:
             return read[1]
         responses = np.empty((n, structure.num_samples))
         done = np.zeros(n, dtype=bool)
-        read = self._read(partial, key, structure.num_samples)
-        if read is not None and read[0].size and (read[0].min() < 0 or read[0].max() >= n):
-            warnings.warn(
-                f"{partial}: rows outside the {n} patterns; rebuilding", CacheWarning, stacklevel=2
-            )
-            read = None
+        read = self._read(partial, key, structure.num_samples, n)
         if read is not None:
             responses[read[0]] = read[1]
             done[read[0]] = True

@@ -9,7 +9,8 @@ Under data parallelism (``--trainer.strategy ddp --trainer.devices W``) each ran
 batch, the W batches are gathered (``all_gather``, in rank order) and every rank applies the
 same LVQ step to the gathered (W B)-sample batch: the step one process takes on that batch, so
 the ranks' exemplars stay identical without a broadcast, in either LVQ mode. An epoch then has
-1/W of the steps, each on W times the samples. The Fisher projections are fit on the whole
+1/W of the steps, each on W times the samples (where W does not divide the training set, the
+sampler repeats a few samples to fill the last batches). The Fisher projections are fit on the whole
 training set on every rank, before training, so they agree too.
 """
 

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from torchreal._io import save_npz
+from torchreal._io import array_digest, save_npz
 from torchreal.patterns.partition import Partition
 from torchreal.patterns.region import Region, SplitTree
 from torchreal.sim.space import PiecewiseLinearSpace
@@ -53,15 +53,6 @@ def scatter_matrices(
     within = centred.T @ centred / x.shape[0]
     between = (offsets * (counts / x.shape[0])[:, None]).T @ offsets
     return within, between
-
-
-def _array_digest(arrays: dict[str, NDArray[Any]]) -> str:
-    digest = hashlib.sha256()
-    for name in sorted(arrays):
-        array = np.ascontiguousarray(arrays[name])
-        digest.update(f"{name}:{array.dtype.str}:{array.shape}".encode())
-        digest.update(array.tobytes())
-    return digest.hexdigest()
 
 
 @dataclass(frozen=True, eq=False)
@@ -168,7 +159,7 @@ class Dichotomy:
         arrays = {name: getattr(self, name) for name in _ARRAYS}
         save_npz(
             path.with_suffix(".npz"),
-            sha256=np.array(_array_digest(arrays)),
+            sha256=np.array(array_digest(arrays)),
             partition_sha256=np.array(hashlib.sha256(text.encode()).hexdigest()),
             **arrays,
         )
@@ -194,7 +185,7 @@ class Dichotomy:
             raise
         except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as error:
             raise ValueError(f"{npz}: cannot read the dichotomy's arrays ({error})") from None
-        if _array_digest(arrays) != digest:
+        if array_digest(arrays) != digest:
             raise ValueError(f"{npz}: the arrays do not match their SHA-256 (altered or damaged)")
         if hashlib.sha256(text.encode()).hexdigest() != paired:
             raise ValueError(f"{npz}: the arrays belong to another partition than {path.name}")

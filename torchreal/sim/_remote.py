@@ -88,7 +88,7 @@ def simulate_chunk(
         ]
     finally:
         detached.close()
-    return np.concatenate(blocks) if blocks else np.empty((0, detached.num_samples))
+    return np.concatenate(blocks)
 
 
 def _completed(futures: dict[Any, int]) -> Iterator[Any]:
