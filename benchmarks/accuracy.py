@@ -10,9 +10,9 @@ patterns (``uniform``, ``centre``: 64 each). Every noisy record is drawn once, f
 white noise (std = the training set's rms over the SNR) and Table 2's proportional noise.
 
 Rows: ``torchreal-faithful`` (``model_faithful.pt``), ``torchreal-noise-aware`` (the model
-directory's programs, probabilities as :func:`~torchreal.realize.realize` computes them),
-``torchreal-refine`` (:func:`torchreal.refine.refine`), ``torchreal-rounds``
-(:func:`torchreal.refine.refine_rounds`, when importable), four peers on the 256 log-power
+directory's programs, probabilities as :func:`torchreal.realize` computes them),
+``torchreal-refine`` (:func:`torchreal.inference.refinement`), ``torchreal-rounds``
+(:func:`torchreal.inference.refine_rounds`, when importable), four peers on the 256 log-power
 features trained on the same 512 simulations with 10 noisy copies each at settings drawn from
 both tables (``lda-nearest-centroid``, ``knn``, ``mlp``, ``sbi-npe``), and ``bayes-estimate``
 (:func:`torchreal.evaluation.linearized_bayes_accuracy`: Table 1 only, from its own draws).
@@ -64,10 +64,10 @@ from benchmarks._peers.records import (
 from torchreal._io import array_digest, save_npz
 from torchreal.evaluation import linearized_bayes_accuracy
 from torchreal.features import log_power_features
+from torchreal.inference import refine
+from torchreal.inference.realization import realize
 from torchreal.lightning import ResponseDataModule
-from torchreal.modeldir import TrainedModel, load_model
-from torchreal.realize import realize
-from torchreal.refine import refine
+from torchreal.model import TrainedModel, load_model
 
 ROOT = Path(__file__).resolve().parents[1]
 MODEL_DIR = ROOT / "outputs" / "paper"
@@ -261,9 +261,9 @@ def _refinement_extras(result: Any) -> dict[str, NDArray]:
 def rounds_method(model: TrainedModel, structure: Any, cases: int, draws: int) -> Method | str:
     """The paper's iterative refinement, or the reason it is left out."""
     try:
-        from torchreal.refine import refine_rounds
+        from torchreal.inference import refine_rounds
     except ImportError as error:
-        return f"torchreal.refine.refine_rounds is not importable ({error})"
+        return f"torchreal.inference.refine_rounds is not importable ({error})"
     return refinement_method("torchreal-rounds", refine_rounds, model, structure, cases, draws)
 
 

@@ -1,12 +1,13 @@
 """The linearised Bayes estimate against a posterior that does not linearise; its sampling error.
 
-The README's "Bayes estimate" row (:func:`torchreal.bayes.linearized_bayes_accuracy`) takes the
-response as linear in the knot values over the posterior's width. Here, on the paper model's
-uniform test patterns at Table 1's SNRs 30 and 7.5 (white noise, std = the training set's rms
-over the SNR), the same noisy records are decided twice: by the linearised posterior, and by
-the exact posterior sampled with the simulator itself (:func:`torchreal.bayes.sampled_bayes_check`,
-self-normalised importance sampling, a proposal of 1.5 and 3 linearised posterior widths). The
-patterns checked are the ``--points`` whose linearised decision is least often right at SNR 7.5
+The README's "Bayes estimate" row (:func:`torchreal.evaluation.linearized_bayes_accuracy`)
+takes the response as linear in the knot values over the posterior's width. Here, on the paper
+model's uniform test patterns at Table 1's SNRs 30 and 7.5 (white noise, std = the training
+set's rms over the SNR), the same noisy records are decided twice: by the linearised posterior,
+and by the exact posterior sampled with the simulator itself
+(:func:`torchreal.evaluation.sampled_bayes_check`, self-normalised importance sampling, a
+proposal of 1.5 and 3 linearised posterior widths). The patterns checked are the ``--points``
+whose linearised decision is least often right at SNR 7.5
 (where the two could differ at all; a pattern deep inside its class is right under both).
 
 Then the estimate's sampling error over the 64 cases: the standard error of the accuracy with the
@@ -27,8 +28,8 @@ if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks._peers.paper import paper_data, write_json
-from torchreal.bayes import linearized_bayes_correct, sampled_bayes_check
-from torchreal.modeldir import load_model
+from torchreal.evaluation.bayes import linearized_bayes_correct, sampled_bayes_check
+from torchreal.model import load_model
 
 ROOT = Path(__file__).resolve().parents[1]
 SNRS = (30.0, 7.5)

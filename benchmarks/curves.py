@@ -27,9 +27,9 @@ if __package__ in (None, ""):
 
 from benchmarks._peers.paper import paper_data, write_json
 from torchreal.features import log_power_features
-from torchreal.modeldir import load_model
-from torchreal.realize import realize
-from torchreal.refine import refine
+from torchreal.inference import refine
+from torchreal.inference.realization import realize
+from torchreal.model import load_model
 from torchreal.sim import SpaceStation
 from torchreal.sim.space import piecewise_linear
 from torchreal.sim.station import RATE_SENSORS

@@ -24,8 +24,8 @@ if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks._peers.paper import paper_data, write_json
-from torchreal.modeldir import load_model
-from torchreal.refine import refine, refine_rounds
+from torchreal.inference import refine, refine_rounds
+from torchreal.model import load_model
 from torchreal.sim import SpaceStation
 from torchreal.sim.station import RATE_SENSORS
 

@@ -32,7 +32,7 @@ from torchreal.evaluation import noise_tables
 from torchreal.features import LogPowerDecay
 from torchreal.nn import fit_classifier, init_exemplars
 from torchreal.optim import LVQ
-from torchreal.recipes import noisy_copies, training_noise
+from torchreal.training import noisy_copies, training_noise
 
 ROOT = Path(__file__).resolve().parents[1]
 WINDOW = 136  # samples in the paper's 1.36 s power window at dt = 0.01 s

@@ -14,7 +14,13 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from torchreal.summary import (
+# Run as a script, only scripts/ is on the path; the renderers live in benchmarks/_tables.py,
+# beside the benchmarks whose results they render (README tooling, not part of the package).
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+from benchmarks._tables import (  # noqa: E402
     accuracy_markdown,
     bayes_check_markdown,
     costs_markdown,
@@ -28,7 +34,6 @@ from torchreal.summary import (
     scaling_markdown,
 )
 
-ROOT = Path(__file__).resolve().parents[1]
 PROTOCOLS = {
     "default": "results/paper.json",
     "other SNRs": "results/paper_other_snrs.json",

@@ -6,7 +6,7 @@
 
 from pathlib import Path
 
-from torchreal.job import main
+from torchreal.lightning.job import main
 
 if __name__ == "__main__":
     main(default_config=Path(__file__).resolve().parents[1] / "configs" / "paper.yaml")

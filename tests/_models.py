@@ -8,11 +8,11 @@ from pathlib import Path
 import torch
 
 from torchreal.features import log_power_features
-from torchreal.modeldir import Calibration, save_model
+from torchreal.model import Calibration, save_model
 from torchreal.nn import fit_classifier
 from torchreal.patterns import Dichotomy, dichotomy
-from torchreal.recipes import calibrate
 from torchreal.sim import Structure, StructureDescription
+from torchreal.training import calibrate
 
 # What this process has written, by its arguments: test modules asking for the same model get a
 # copy of the first one's directory (the build is deterministic) instead of a rebuild.

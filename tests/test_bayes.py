@@ -3,7 +3,11 @@
 import numpy as np
 import pytest
 
-from torchreal.bayes import linearized_bayes_accuracy, linearized_bayes_correct, sampled_bayes_check
+from torchreal.evaluation.bayes import (
+    linearized_bayes_accuracy,
+    linearized_bayes_correct,
+    sampled_bayes_check,
+)
 from torchreal.patterns import Partition, PiecewiseLinearSpace, SplitTree
 
 

@@ -10,9 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from torchreal.job import main
-from torchreal.modeldir import load_model
-from torchreal.realize import realize
+from torchreal.inference.realization import realize
+from torchreal.lightning.job import main
+from torchreal.model import load_model
 from torchreal.sim import APPENDAGE_MJCF, StructureDescription
 
 ROOT = Path(__file__).resolve().parents[1]

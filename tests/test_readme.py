@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from torchreal.summary import markdown_tables, replace_block
+from benchmarks._tables import markdown_tables, replace_block
 
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text()
@@ -51,7 +51,7 @@ def test_the_quick_start_has_the_two_commands_ci_runs():
 
 
 def test_accuracy_tables_render_every_method_and_skip_rows_short_of_the_subset():
-    from torchreal.summary import accuracy_markdown, costs_markdown
+    from benchmarks._tables import accuracy_markdown, costs_markdown
 
     results = {
         "settings": ["inf", "15"],
@@ -79,7 +79,7 @@ def test_accuracy_tables_render_every_method_and_skip_rows_short_of_the_subset()
 
 
 def test_protocol_and_knot_rows_are_their_runs():
-    from torchreal.summary import knots_markdown, protocols_markdown
+    from benchmarks._tables import knots_markdown, protocols_markdown
 
     def run(value, snrs):
         def rows(key, **extra):

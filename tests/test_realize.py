@@ -12,8 +12,8 @@ import torch
 from tests._models import write_model_dir
 from tests._torch_threads import _one_thread  # noqa: F401
 from torchreal.cli import main
+from torchreal.inference.realization import Realization, load_model, load_response, realize
 from torchreal.patterns import Partition
-from torchreal.realize import Realization, load_model, load_response, realize
 from torchreal.sim import SpaceStation, StructureDescription
 
 # model.pt is TorchScript as well; torch 2.10+ warns on every jit call.
@@ -261,7 +261,7 @@ def test_many_records_refuse_what_cannot_apply(model, records, tmp_path, capsys)
 
 @pytest.mark.slow  # worker processes and a Dask cluster import torch afresh
 def test_many_records_on_local_processes_and_a_dask_cluster(model, records, capsys):
-    from torchreal.batch import find_records, realize_records
+    from torchreal.inference.many import find_records, realize_records
 
     names = find_records([str(records)])
     here = list(realize_records(names, str(model["dir"])))

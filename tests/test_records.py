@@ -9,7 +9,12 @@ import numpy as np
 import pytest
 
 from torchreal import records
-from torchreal.records import load_response, read_record, resample_response, sampling_interval
+from torchreal.inference.records import (
+    load_response,
+    read_record,
+    resample_response,
+    sampling_interval,
+)
 
 DT = 0.01
 NUM_SAMPLES = 800

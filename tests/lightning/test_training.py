@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 import torch
 
-from torchreal.job import main
 from torchreal.lightning import RealizationModule
+from torchreal.lightning.job import main
 from torchreal.patterns import Partition
 
 # The whole job on a tiny station, then its outputs: end to end, under the slow marker (CI
@@ -189,7 +189,7 @@ def test_help_lists_the_options():
 
 
 def test_realize_reads_the_jobs_output(job):
-    from torchreal.realize import load_model, realize
+    from torchreal.inference.realization import load_model, realize
 
     out, _ = job
     model = load_model(out)

@@ -10,9 +10,9 @@ from scipy import stats
 from tests._models import write_model_dir
 from tests._torch_threads import _one_thread  # noqa: F401
 from torchreal.cli import main as cli
-from torchreal.modeldir import load_model
+from torchreal.inference import TruncatedGaussian, laplace_covariance, refine, refine_rounds
+from torchreal.model import load_model
 from torchreal.patterns import Partition, PiecewiseLinearSpace, SplitTree
-from torchreal.refine import TruncatedGaussian, laplace_covariance, refine, refine_rounds
 from torchreal.sim import SpaceStation, StructureDescription
 
 pytestmark = pytest.mark.filterwarnings("ignore:`torch.jit.:DeprecationWarning")

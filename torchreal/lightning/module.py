@@ -1,6 +1,6 @@
 """LightningModule: fit the Fisher projection, then train the exemplars with the LVQ optimiser.
 
-Two variants are trained side by side on the same batches (:mod:`torchreal.recipes`):
+Two variants are trained side by side on the same batches (:mod:`torchreal.training`):
 ``faithful`` (Fisher projection and exemplars fit on clean responses, as the paper did) and
 ``noise_aware`` (both fit on noisy copies of the training responses at the noise levels the
 classifier will meet). This module is the Lightning glue around those recipes.
@@ -29,7 +29,7 @@ from torchreal.data.noise import seeded_generator
 from torchreal.features import LogPowerDecay
 from torchreal.nn import FisherProjection, HammingSimilarity, MaxNet, RealizationClassifier
 from torchreal.optim import LVQ
-from torchreal.recipes import (
+from torchreal.training import (
     DEFAULT_SHRINKAGE,
     VARIANTS,
     fit_variants,

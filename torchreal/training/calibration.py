@@ -1,4 +1,4 @@
-"""What :mod:`torchreal.realize` needs to turn a fitted classifier's scores into an answer."""
+"""What :func:`torchreal.realize` needs to turn a fitted classifier's scores into an answer."""
 
 from __future__ import annotations
 

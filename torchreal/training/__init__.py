@@ -2,11 +2,11 @@
 
 The noise-aware fit (noisy copies of the training responses at the levels the classifier will
 meet) and the paper's faithful one, their defaults, and the calibration of a fitted classifier
-for :mod:`torchreal.realize`. Lightning glue calls these; so can any training loop.
+for :mod:`torchreal.inference.realization`. Lightning glue calls these; so can any training loop.
 """
 
-from torchreal.recipes.calibration import calibrate
-from torchreal.recipes.variants import (
+from torchreal.training.calibration import calibrate
+from torchreal.training.variants import (
     DEFAULT_SHRINKAGE,
     DEFAULT_TRAIN_SNRS,
     VARIANTS,

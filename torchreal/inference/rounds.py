@@ -21,14 +21,14 @@ import torch
 from numpy.typing import ArrayLike, NDArray
 
 from torchreal.features import LogPowerDecay, log_power_features
-from torchreal.modeldir import TrainedModel, as_model
+from torchreal.inference.realization import Realization, realize
+from torchreal.inference.records import load_response
+from torchreal.model import TrainedModel, as_model
 from torchreal.nn import fit_classifier
 from torchreal.patterns import Region, dichotomy
-from torchreal.realize import Realization, realize
-from torchreal.recipes import noisy_copies, training_noise
-from torchreal.records import load_response
 from torchreal.sim import Structure
 from torchreal.sim.space import PiecewiseLinearSpace
+from torchreal.training import noisy_copies, training_noise
 
 __all__ = ["RoundsRefinement", "refine_rounds"]
 
@@ -88,7 +88,7 @@ def refine_rounds(
 
     Args:
         response: a ``.csv``/``.npy`` record or the response, as for
-            :func:`~torchreal.realize.realize`.
+            :func:`~torchreal.inference.realization.realize`.
         model_dir_or_model: a model directory or a loaded one.
         rounds: rounds after the first stage.
         samples_per_region: p of each round's dichotomy.

@@ -204,7 +204,7 @@ def _one_line(result: dict) -> str:
 
 
 def _realize_many(args: argparse.Namespace) -> int:
-    from torchreal.batch import find_records, realize_records
+    from torchreal.inference.many import find_records, realize_records
 
     if args.plot:
         raise ValueError("--plot draws one record: give a single RESPONSE file")
@@ -247,7 +247,7 @@ def _realize(args: argparse.Namespace) -> int:
         return _realize_many(args)
     args.response = args.response[0]
     # Imported here, not at the top: ``torchreal --help`` should not wait for torch to load.
-    from torchreal.realize import load_model, load_response, plot_realization, realize
+    from torchreal.inference.realization import load_model, load_response, plot_realization, realize
 
     model = load_model(args.model)
     calibration = model.calibration
@@ -261,7 +261,7 @@ def _realize(args: argparse.Namespace) -> int:
     result = realization.to_dict()
     refinement = None
     if args.refine:
-        from torchreal.refine import refine  # on use, as above
+        from torchreal.inference import refine  # on use, as above
 
         refinement = refine(response, model, noise=args.noise, max_simulations=args.max_simulations)
         result["refined"] = refinement.to_dict(args.level)
@@ -294,7 +294,7 @@ def _simulate(args: argparse.Namespace) -> int:
     import numpy as np  # imported on use, as in _realize: --help stays quick
 
     from torchreal._io import atomic_write
-    from torchreal.modeldir import load_model
+    from torchreal.model import load_model
 
     model = load_model(args.model)
     if args.pattern is not None:

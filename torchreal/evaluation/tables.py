@@ -1,8 +1,8 @@
 """Performance evaluation as in the paper's section II.D: accuracy under the noise of Tables 1-2.
 
-Beside it, :func:`linearized_bayes_accuracy` (from :mod:`torchreal.bayes`): an estimate of the
-best any classifier could do on the raw responses under the same noise, so a shortfall can be
-told apart from the data's own ambiguity.
+Beside it, :func:`~torchreal.evaluation.linearized_bayes_accuracy`: an estimate of the best any
+classifier could do on the raw responses under the same noise, so a shortfall can be told apart
+from the data's own ambiguity.
 """
 
 from __future__ import annotations
@@ -15,13 +15,13 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from torchreal.bayes import linearized_bayes_accuracy
 from torchreal.data.noise import (
     GaussianNoise,
     NoiseTransform,
     ProportionalNoise,
     seeded_generator,
 )
+from torchreal.evaluation.bayes import linearized_bayes_accuracy
 
 __all__ = [
     "FIXED_SNRS",

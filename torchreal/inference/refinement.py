@@ -14,7 +14,7 @@ parameters are the knot values scaled to the unit box, and a finite-difference J
 batched simulation of K patterns. At the solution :math:`\hat\theta` the noise variance is
 estimated from the residual, :math:`s^2 = |r|^2 / (T - K)`, and the posterior of the knot values
 is the Laplace approximation :math:`N(\hat\theta, s^2 (J^T J)^{-1})` truncated to the space
-(:mod:`torchreal.refine.posterior`): its quantiles are the band, its mass in each region the
+(:mod:`torchreal.inference.posterior`): its quantiles are the band, its mass in each region the
 class probabilities.
 
 A record the model cannot explain (another structure, a clipped record) leaves a residual far
@@ -38,11 +38,11 @@ from mujoco import minimize
 from numpy.typing import ArrayLike, NDArray
 
 from torchreal.data.noise import local_rms
-from torchreal.modeldir import TrainedModel, as_model
+from torchreal.inference.posterior import TruncatedGaussian, laplace_covariance, shortest_interval
+from torchreal.inference.realization import Realization, realize
+from torchreal.inference.records import load_response
+from torchreal.model import TrainedModel, as_model
 from torchreal.patterns import Partition
-from torchreal.realize import Realization, realize
-from torchreal.records import load_response
-from torchreal.refine.posterior import TruncatedGaussian, laplace_covariance, shortest_interval
 from torchreal.sim import Structure
 from torchreal.sim.space import piecewise_linear
 
@@ -222,7 +222,7 @@ def refine(
 
     Args:
         response: a ``.csv``/``.npy`` record or the response itself, as for
-            :func:`~torchreal.realize.realize`.
+            :func:`~torchreal.inference.realization.realize`.
         model_dir_or_model: a model directory or a loaded one.
         noise: the noise model of the record, ``"white"`` (a fixed std) or
             ``"proportional"`` (a std following the signal's envelope, as in Table 2).
@@ -251,7 +251,7 @@ def refine(
         Refinement: the values, covariance, band, class probabilities and diagnostics.
 
     Raises:
-        ValueError: a bad record (see :func:`~torchreal.realize.realize`) or argument.
+        ValueError: a bad record (see :func:`~torchreal.inference.realization.realize`) or argument.
     """
     if noise not in ("white", "proportional"):
         raise ValueError(f"noise must be 'white' or 'proportional', received {noise!r}")

@@ -1,0 +1,57 @@
+"""The import paths of torchreal 0.2, kept for one minor release (they go in 0.4).
+
+Each old module is a small file that calls :func:`moved`: the module then forwards every
+attribute to its new home and warns (``DeprecationWarning``, once per name) where it is used.
+``torchreal.realize`` and ``torchreal.refine`` were modules and are now the top-level verbs:
+their old modules stay callable, so ``torchreal.realize(record, model)`` means the same
+whether or not something imported the old module first.
+"""
+
+from __future__ import annotations
+
+import sys
+import types
+import warnings
+from collections.abc import Callable
+from typing import Any
+
+
+class _MovedModule(types.ModuleType):
+    _target: types.ModuleType
+    _call: Callable[..., Any] | None
+    _warned: set[str]
+
+    def _warn(self, name: str) -> None:
+        if name not in self._warned:
+            self._warned.add(name)
+            warnings.warn(
+                f"{self.__name__} is deprecated and goes in torchreal 0.4: import "
+                f"{name} from {self._target.__name__}",
+                DeprecationWarning,
+                stacklevel=3,
+            )
+
+    def __getattr__(self, name: str) -> Any:
+        if name.startswith("__"):
+            raise AttributeError(name)
+        value = getattr(self._target, name)
+        self._warn(name)
+        return value
+
+    def __dir__(self) -> list[str]:
+        return sorted(set(dir(self._target)))
+
+    def __call__(self, *args: Any, **kwargs: Any) -> Any:
+        if self._call is None:
+            raise TypeError(f"module {self.__name__!r} is not callable")
+        return self._call(*args, **kwargs)
+
+
+def moved(name: str, target: types.ModuleType, call: Callable[..., Any] | None = None) -> None:
+    """Make module ``name`` an alias of ``target`` that warns on use (callable as ``call``)."""
+    module = sys.modules[name]
+    module.__class__ = _MovedModule
+    assert isinstance(module, _MovedModule)  # for the type checker: the class was just set
+    module._target = target
+    module._call = call
+    module._warned = set()

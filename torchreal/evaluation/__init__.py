@@ -1,0 +1,50 @@
+"""Evaluation: the paper's test sets under its two noise models, the Bayes estimate, the figures.
+
+:mod:`~torchreal.evaluation.tables` scores classifiers on test sets (Tables 1 and 2),
+:mod:`~torchreal.evaluation.bayes` estimates the best accuracy any classifier could reach on the
+same records, and :mod:`~torchreal.evaluation.figures` draws the job's figures.
+"""
+
+from torchreal.evaluation.bayes import (
+    BayesCheck,
+    linearized_bayes_accuracy,
+    linearized_bayes_correct,
+    sampled_bayes_check,
+)
+from torchreal.evaluation.figures import write_figures
+from torchreal.evaluation.tables import (
+    FIXED_SNRS,
+    PAPER_STDS,
+    PAPER_TABLE1,
+    PAPER_TABLE2,
+    PROPORTIONAL_FLOORS,
+    PROPORTIONAL_LEVELS,
+    TEST_SETS,
+    accuracy,
+    evaluate,
+    format_tables,
+    noise_tables,
+    paper_tables,
+    print_tables,
+)
+
+__all__ = [
+    "FIXED_SNRS",
+    "PAPER_STDS",
+    "PAPER_TABLE1",
+    "PAPER_TABLE2",
+    "PROPORTIONAL_FLOORS",
+    "PROPORTIONAL_LEVELS",
+    "TEST_SETS",
+    "BayesCheck",
+    "accuracy",
+    "evaluate",
+    "format_tables",
+    "linearized_bayes_accuracy",
+    "linearized_bayes_correct",
+    "noise_tables",
+    "paper_tables",
+    "print_tables",
+    "sampled_bayes_check",
+    "write_figures",
+]

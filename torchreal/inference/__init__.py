@@ -1,0 +1,39 @@
+"""Inference: read a measured record, realize its class, refine its curve, many records at once.
+
+:mod:`~torchreal.inference.records` reads and resamples records,
+:mod:`~torchreal.inference.realization` classifies one with a model directory,
+:mod:`~torchreal.inference.refinement` fits the curve with the simulator in the loop
+(:mod:`~torchreal.inference.posterior` its band, :mod:`~torchreal.inference.rounds` the paper's
+iterative refinement), and :mod:`~torchreal.inference.many` realizes many records in parallel.
+"""
+
+from torchreal.inference.many import RECORD_SUFFIXES, find_records, realize_records
+from torchreal.inference.posterior import TruncatedGaussian, laplace_covariance
+from torchreal.inference.realization import Realization, plot_realization, realize
+from torchreal.inference.records import (
+    load_response,
+    read_record,
+    resample_response,
+    sampling_interval,
+)
+from torchreal.inference.refinement import Refinement, refine
+from torchreal.inference.rounds import RoundsRefinement, refine_rounds
+
+__all__ = [
+    "RECORD_SUFFIXES",
+    "Realization",
+    "Refinement",
+    "RoundsRefinement",
+    "TruncatedGaussian",
+    "find_records",
+    "laplace_covariance",
+    "load_response",
+    "plot_realization",
+    "read_record",
+    "realize",
+    "realize_records",
+    "refine",
+    "refine_rounds",
+    "resample_response",
+    "sampling_interval",
+]

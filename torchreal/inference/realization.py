@@ -1,0 +1,288 @@
+r"""Realize a measured response: which class of damping curves explains it, and how well.
+
+A trained model directory (written by the training job, read and verified by
+:mod:`torchreal.model`) holds the classifier as ``torch.export`` programs (``model.pt2``,
+``model_scores.pt2``; never unpickled), the pattern classes (``partition.json``), the
+calibration (``calibration.json``: the record the classifier expects, the reject threshold, the
+scale of the probabilities and of the records) and the structure's description.
+
+:func:`realize` classifies one response and reports its class's band of damping curves, the
+class scores, a confidence and a reject flag:
+
+.. math::
+
+    p_c = \operatorname{softmax}(z / \sigma^2)_c, \qquad z_c = \max_{i:\ell_i = c}
+    \left(Y^T Q_i - \tfrac12 |Q_i|^2\right), \qquad
+    d = \min_i |Y - Q_i|,
+
+with Y the projected features, :math:`Q_i` the exemplars and :math:`\ell_i` their classes.
+Since :math:`-\tfrac12|Y - Q_i|^2 = u_i - \tfrac12|Y|^2`, ``softmax(z)`` is the posterior of
+the classes when each class is a unit-variance Gaussian about its best exemplar in the projected
+space, with equal priors. The Fisher rows have unit norm, so the within-class spread in the
+projected space is whatever the features give (on the station, far below 1, which makes
+``softmax(z)`` nearly uniform); ``calibration.json`` may therefore carry a ``temperature``
+:math:`\sigma^2`, the within-class variance per projected dimension, and ``p`` is then the
+posterior under Gaussians of variance :math:`\sigma^2` (default 1: the plain softmax). The
+confidence is :math:`\max_c p_c`. It compares the classes with one another only, so a response
+that fits no class at all can still get a confident answer; the reject flag answers that:
+``d`` beyond the calibrated ``reject_distance``. A record whose scale lies far outside the
+calibration responses' (``rms_min``, ``rms_max``), or with values whose power would overflow, is
+refused with a ``ValueError`` rather than classified. :mod:`torchreal.inference` goes on from the
+class to the curve itself.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from numpy.typing import ArrayLike, NDArray
+
+from torchreal._plotting import pyplot, save_figure
+from torchreal.inference.records import load_response
+from torchreal.model import Calibration, TrainedModel, as_model, load_model
+from torchreal.patterns import Partition, PiecewiseLinearSpace
+
+__all__ = [
+    "Calibration",
+    "Realization",
+    "TrainedModel",
+    "load_model",
+    "load_response",
+    "plot_realization",
+    "realize",
+]
+
+# A record whose rms lies more than this factor outside the range of the calibration responses'
+# rms is refused rather than classified: it is in another unit (rad/s^2 against mrad/s^2 is a
+# factor 1000) or from another sensor. Smaller slips are left to the reject flag.
+_SCALE_FACTOR = 1000.0
+# The largest magnitude whose square, summed over a window, stays finite in float32.
+_LARGEST = 1e18
+
+
+@dataclass(frozen=True)
+class Realization:
+    """The answer for one response.
+
+    Attributes:
+        class_index: the winning class c (the classifier's maxnet).
+        knots: ``(K,)`` knot rates, rad/s.
+        lower: ``(K,)`` lower damping torque of class c at the knots, N m.
+        upper: ``(K,)`` upper damping torque of class c at the knots, N m.
+        scores: ``(C,)`` best-exemplar score of each class, squared projected-feature units.
+        probabilities: ``(C,)`` ``softmax(scores / temperature)`` (see the module docstring).
+        confidence: ``max(probabilities)``.
+        distance: distance from the projected features to the nearest exemplar.
+        reject_distance: the calibrated threshold on ``distance``.
+        reject: ``distance > reject_distance``: the response fits no class well.
+    """
+
+    class_index: int
+    knots: NDArray[np.float64]
+    lower: NDArray[np.float64]
+    upper: NDArray[np.float64]
+    scores: NDArray[np.float64]
+    probabilities: NDArray[np.float64]
+    confidence: float
+    distance: float
+    reject_distance: float
+    reject: bool
+
+    @property
+    def num_classes(self) -> int:
+        """C."""
+        return int(self.scores.shape[0])
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON-ready fields (arrays as lists; an infinite threshold as ``"inf"``)."""
+        return {
+            "class_index": self.class_index,
+            "num_classes": self.num_classes,
+            "knots": self.knots.tolist(),
+            "lower": self.lower.tolist(),
+            "upper": self.upper.tolist(),
+            "scores": self.scores.tolist(),
+            "probabilities": self.probabilities.tolist(),
+            "confidence": self.confidence,
+            "distance": self.distance,
+            "reject_distance": (
+                self.reject_distance if math.isfinite(self.reject_distance) else "inf"
+            ),
+            "reject": self.reject,
+        }
+
+
+def _as_response(
+    response: ArrayLike | torch.Tensor | str | os.PathLike[str], calibration: Calibration
+) -> NDArray[np.float64]:
+    """The record as the classifier's input, checked: length, finiteness, magnitude, scale."""
+    if isinstance(response, str | os.PathLike):
+        return _check_scale(
+            load_response(response, dt=calibration.dt, num_samples=calibration.num_samples),
+            calibration,
+        )
+    if isinstance(response, torch.Tensor):
+        response = response.detach().cpu().numpy()
+    array = np.asarray(response, dtype=np.float64)
+    if array.shape != (calibration.num_samples,):
+        raise ValueError(
+            f"response must have shape ({calibration.num_samples},), {calibration.num_samples} "
+            f"samples every {calibration.dt:g} s, received shape {array.shape}"
+        )
+    if not np.isfinite(array).all():
+        raise ValueError(
+            f"response must be finite, received NaN or inf at samples "
+            f"{np.flatnonzero(~np.isfinite(array))[:5].tolist()}"
+        )
+    return _check_scale(array, calibration)
+
+
+def _check_scale(array: NDArray[np.float64], calibration: Calibration) -> NDArray[np.float64]:
+    peak = float(np.abs(array).max())
+    if peak > _LARGEST:
+        raise ValueError(
+            f"response holds a value of magnitude {peak:.3g}, beyond {_LARGEST:g}: its power "
+            "would overflow; is the record in the right unit?"
+        )
+    rms = float(np.sqrt(np.mean(array**2)))
+    low, high = calibration.rms_min / _SCALE_FACTOR, calibration.rms_max * _SCALE_FACTOR
+    if not low <= rms <= high:
+        raise ValueError(
+            f"response has rms {rms:.3g}, while the model was calibrated on responses of rms "
+            f"{calibration.rms_min:.3g} to {calibration.rms_max:.3g}: more than a factor "
+            f"{_SCALE_FACTOR:g} away, so it is not classified (another unit or sensor?)"
+        )
+    return array
+
+
+def realize(
+    response: ArrayLike | torch.Tensor | str | os.PathLike[str],
+    model_dir: str | os.PathLike[str] | TrainedModel,
+) -> Realization:
+    """Classify one measured response and report its band of damping curves.
+
+    Args:
+        response: a path to a ``.csv``/``.npy`` record (read and resampled by
+            :func:`load_response` to the model's ``dt`` and ``num_samples``), or the response
+            itself, ``(num_samples,)`` samples every ``dt`` (rad/s^2 for the station).
+        model_dir: a model directory, or one already loaded with :func:`load_model`.
+
+    Returns:
+        Realization: the class, its torque band at the knots, scores, probabilities, confidence,
+        nearest-exemplar distance and reject flag (see the module docstring).
+
+    Raises:
+        FileNotFoundError: a missing response file or model file.
+        ValueError: a bad response (format, sampling, length, non-finite values) or model.
+    """
+    model = as_model(model_dir)
+    x = torch.from_numpy(_as_response(response, model.calibration)).to(model.dtype)[None]
+    with torch.no_grad():
+        try:
+            winner = int(model.program(x)[0])
+            scores, embedded = (y[0].double() for y in model.scores_program(x))
+        except (RuntimeError, AssertionError) as error:  # the program's own input checks
+            first = str(error).strip().splitlines()[0] if str(error).strip() else repr(error)
+            raise ValueError(f"the model refused the response: {first}") from None
+    # The maxnet computes argmax exactly; a non-strict one answers -1 when it does not converge.
+    class_index = winner if winner >= 0 else int(scores.argmax())
+    distance = float(torch.cdist(embedded[None], model.exemplars.double()).min())
+    region = model.partition.regions[class_index]
+    probabilities = torch.softmax(scores / model.calibration.temperature, dim=0)
+    return Realization(
+        class_index=class_index,
+        knots=np.array(model.partition.space.knots),
+        lower=np.array(region.lower),
+        upper=np.array(region.upper),
+        scores=scores.numpy(),
+        probabilities=probabilities.numpy(),
+        confidence=float(probabilities.max()),
+        distance=distance,
+        reject_distance=model.calibration.reject_distance,
+        reject=distance > model.calibration.reject_distance,
+    )
+
+
+def plot_realization(
+    realization: Realization,
+    response: ArrayLike,
+    path: str | os.PathLike[str],
+    *,
+    partition: Partition | None = None,
+    dt: float = 0.01,
+    x_label: str = "gimbal rate (mrad/s)",
+    x_scale: float = 1e3,
+    y_label: str = "damping torque (N m)",
+    response_label: str = "response",
+    curve: tuple[ArrayLike, ArrayLike, ArrayLike, ArrayLike] | None = None,
+    curve_label: str = "fitted curve",
+) -> Path:
+    """Draw the response over time and its class's band of damping curves; save a PNG.
+
+    Left: the response ``(T,)`` against time (sample k at ``k dt`` s). Right: the band of the
+    class, the piecewise-linear curves between the one through ``lower`` and the one through
+    ``upper`` at the knots, inside the admissible region of ``partition.space`` (grey) when a
+    partition is given.
+
+    Args:
+        realization: the answer of :func:`realize`.
+        response: ``(T,)`` the response realized.
+        path: where to write the figure.
+        partition: the model's partition, for the admissible region; optional.
+        dt: the response's sampling interval, s.
+        x_label: the rate axis' label.
+        x_scale: factor from rad/s to the rate axis' unit.
+        y_label: the unknown's axis label (with its unit).
+        response_label: the response axis' label (with its unit).
+        curve: ``(rates (M,), estimate (M,), lower (M,), upper (M,))``, a fitted curve and its
+            band (rates in rad/s) drawn over the class's band, such as
+            :meth:`torchreal.inference.Refinement.curve` gives.
+        curve_label: the legend's name for it.
+
+    Returns:
+        Path: ``path``.
+    """
+    plt = pyplot()
+    y = np.asarray(response, dtype=np.float64).ravel()
+    if partition is not None:
+        space = partition.space
+    else:
+        space = PiecewiseLinearSpace(realization.knots, realization.lower, realization.upper)
+    rates = np.linspace(0.0, 1.05 * space.knots[-1], 200)
+    fig, (left, right) = plt.subplots(1, 2, figsize=(11, 3.8))
+    left.plot(dt * np.arange(y.size), y, lw=0.6, color="C0")
+    left.set(xlabel="time (s)", ylabel=response_label, title="measured response")
+    if partition is not None:
+        bounds = space.curve(space.lower, rates), space.curve(space.upper, rates)
+        right.fill_between(x_scale * rates, *bounds, color="0.9", label="admissible region")
+        for bound in bounds:
+            right.plot(x_scale * rates, bound, color="0.5", lw=0.8, ls="--")
+    low, high = space.curve(realization.lower, rates), space.curve(realization.upper, rates)
+    right.fill_between(x_scale * rates, low, high, color="C1", alpha=0.6, label="class band")
+    right.plot(x_scale * realization.knots, realization.lower, "v", color="C3", ms=4)
+    right.plot(x_scale * realization.knots, realization.upper, "^", color="C3", ms=4)
+    if curve is not None:
+        at, estimate, lowest, highest = (np.asarray(c, dtype=np.float64) for c in curve)
+        right.fill_between(
+            x_scale * at, lowest, highest, color="C0", alpha=0.35, label=f"{curve_label}, band"
+        )
+        right.plot(x_scale * at, estimate, color="C0", lw=1.5, label=curve_label)
+    verdict = "REJECTED: fits no class well" if realization.reject else "accepted"
+    right.set(
+        xlabel=x_label,
+        ylabel=y_label,
+        title=(
+            f"class {realization.class_index} of {realization.num_classes}, "
+            f"confidence {realization.confidence:.2f} ({verdict})"
+        ),
+    )
+    right.title.set_fontsize(9)
+    right.legend(loc="upper left", fontsize=8)
+    fig.tight_layout()
+    return save_figure(fig, path)
