@@ -3,7 +3,7 @@
     python benchmarks/accuracy.py [--quick] [--json PATH] [--plot PATH] [--methods ...]
         [--refine-draws N] [--refine-cases N] [--rounds-cases N] [--cases N] [--draws N]
 
-The paper's problem (``configs/paper.yaml``: 16 classes, 512 training simulations) and its test
+The paper's problem (the ``paper`` configuration: 16 classes, 512 training simulations) and its test
 patterns (``uniform``, ``centre``: 64 each). Every noisy record is drawn once, from one root
 ``SeedSequence(2026)`` with an independent stream per (protocol, setting, draw)
 (``benchmarks/_peers/records.py``), and every method classifies those same arrays: Table 1's

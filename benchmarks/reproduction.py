@@ -1,6 +1,6 @@
 """Why the paper's way (fit on clean responses) collapses under noise here: one change at a time.
 
-Every row is the ``faithful`` variant of the paper job (``configs/paper.yaml``: 16 classes, 512
+Every row is the ``faithful`` variant of the paper job (the ``paper`` configuration: 16 classes, 512
 clean training simulations, Fisher shrinkage 1e-3, 4 exemplars per class, 20 epochs of batch
 LVQ, rate 0.05 falling linearly to 0) with one thing changed, fit on the clean responses and
 scored on the same noisy records of the 64 uniform test patterns (Table 1: white noise of std
@@ -51,7 +51,7 @@ def train_lvq(
     seed=0,
 ):
     """The job's LVQ schedule outside Lightning: shuffled batches of 64, linear decay to 0, the
-    first two epochs attracting (``configs/paper.yaml``)."""
+    first two epochs attracting (the ``paper`` configuration)."""
     similarity = classifier.similarity
     optimizer = LVQ(
         [similarity.exemplars],

@@ -1,6 +1,6 @@
 """Simulate the default Space Station Freedom model: responses, their dominant mode, a figure.
 
-The demo job until the training entry point lands: it simulates the bounds of the gimbal damping
+It simulates the bounds of the gimbal damping
 and random patterns inside them, prints a table, and writes ``responses.npz`` and
 ``responses.png`` to ``--output-dir``.
 """
@@ -12,13 +12,14 @@ import numpy as np
 import yaml
 
 from torchreal._io import save_npz
+from torchreal.configs import config_path
 from torchreal.sim import SpaceStation, modal_analysis
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument(
-        "--config", default="configs/station.yaml", help="YAML of SpaceStation keywords"
+        "--config", default=str(config_path("station")), help="YAML of SpaceStation keywords"
     )
     parser.add_argument("--num-random", type=int, default=6, help="random patterns to add")
     parser.add_argument("--seed", type=int, default=0)

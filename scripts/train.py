@@ -1,12 +1,12 @@
-"""The main job: design the pattern classes, train the classifier, evaluate it, ship it.
+"""The main job, from a checkout: ``python scripts/train.py [--config NAME_OR_PATH] [...]``.
 
-``python scripts/train.py`` runs it on the default station with ``configs/paper.yaml``;
-``--config configs/quick.yaml`` is the same pipeline, smaller; ``--help`` lists every option.
+The same as ``torchreal train``: the packaged ``paper`` configuration by default;
+``--config quick`` is the same pipeline, smaller; ``--help`` lists every option.
 """
 
-from pathlib import Path
+import sys
 
-from torchreal.lightning.job import main
+from torchreal.cli import main
 
 if __name__ == "__main__":
-    main(default_config=Path(__file__).resolve().parents[1] / "configs" / "paper.yaml")
+    sys.exit(main(["train", *sys.argv[1:]]))

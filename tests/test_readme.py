@@ -45,7 +45,7 @@ def test_the_rendered_rows_are_the_results():
 def test_the_quick_start_has_the_two_commands_ci_runs():
     block = README.split("## Quick start", 1)[1].split("```")[1]
     lines = [line for line in block.splitlines()[1:] if line.strip()]
-    assert lines[0].startswith("pip install torch==2.13.0") and "scripts/train.py" in lines[0]
+    assert lines[0].startswith("pip install torch==2.13.0") and "torchreal train" in lines[0]
     assert lines[1].startswith("pip install torch==2.13.0") and "pytest" in lines[1]
     assert "lint-imports" in (ROOT / ".ci" / "run").read_text()
 

@@ -8,13 +8,14 @@ import numpy as np
 import pytest
 import yaml
 
+from torchreal.configs import config_path
 from torchreal.sim import SpaceStation
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_station_config_is_the_default_station():
-    options = yaml.safe_load((ROOT / "configs" / "station.yaml").read_text())
+    options = yaml.safe_load(config_path("station").read_text())
     options["damping_bounds"] = tuple(options["damping_bounds"])
     assert SpaceStation(**options).fingerprint == SpaceStation().fingerprint
 

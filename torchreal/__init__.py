@@ -11,6 +11,7 @@ The top level holds the verbs a user calls and the objects they return::
     model = torchreal.load_model("outputs/paper")
     realization = torchreal.realize("record.csv", model)
     refinement = torchreal.refine("record.csv", model)
+    results = torchreal.train("quick", output_dir="outputs/quick")  # as ``torchreal train``
 
 The building blocks live in their layers, one import path each: :mod:`torchreal.sim`,
 :mod:`torchreal.patterns`, :mod:`torchreal.data`, :mod:`torchreal.features`,
@@ -30,6 +31,7 @@ from torchreal._version import __version__
 
 if TYPE_CHECKING:
     from torchreal.inference import Realization, Refinement, realize, refine
+    from torchreal.lightning.job import train
     from torchreal.model import TrainedModel, load_model, save_model
     from torchreal.patterns import dichotomy
     from torchreal.sim import SpaceStation, Structure, StructureDescription
@@ -47,6 +49,7 @@ _API = {
     "realize": "torchreal.inference",
     "refine": "torchreal.inference",
     "save_model": "torchreal.model",
+    "train": "torchreal.lightning.job",
 }
 
 # The building blocks torchreal 0.2 exported here; they still resolve, with a warning, until 0.4.
@@ -86,6 +89,7 @@ __all__ = [
     "realize",
     "refine",
     "save_model",
+    "train",
 ]
 
 

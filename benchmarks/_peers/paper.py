@@ -11,7 +11,7 @@ from torchreal.lightning import ResponseDataModule
 
 
 def paper_data(cache_dir: str | os.PathLike[str]) -> ResponseDataModule:
-    """``configs/paper.yaml``'s data module, set up from the response cache in ``cache_dir``."""
+    """The ``paper`` configuration's data module, set up from the responses in ``cache_dir``."""
     data = ResponseDataModule(
         samples_per_region=32,
         relative_threshold=0.05,

@@ -1,5 +1,8 @@
 """The ``torchreal`` command line.
 
+- ``torchreal train [--config {paper,quick,appendage,quantile_knots,PATH}] [overrides]``: the
+  training job (design the classes, train, evaluate, write a model directory); ``torchreal
+  train --help`` lists every option.
 - ``torchreal realize RESPONSE --model DIR [--plot PNG] [--json]``: classify a measured record.
 - ``torchreal realize DIR_OR_GLOB ... --model DIR [--json] [--jobs N | --scheduler ADDR]``:
   classify many, one line per record (JSON Lines with ``--json``), in parallel, with a progress
@@ -29,6 +32,13 @@ def _parser() -> argparse.ArgumentParser:
         description="Realization of nonlinear structural parameters (Gluck, Dai and Karplus).",
     )
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    train = commands.add_parser(
+        "train",
+        help="train a model directory: design the classes, train, evaluate (--help for options)",
+        description="The training job; `torchreal train --help` lists its options.",
+        add_help=False,  # the job's own parser answers --help, with every option
+    )
+    train.add_argument("options", nargs=argparse.REMAINDER, help=argparse.SUPPRESS)
     realize = commands.add_parser(
         "realize",
         help="classify a measured response: its class of damping curves and how well it fits",
@@ -328,6 +338,16 @@ def _simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _train(options: list[str]) -> int:
+    from torchreal.lightning.job import main as job  # on use: --help stays quick
+
+    try:
+        job(options)
+    except SystemExit as done:
+        return done.code if isinstance(done.code, int) else (0 if done.code is None else 2)
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line with ``argv`` (default ``sys.argv[1:]``); return the exit status.
 
@@ -337,6 +357,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     Returns:
         int: 0 on success, 2 on bad input (the error printed to stderr as ``error: ...``).
     """
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ["train"]:
+        # Everything after ``train`` belongs to the job's own parser (LightningCLI), which
+        # prints ``error: ...`` and exits with status 2 on a bad option or configuration.
+        return _train(argv[1:])
     args = _parser().parse_args(argv)
     try:
         return _simulate(args) if args.command == "simulate" else _realize(args)

@@ -1,9 +1,12 @@
 """A structure described as data: what a config file says, what a model directory keeps.
 
-Two forms, as in the training job's YAML (``data.structure``):
+Three forms, as in the training job's YAML (``data.structure``):
 
 - the built-in station, ``{"station": {"knots": [...], "damping_bounds": [2e3, 2e4], ...}}``,
   every key a :class:`~torchreal.sim.SpaceStation` keyword;
+- a built-in MJCF structure by name, ``{"appendage": {}}``, optionally with keys that replace
+  its defaults (:data:`~torchreal.sim.models.BUILTIN_STRUCTURES`): ``{"appendage":
+  {"duration": 10.0}}``;
 - any MJCF model, ``{"mjcf": "model.xml", "joints": ["root"], "sensors": ["tip_angacc"],
   "knots": [...], "lower": 0.2, "upper": 3.0, "keyframe": "released", ...}``, every other key a
   :class:`~torchreal.sim.Structure` keyword. ``lower`` and ``upper`` are a viscous slope (the
@@ -32,6 +35,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from torchreal._io import atomic_write
+from torchreal.sim.models import BUILTIN_STRUCTURES
 from torchreal.sim.space import piecewise_linear
 from torchreal.sim.station import MJCF_PATH, SpaceStation
 from torchreal.sim.structure import Structure
@@ -123,6 +127,23 @@ def _check_keys(options: Mapping[str, Any], allowed: dict[str, str], where: str)
             raise TypeError(f"{where}.{key} must be {description}, received {value!r}")
 
 
+def _builtin(config: Mapping[str, Any], name: str, where: str) -> dict[str, Any]:
+    """The MJCF form of the built-in structure ``name``, its defaults replaced by the config's."""
+    if len(config) != 1:
+        extra = sorted(set(config) - {name})
+        raise ValueError(f"{where}: {name!r} stands alone; put its options under it, not {extra}")
+    options = config[name] or {}
+    if not isinstance(options, Mapping):
+        raise TypeError(f"{where}.{name} must be a mapping of options, received {options!r}")
+    if "mjcf" in options:
+        raise ValueError(
+            f"{where}.{name}: the built-in structure brings its own MJCF; give 'mjcf' without "
+            f"{name!r} to use another file"
+        )
+    defaults = BUILTIN_STRUCTURES[name]
+    return {**defaults, "mjcf": str(defaults["mjcf"]), **options}
+
+
 def _jsonable(value: Any) -> Any:
     if isinstance(value, tuple | list):
         return [_jsonable(v) for v in value]
@@ -198,6 +219,10 @@ class StructureDescription:
             config = {"station": {}}
         if not isinstance(config, Mapping):
             raise TypeError(f"{where} must be a mapping, received {config!r}")
+        named = [name for name in BUILTIN_STRUCTURES if name in config]
+        if named:
+            config = _builtin(config, named[0], where)
+            base_dir, where = None, f"{where}.{named[0]}"
         if "station" in config:
             if len(config) != 1:
                 extra = sorted(set(config) - {"station"})

@@ -1,7 +1,7 @@
-# Your own structure: the deployable appendage shipped with torchreal
+# Another structure: the deployable appendage shipped with torchreal
 # (torchreal/sim/assets/appendage.xml; a 4-DOF boom and solar panel with an unknown nonlinear
 # damper at its root hinge), released from a deflection and recorded 20 s at the tip.
-# The same job as configs/paper.yaml; data.structure, data.features and max_regions differ: at
+# The same job as the paper config; data.structure, data.features and max_regions differ: at
 # the relative threshold 0.05 alone the dichotomy splits this space into 260 classes.
 output_dir: outputs/appendage
 repeats: 10
@@ -11,16 +11,10 @@ trainer:
   devices: 1
 data:
   structure:
-    mjcf: ../torchreal/sim/assets/appendage.xml   # relative to this file
-    joints: [root]
-    sensors: [tip_angacc]
-    knots: [0.11, 0.22, 0.33, 0.44]               # root rates, rad/s; the decay peaks at 0.41
-    lower: 0.2                                    # f(w) >= 0.2 |w| N m (w in rad/s)
-    upper: 3.0                                    # f(w) <= 3.0 |w| N m
-    keyframe: released
-    duration: 20.0                                # s
-    dt: 0.01                                      # s
-    unknown: damping
+    appendage: {}   # the packaged MJCF and its experiment (torchreal.sim.models.BUILTIN_STRUCTURES):
+                    # the root hinge's damping, knots at root rates [0.11, 0.22, 0.33, 0.44] rad/s
+                    # (the decay peaks at 0.41), bounds 0.2 |w| to 3.0 |w| N m, released from the
+                    # keyframe `released`, 20 s at dt 0.01 s, recorded at the tip's tip_angacc
   features:
     window: 3.05                                  # s: two periods of the 0.656 Hz root mode
   samples_per_region: 32

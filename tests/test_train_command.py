@@ -1,0 +1,75 @@
+"""``torchreal train``: the built-in configurations by name, the job's errors, named structures."""
+
+import re
+from pathlib import Path
+
+import pytest
+import yaml
+
+from torchreal.cli import main as cli
+from torchreal.configs import TRAINING_CONFIGS, config_path
+from torchreal.lightning.job import resolve_configs
+from torchreal.sim import APPENDAGE_MJCF, StructureDescription
+from torchreal.sim.models import BUILTIN_STRUCTURES
+
+
+def test_every_built_in_configuration_ships_and_reads():
+    for name in TRAINING_CONFIGS:
+        config = yaml.safe_load(config_path(name).read_text())
+        assert {"output_dir", "data", "model", "trainer"} <= set(config), name
+    with pytest.raises(ValueError, match="no built-in configuration 'nope'"):
+        config_path("nope")
+
+
+def test_a_name_is_a_packaged_file_and_a_file_stays_the_users(tmp_path, monkeypatch, capsys):
+    assert resolve_configs(["--config", "quick"]) == ["--config", str(config_path("quick"))]
+    assert resolve_configs(["--config=appendage", "--repeats", "1"]) == [
+        f"--config={config_path('appendage')}",
+        "--repeats",
+        "1",
+    ]
+    # A file of a built-in's name in the working directory is the user's own file.
+    monkeypatch.chdir(tmp_path)
+    Path("quick").write_text("repeats: 1\n")
+    assert resolve_configs(["--config", "quick"]) == ["--config", "quick"]
+    # 0.2's checkout paths still find the packaged file, with a warning.
+    assert resolve_configs(["--config", "configs/paper.yaml"])[1] == str(config_path("paper"))
+    assert "give --config paper" in capsys.readouterr().err
+    with pytest.raises(ValueError, match="no such file, and not a built-in configuration"):
+        resolve_configs(["--config", "papr"])
+
+
+def test_the_command_refuses_an_unknown_configuration_with_exit_2(tmp_path, capsys):
+    assert cli(["train", "--config", str(tmp_path / "absent.yaml")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("error: --config") and "absent.yaml" in err[-1]
+    assert cli(["train", "--data.nonsense", "1", "--output-dir", str(tmp_path)]) == 2
+    assert re.search(r"error: .*nonsense", capsys.readouterr().err)
+
+
+def test_the_command_help_lists_the_jobs_options(capsys):
+    assert cli(["train", "--help"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("usage: torchreal train") and "--data.samples_per_region" in out
+
+
+def test_a_named_structure_is_its_mjcf_form():
+    defaults = BUILTIN_STRUCTURES["appendage"]
+    named = StructureDescription.from_config({"appendage": {"duration": 4.0}})
+    explicit = StructureDescription.from_config(
+        {**defaults, "mjcf": str(APPENDAGE_MJCF), "duration": 4.0}
+    )
+    assert named == explicit and named.kind == "mjcf"
+    assert named.build().fingerprint == explicit.build().fingerprint
+    assert named.options["duration"] == 4.0 and named.options["knots"] == defaults["knots"]
+    with pytest.raises(TypeError, match="data.structure.appendage.knots must be"):
+        StructureDescription.from_config({"appendage": {"knots": "fast"}}, where="data.structure")
+    with pytest.raises(ValueError, match="brings its own MJCF"):
+        StructureDescription.from_config({"appendage": {"mjcf": "other.xml"}})
+    with pytest.raises(ValueError, match="'appendage' stands alone"):
+        StructureDescription.from_config({"appendage": {}, "joints": ["root"]})
+
+
+def test_the_appendage_configuration_names_the_packaged_structure():
+    config = yaml.safe_load(config_path("appendage").read_text())
+    assert config["data"]["structure"] == {"appendage": {}}
