@@ -2,28 +2,17 @@
 
 from __future__ import annotations
 
-import functools
-import hashlib
-import json
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import lightning as L
-import numpy as np
 from torch.utils.data import DataLoader
 
-from torchreal.data import (
-    CentrePatterns,
-    GaussianNoise,
-    RandomNoise,
-    RandomPatterns,
-    SimulatedResponses,
-    SmoothCurves,
-)
-from torchreal.features import LogPowerDecay, log_power_features
-from torchreal.patterns import Dichotomy, Partition, dichotomy
+from torchreal.data import SimulatedResponses
+from torchreal.features import LogPowerDecay
+from torchreal.patterns import Dichotomy, Partition
 from torchreal.sim import Structure, StructureDescription, close_client, connect_scheduler
+from torchreal.training.protocol import design_classes, experiment_datasets
 
 __all__ = ["ResponseDataModule"]
 
@@ -58,16 +47,6 @@ def _station_config(shortcuts: dict[str, Any], structure: dict[str, Any] | None)
             f"(put them under data.structure.station)"
         )
     return {"station": given}
-
-
-def _fine_grid(knots: np.ndarray, count: int) -> np.ndarray:
-    """The smooth test curves' grid: ``count`` knots evenly spaced on (0, last knot].
-
-    The model's own knots are added where the even grid misses one.
-    """
-    grid = np.linspace(0.0, knots[-1], count + 1)[1:]
-    missing = [k for k in knots if not np.isclose(grid, k, rtol=1e-12, atol=0.0).any()]
-    return np.sort(np.concatenate([grid, np.asarray(missing, dtype=np.float64)]))
 
 
 class ResponseDataModule(L.LightningDataModule):
@@ -224,82 +203,40 @@ class ResponseDataModule(L.LightningDataModule):
             )
         return dict(options)
 
-    def _feature_map(self) -> functools.partial[np.ndarray]:
-        return functools.partial(log_power_features, dt=self.structure.dt, **self.feature_options)
+    def setup(self, stage: str | None = None) -> None:
+        """Design (or load) the pattern classes and build every dataset, once.
 
-    def _partition_path(self) -> Path:
+        The protocol is :mod:`torchreal.training.protocol`'s: the same classes, sets and seeds
+        however the classifier is trained.
+        """
+        if self.datasets:
+            return
         h = self.settings
-        settings = [
-            self.structure.fingerprint,
-            h.samples_per_region,
-            h.relative_threshold,
-            h.max_regions,
-            h.seed,
-            sorted(self.feature_options.items()),
-        ]
-        key = hashlib.sha256(json.dumps(settings).encode()).hexdigest()[:16]
-        return Path(h.cache_dir) / f"partition-{key}.json"
-
-    def _load_or_design(self) -> Dichotomy:
-        h = self.settings
-        path = self._partition_path()
-        if path.exists():
-            try:
-                cached = Dichotomy.load(path)
-                if cached.info.get("structure") == self.structure.fingerprint:
-                    return cached
-            except (OSError, ValueError) as error:  # a damaged cache is rebuilt, not trusted
-                print(f"rebuilding the pattern classes: {error}")
-        designed = dichotomy(
-            self.structure.parameter_space,
-            functools.partial(self.structure.simulate, executor=self.executor),
-            features=self._feature_map(),
+        self.dichotomy = designed = design_classes(
+            self.structure,
+            features=self.feature_options,
             samples_per_region=h.samples_per_region,
             relative_threshold=h.relative_threshold,
             max_regions=h.max_regions,
             seed=h.seed,
+            cache_dir=h.cache_dir,
+            executor=self.executor,
             progress=h.progress,
         )
-        designed.save(path)
-        return designed
-
-    def setup(self, stage: str | None = None) -> None:
-        """Design (or load) the pattern classes and build every dataset, once."""
-        if self.datasets:
-            return
-        h = self.settings
-        structure = self.structure
-        self.dichotomy = designed = self._load_or_design()
-        self.partition = partition = designed.partition
-        cache = Path(h.cache_dir) / "responses"
-        space = structure.parameter_space
-        augment = None
-        if h.train_snr:
-            augment = RandomNoise(*(GaussianNoise(snr=s) for s in h.train_snr))
-        fine = self.description.build(
-            knots=_fine_grid(structure.knots, h.fine_knots), nthread=h.nthread
+        self.partition = designed.partition
+        self.datasets = experiment_datasets(
+            self.description,
+            self.structure,
+            designed,
+            num_test=h.num_test,
+            fine_knots=h.fine_knots,
+            seed=h.seed,
+            train_snr=h.train_snr,
+            cache_dir=h.cache_dir,
+            executor=self.executor,
+            progress=h.progress,
+            nthread=h.nthread,
         )
-        common: dict[str, Any] = {
-            "partition": partition,
-            "cache": cache,
-            "progress": h.progress,
-            "executor": self.executor,
-        }
-        self.datasets = {
-            "train": SimulatedResponses(structure, designed, noise=augment, seed=h.seed),
-            "val": SimulatedResponses(
-                structure, RandomPatterns(space, h.num_test, h.seed + 1), **common
-            ),
-            "uniform": SimulatedResponses(
-                structure, RandomPatterns(space, h.num_test, h.seed + 2), **common
-            ),
-            "centre": SimulatedResponses(
-                structure, CentrePatterns(partition, h.num_test, h.seed + 3), **common
-            ),
-            "smooth": SimulatedResponses(
-                fine, SmoothCurves(fine.parameter_space, space, h.num_test, h.seed + 4), **common
-            ),
-        }
         self._close_client()  # everything is simulated: no cluster held through training
 
     def _loader(self, name: str, shuffle: bool = False) -> DataLoader:

@@ -9,7 +9,6 @@ MJCF file) prints ``error: ...`` and exits with status 2 before anything is simu
 from __future__ import annotations
 
 import json
-import math
 import os
 import sys
 import time
@@ -22,21 +21,10 @@ from torchreal.configs import TRAINING_CONFIGS, config_path
 from torchreal.evaluation import print_tables
 from torchreal.lightning import RealizationModule, ResponseDataModule
 from torchreal.lightning.cli import TrainCLI
-from torchreal.training import DEFAULT_TRAIN_SNRS, VARIANTS
+from torchreal.training import VARIANTS
 from torchreal.training.report import write_report
 
 __all__ = ["main", "resolve_configs", "train"]
-
-
-def _training_noise(module: RealizationModule) -> dict[str, Any]:
-    """What the noise-aware variant was trained on, for ``results.json``: the protocol."""
-    settings = module.settings
-    snrs = DEFAULT_TRAIN_SNRS if settings.train_snrs is None else settings.train_snrs
-    return {
-        "snrs": ["inf" if math.isinf(s) else s for s in snrs],
-        "levels": list(settings.train_levels),
-        "floor": settings.train_floor if settings.train_levels else None,
-    }
 
 
 def _builtin_name(value: str) -> str | None:
@@ -187,7 +175,7 @@ def main(args: list[str] | None = None, default_config: str | Path | None = None
         world_size=cli.trainer.world_size,
         fit_seconds=time.perf_counter() - start,
         repeats=cli.config["repeats"],
-        training_noise=_training_noise(module),
+        training_noise=module.settings.protocol(),
     )
     print(print_tables(results))
     print(f"\nwrote {output}/: the model directory (model.pt2, model.pt, manifest.json, ...),")

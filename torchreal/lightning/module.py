@@ -16,47 +16,28 @@ training set on every rank, before training, so they agree too.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Any, cast
 
 import lightning as L
-import numpy as np
 import torch
 from torch import Tensor
 
 from torchreal.data import GaussianNoise, RandomNoise
-from torchreal.data.noise import seeded_generator
 from torchreal.features import LogPowerDecay
 from torchreal.nn import FisherProjection, HammingSimilarity, MaxNet, RealizationClassifier
-from torchreal.optim import LVQ
-from torchreal.training import (
-    DEFAULT_SHRINKAGE,
-    VARIANTS,
-    fit_variants,
-    noisy_copies,
-    training_noise,
+from torchreal.training import DEFAULT_SHRINKAGE, VARIANTS, fit_variants
+from torchreal.training.fit import TrainingOptions
+from torchreal.training.schedule import (
+    LVQSchedule,
+    batch_generator,
+    lvq_step,
+    monitor_generator,
+    variant_batch,
 )
 
 __all__ = ["VARIANTS", "RealizationModule"]
 
 _FEATURE_OPTIONS = ("dt", "window", "left", "right", "num_points", "floor", "num_samples")
-
-
-@dataclass(frozen=True)
-class _Settings:
-    """The constructor's arguments, typed (Lightning's ``hparams`` is an untyped mapping)."""
-
-    exemplars_per_class: int
-    num_components: int | None
-    lr: float
-    attract_epochs: int
-    lvq_mode: str
-    train_snrs: tuple[float, ...] | None
-    train_levels: tuple[float, ...]
-    train_floor: float
-    copies: int
-    recommended: str
-    seed: int
 
 
 class RealizationModule(L.LightningModule):
@@ -95,24 +76,23 @@ class RealizationModule(L.LightningModule):
         seed: int = 0,
     ) -> None:
         super().__init__()
-        if recommended not in VARIANTS:
-            raise ValueError(f"recommended must be one of {VARIANTS}, got {recommended!r}")
         self.save_hyperparameters()
-        self.settings = _Settings(
-            exemplars_per_class,
-            num_components,
-            lr,
-            attract_epochs,
-            lvq_mode,
-            None if train_snrs is None else tuple(train_snrs),
-            () if train_levels is None else tuple(train_levels),
-            train_floor,
-            copies,
-            recommended,
-            seed,
+        self.settings = TrainingOptions(
+            exemplars_per_class=exemplars_per_class,
+            num_components=num_components,
+            shrinkage={**DEFAULT_SHRINKAGE, **(shrinkage or {})},
+            lr=lr,
+            attract_epochs=attract_epochs,
+            lvq_mode=lvq_mode,
+            train_snrs=None if train_snrs is None else tuple(train_snrs),
+            train_levels=() if train_levels is None else tuple(train_levels),
+            train_floor=train_floor,
+            copies=copies,
+            recommended=recommended,
+            seed=seed,
         )
         self.automatic_optimization = False
-        self.shrinkage = {**DEFAULT_SHRINKAGE, **(shrinkage or {})}
+        self.shrinkage = dict(self.settings.shrinkage)
         self.classifiers = torch.nn.ModuleDict()
         self.reference_rms = 0.0
 
@@ -128,8 +108,7 @@ class RealizationModule(L.LightningModule):
 
     def training_noise(self) -> RandomNoise:
         """The noise-aware variant's noise: one setting per copy, clean included."""
-        h = self.settings
-        return training_noise(self.reference_rms, h.train_snrs, h.train_levels, h.train_floor)
+        return self.settings.noise(self.reference_rms)
 
     def fit_classifiers(
         self,
@@ -171,51 +150,26 @@ class RealizationModule(L.LightningModule):
 
     # -- training --------------------------------------------------------------------------------
 
+    def schedule(self) -> LVQSchedule:
+        """The LVQ schedule over the trainer's epochs (:mod:`torchreal.training.schedule`)."""
+        h = self.settings
+        epochs = max(int(self.trainer.max_epochs or 1), 1)
+        return LVQSchedule(lr=h.lr, attract_epochs=h.attract_epochs, epochs=epochs, mode=h.lvq_mode)
+
     def configure_optimizers(self) -> Any:
         """One LVQ optimiser per variant, each with a rate falling linearly to zero."""
-        epochs = max(int(self.trainer.max_epochs or 1), 1)
-        optimizers, schedulers = [], []
-        for variant in VARIANTS:
-            similarity = self.classifier(variant).similarity
-            optimizer = LVQ(
-                [similarity.exemplars],
-                similarity.exemplar_labels,
-                lr=self.settings.lr,
-                attract_epochs=self.settings.attract_epochs,
-                mode=self.settings.lvq_mode,
-            )
-            optimizers.append(optimizer)
-            schedulers.append(
-                torch.optim.lr_scheduler.LambdaLR(
-                    optimizer, lambda epoch: max(1.0 - epoch / epochs, 0.0)
-                )
-            )
-        return optimizers, schedulers
+        schedule = self.schedule()
+        pairs = [schedule.optimizer(self.classifier(variant)) for variant in VARIANTS]
+        return [optimizer for optimizer, _ in pairs], [scheduler for _, scheduler in pairs]
 
     def _generator(self, batch_idx: int) -> torch.Generator:
-        """The noisy copies' generator of this batch, on this rank.
-
-        Rank 0 (and a single process) keeps the stream the shipped models were trained with;
-        every other rank draws from its own, so the ranks' copies are independent.
-        """
+        """The noisy copies' generator of this batch, on this rank (:func:`batch_generator`)."""
         rank = self.global_rank if self._trainer is not None else 0
-        if rank == 0:
-            seed = (self.settings.seed * 1_000_003 + self.current_epoch) * 1_000_003 + batch_idx
-            return torch.Generator().manual_seed(seed)
-        entropy = [self.settings.seed, self.current_epoch, batch_idx, rank]
-        return seeded_generator(np.random.SeedSequence(entropy))
+        return batch_generator(self.settings.seed, self.current_epoch, batch_idx, rank)
 
     def _monitor_generator(self, batch_idx: int) -> torch.Generator:
-        """The noise of the logged SNR-15 accuracy: a stream of its own, no training batch's.
-
-        The training streams are torch seeds below 2**62 built from (seed, epoch, batch) on
-        rank 0, and SeedSequence streams of (seed, epoch, batch, rank) elsewhere; this one is
-        the SeedSequence of (seed, epoch, batch) spawned apart, and the evaluation's test
-        noise comes from SeedSequence streams of its own root (:mod:`torchreal.evaluation`).
-        """
-        entropy = [self.settings.seed, self.current_epoch, batch_idx]
-        sequence = np.random.SeedSequence(entropy, spawn_key=(1,))
-        return seeded_generator(sequence)
+        """The noise of the logged SNR-15 accuracy (:func:`monitor_generator`)."""
+        return monitor_generator(self.settings.seed, self.current_epoch, batch_idx)
 
     def _global_batch(self, x: Tensor, y: Tensor) -> tuple[Tensor, Tensor]:
         """Every rank's batch, in rank order (see the module docstring).
@@ -231,25 +185,26 @@ class RealizationModule(L.LightningModule):
     def training_step(self, batch: tuple[Tensor, Tensor], batch_idx: int) -> None:
         """One LVQ step per variant on this batch (noisy copies for the noise-aware one)."""
         responses, labels = batch
-        h = self.settings
         generator = self._generator(batch_idx)
+        noise = self.training_noise()
         for variant, optimizer in zip(VARIANTS, self._optimizer_list(), strict=True):
-            if variant == "noise_aware":
-                x, y = noisy_copies(
-                    responses.cpu(), labels.cpu(), self.training_noise(), h.copies, generator
-                )
-                x, y = x.to(responses.device), y.to(labels.device)
-            else:
-                x, y = responses, labels
-            with torch.no_grad():
-                embedded, y = self._global_batch(self.classifier(variant).embed(x), y)
-            wrong = optimizer.step(features=embedded, targets=y)
+            x, y = variant_batch(
+                variant,
+                responses,
+                labels,
+                noise=noise,
+                copies=self.settings.copies,
+                generator=generator,
+            )
+            wrong, count = lvq_step(
+                self.classifier(variant), optimizer.optimizer, x, y, gather=self._global_batch
+            )
             self.log(
                 f"train_error/{variant}",
-                float(wrong) / y.numel(),
+                wrong / count,
                 on_epoch=True,
                 on_step=False,
-                batch_size=y.numel(),
+                batch_size=count,
             )
 
     def on_train_epoch_start(self) -> None:  # noqa: D102

@@ -1,0 +1,254 @@
+"""Training without Lightning: fit both variants, train their exemplars, ship a model directory.
+
+:func:`fit` is the whole of training in plain torch: the Fisher projections and the initial
+exemplars (:func:`~torchreal.training.variants.fit_variants`), then the LVQ epochs, each step
+the one the Lightning module takes (:mod:`torchreal.training.schedule`). :func:`train_model`
+adds the evaluation, the calibration and the model directory
+(:func:`~torchreal.training.report.write_report`, which the Lightning job calls too).
+
+The loop shuffles with a generator of its own seed, where Lightning's sampler draws from the
+global torch seed, so the two visit the batches in other orders and end a case apart here and
+there, not bit for bit.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import torch
+from torch.utils.data import DataLoader
+
+from torchreal.data import RandomNoise, SimulatedResponses
+from torchreal.features import LogPowerDecay
+from torchreal.nn import RealizationClassifier
+from torchreal.patterns import Dichotomy
+from torchreal.sim import Structure, StructureDescription
+from torchreal.training.report import write_report
+from torchreal.training.schedule import (
+    LVQ_MODES,
+    LVQSchedule,
+    batch_generator,
+    lvq_step,
+    variant_batch,
+)
+from torchreal.training.variants import (
+    DEFAULT_SHRINKAGE,
+    DEFAULT_TRAIN_SNRS,
+    VARIANTS,
+    fit_variants,
+    training_noise,
+)
+
+__all__ = ["Fitted", "TrainingOptions", "fit", "train_exemplars", "train_model"]
+
+
+@dataclass(frozen=True)
+class TrainingOptions:
+    """How the classifier is trained (the Lightning module's ``model.*`` options and epochs).
+
+    Attributes:
+        exemplars_per_class: exemplars per class in the Hamming layer.
+        num_components: Fisher components m; default classes - 1.
+        shrinkage: Fisher shrinkage per variant; default
+            :data:`~torchreal.training.variants.DEFAULT_SHRINKAGE`.
+        lr: initial LVQ rate, falling linearly to zero over the epochs.
+        attract_epochs: early epochs in which correct classifications attract.
+        lvq_mode: ``"vectorized"`` or ``"sequential"`` LVQ batches.
+        train_snrs: white-noise SNRs of the noise-aware variant's copies; default
+            :data:`~torchreal.training.variants.DEFAULT_TRAIN_SNRS`.
+        train_levels: proportional noise levels of its copies, with ``train_floor``.
+        train_floor: their minimum noise level, in the response's unit.
+        copies: noisy copies per training response and noise setting.
+        recommended: the variant shipped as ``model.pt2``.
+        seed: seed of the copies, the exemplars' spread and the shuffling.
+        epochs: LVQ epochs.
+        batch_size: training samples per LVQ step (before the noisy copies).
+    """
+
+    exemplars_per_class: int = 4
+    num_components: int | None = None
+    shrinkage: Mapping[str, float] = field(default_factory=lambda: dict(DEFAULT_SHRINKAGE))
+    lr: float = 0.05
+    attract_epochs: int = 2
+    lvq_mode: str = "vectorized"
+    train_snrs: tuple[float, ...] | None = None
+    train_levels: tuple[float, ...] = ()
+    train_floor: float = 1e-4
+    copies: int = 4
+    recommended: str = "noise_aware"
+    seed: int = 0
+    epochs: int = 20
+    batch_size: int = 64
+
+    def __post_init__(self) -> None:
+        if self.recommended not in VARIANTS:
+            raise ValueError(
+                f"recommended must be one of {VARIANTS}, received {self.recommended!r}"
+            )
+        if self.lvq_mode not in LVQ_MODES:
+            raise ValueError(f"lvq_mode must be one of {LVQ_MODES}, received {self.lvq_mode!r}")
+        for name in ("exemplars_per_class", "copies", "epochs", "batch_size"):
+            if int(getattr(self, name)) < 1:
+                raise ValueError(f"{name} must be at least 1, received {getattr(self, name)!r}")
+
+    def noise(self, reference_rms: float) -> RandomNoise:
+        """The noise-aware variant's noise at the training set's overall rms."""
+        return training_noise(reference_rms, self.train_snrs, self.train_levels, self.train_floor)
+
+    def protocol(self) -> dict[str, Any]:
+        """What the noise-aware variant was trained on, as ``results.json`` records it."""
+        snrs = DEFAULT_TRAIN_SNRS if self.train_snrs is None else self.train_snrs
+        return {
+            "snrs": ["inf" if math.isinf(s) else s for s in snrs],
+            "levels": list(self.train_levels),
+            "floor": self.train_floor if self.train_levels else None,
+        }
+
+
+@dataclass(frozen=True)
+class Fitted:
+    """Trained classifiers and the scale they were trained at.
+
+    Attributes:
+        classifiers: ``{variant: classifier}``.
+        reference_rms: the training set's overall rms (Table 1's SNR scale).
+    """
+
+    classifiers: dict[str, RealizationClassifier]
+    reference_rms: float
+
+
+def train_exemplars(
+    classifiers: Mapping[str, RealizationClassifier],
+    train: SimulatedResponses,
+    *,
+    noise: RandomNoise,
+    options: TrainingOptions,
+) -> None:
+    """Train every variant's exemplars in place over ``options.epochs`` LVQ epochs.
+
+    Args:
+        classifiers: ``{variant: classifier}`` with fitted projections (:func:`fit`).
+        train: the training set; its items' noise is drawn afresh each epoch.
+        noise: the noise-aware variant's noise (:meth:`TrainingOptions.noise`).
+        options: the schedule, the copies, the seed and the batch size.
+    """
+    schedule = LVQSchedule(
+        lr=options.lr,
+        attract_epochs=options.attract_epochs,
+        epochs=options.epochs,
+        mode=options.lvq_mode,
+    )
+    steps = {variant: schedule.optimizer(classifiers[variant]) for variant in classifiers}
+    shuffle = torch.Generator().manual_seed(options.seed)
+    for epoch in range(options.epochs):
+        train.set_epoch(epoch)
+        loader = DataLoader(train, batch_size=options.batch_size, shuffle=True, generator=shuffle)
+        for batch, (responses, labels) in enumerate(loader):
+            generator = batch_generator(options.seed, epoch, batch)
+            for variant, (optimizer, _) in steps.items():
+                x, y = variant_batch(
+                    variant,
+                    responses,
+                    labels,
+                    noise=noise,
+                    copies=options.copies,
+                    generator=generator,
+                )
+                lvq_step(classifiers[variant], optimizer, x, y)
+        for optimizer, scheduler in steps.values():
+            optimizer.end_epoch()
+            scheduler.step()
+
+
+def fit(
+    train: SimulatedResponses,
+    num_classes: int,
+    *,
+    features: LogPowerDecay | None = None,
+    options: TrainingOptions | None = None,
+) -> Fitted:
+    """Fit both variants on the training set and train their exemplars, without Lightning.
+
+    Args:
+        train: the training set (the dichotomy's samples, :mod:`torchreal.training.protocol`).
+        num_classes: C.
+        features: the feature extractor; default :class:`~torchreal.features.LogPowerDecay`
+            of the records' length.
+        options: how to train; default :class:`TrainingOptions`.
+
+    Returns:
+        The trained classifiers, ready for :func:`~torchreal.training.report.write_report`.
+    """
+    options = options or TrainingOptions()
+    clean = train.clean.to(torch.float32)
+    reference_rms = float(clean.pow(2).mean().sqrt())
+    noise = options.noise(reference_rms)
+    classifiers = fit_variants(
+        clean,
+        train.labels,
+        num_classes,
+        noise=noise,
+        features=features,
+        exemplars_per_class=options.exemplars_per_class,
+        num_components=options.num_components,
+        shrinkage=options.shrinkage,
+        copies=options.copies,
+        seed=options.seed,
+    )
+    train_exemplars(classifiers, train, noise=noise, options=options)
+    return Fitted(classifiers, reference_rms)
+
+
+def train_model(
+    output_dir: str | os.PathLike[str],
+    *,
+    description: StructureDescription,
+    structure: Structure,
+    designed: Dichotomy,
+    datasets: Mapping[str, SimulatedResponses],
+    features: LogPowerDecay | None = None,
+    options: TrainingOptions | None = None,
+    repeats: int = 10,
+    plots: bool = True,
+) -> dict[str, Any]:
+    """Train, evaluate, calibrate and write a model directory, without Lightning.
+
+    Args:
+        output_dir: the model directory to write (with ``results.json`` and the figures).
+        description: the structure's description (kept in the directory).
+        structure: the structure built from it.
+        designed: the pattern classes (:func:`~torchreal.training.protocol.design_classes`).
+        datasets: the protocol's datasets
+            (:func:`~torchreal.training.protocol.experiment_datasets`).
+        features: the feature extractor.
+        options: how to train.
+        repeats: noise draws per test case in the tables.
+        plots: write the figures.
+
+    Returns:
+        The results written to ``results.json``.
+    """
+    options = options or TrainingOptions()
+    start = time.perf_counter()
+    fitted = fit(datasets["train"], designed.num_classes, features=features, options=options)
+    return write_report(
+        Path(output_dir),
+        classifiers=fitted.classifiers,
+        recommended=options.recommended,
+        reference_rms=fitted.reference_rms,
+        datasets=datasets,
+        dichotomy=designed,
+        structure=structure,
+        description=description,
+        fit_seconds=time.perf_counter() - start,
+        repeats=repeats,
+        training_noise=options.protocol(),
+        plots=plots,
+    )

@@ -1,0 +1,203 @@
+"""The experiment protocol: the pattern classes, the training set and the test sets, seeded.
+
+One protocol for every way of training (the Lightning data module and :func:`~torchreal.training
+.fit.fit` alike), so a model trained either way is evaluated on the same records:
+
+================ ==================================================================== ==========
+set              patterns                                                             seed
+================ ==================================================================== ==========
+``train``        the dichotomy's own samples, p per class                             ``seed``
+``val``          ``num_test`` uniform draws from the space                            ``seed+1``
+``uniform``      ``num_test`` uniform draws (the paper's random test patterns)        ``seed+2``
+``centre``       ``num_test`` draws near the class centres                            ``seed+3``
+``smooth``       ``num_test`` smooth curves, not piecewise linear, on a finer grid    ``seed+4``
+================ ==================================================================== ==========
+
+The smooth curves are simulated on :func:`fine_grid` of ``fine_knots`` knots and labelled by
+their values at the model's knots.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import json
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from torchreal.data import (
+    CentrePatterns,
+    GaussianNoise,
+    RandomNoise,
+    RandomPatterns,
+    SimulatedResponses,
+    SmoothCurves,
+)
+from torchreal.features import log_power_features
+from torchreal.patterns import Dichotomy, dichotomy
+from torchreal.sim import Structure, StructureDescription
+
+__all__ = ["DATASETS", "design_classes", "experiment_datasets", "fine_grid"]
+
+DATASETS = ("train", "val", "uniform", "centre", "smooth")
+"""The protocol's datasets, in the order of their seeds."""
+
+
+def fine_grid(knots: ArrayLike, count: int) -> NDArray[np.float64]:
+    """The smooth test curves' grid: ``count`` knots evenly spaced on (0, last knot].
+
+    The model's own knots are added where the even grid misses one.
+
+    Args:
+        knots: (K,) the model's knots, increasing.
+        count: knots of the even grid.
+
+    Returns:
+        (K',) the grid, increasing, K' >= count.
+    """
+    knots = np.asarray(knots, dtype=np.float64)
+    grid = np.linspace(0.0, knots[-1], count + 1)[1:]
+    missing = [k for k in knots if not np.isclose(grid, k, rtol=1e-12, atol=0.0).any()]
+    return np.sort(np.concatenate([grid, np.asarray(missing, dtype=np.float64)]))
+
+
+def _partition_path(
+    structure: Structure,
+    cache_dir: str | Path,
+    *,
+    samples_per_region: int,
+    relative_threshold: float,
+    max_regions: int | None,
+    seed: int,
+    features: Mapping[str, Any],
+) -> Path:
+    settings = [
+        structure.fingerprint,
+        samples_per_region,
+        relative_threshold,
+        max_regions,
+        seed,
+        sorted(features.items()),
+    ]
+    key = hashlib.sha256(json.dumps(settings).encode()).hexdigest()[:16]
+    return Path(cache_dir) / f"partition-{key}.json"
+
+
+def design_classes(
+    structure: Structure,
+    *,
+    features: Mapping[str, Any],
+    samples_per_region: int = 32,
+    relative_threshold: float = 0.05,
+    max_regions: int | None = None,
+    seed: int = 0,
+    cache_dir: str | Path = "outputs/cache",
+    executor: Any | None = None,
+    progress: bool = True,
+) -> Dichotomy:
+    """The pattern classes by the top-down dichotomy, or the same classes from ``cache_dir``.
+
+    Args:
+        structure: the structure simulated.
+        features: options of :func:`~torchreal.features.log_power_features` (``window`` in s,
+            ...), the dichotomy's measure of a region's spread.
+        samples_per_region: p.
+        relative_threshold: the split threshold relative to the whole space's spread.
+        max_regions: the most classes.
+        seed: seed of the samples.
+        cache_dir: where the design is kept, keyed by the structure's fingerprint and these
+            settings; a damaged file is designed anew, not trusted.
+        executor: where the samples are simulated (a Dask client, ...); default this process.
+        progress: show a progress bar.
+    """
+    path = _partition_path(
+        structure,
+        cache_dir,
+        samples_per_region=samples_per_region,
+        relative_threshold=relative_threshold,
+        max_regions=max_regions,
+        seed=seed,
+        features=features,
+    )
+    if path.exists():
+        try:
+            cached = Dichotomy.load(path)
+            if cached.info.get("structure") == structure.fingerprint:
+                return cached
+        except (OSError, ValueError) as error:  # a damaged cache is rebuilt, not trusted
+            print(f"rebuilding the pattern classes: {error}")
+    designed = dichotomy(
+        structure.parameter_space,
+        functools.partial(structure.simulate, executor=executor),
+        features=functools.partial(log_power_features, dt=structure.dt, **features),
+        samples_per_region=samples_per_region,
+        relative_threshold=relative_threshold,
+        max_regions=max_regions,
+        seed=seed,
+        progress=progress,
+    )
+    designed.save(path)
+    return designed
+
+
+def experiment_datasets(
+    description: StructureDescription,
+    structure: Structure,
+    designed: Dichotomy,
+    *,
+    num_test: int = 64,
+    fine_knots: int = 24,
+    seed: int = 0,
+    train_snr: Sequence[float] | None = None,
+    cache_dir: str | Path = "outputs/cache",
+    executor: Any | None = None,
+    progress: bool = True,
+    nthread: int | None = None,
+) -> dict[str, SimulatedResponses]:
+    """The protocol's datasets (see the module docstring), simulated or read from the cache.
+
+    Args:
+        description: the structure's description (it rebuilds the structure on the fine grid).
+        structure: the structure, built from ``description``.
+        designed: the pattern classes and their samples (:func:`design_classes`).
+        num_test: cases in each test set (and in validation).
+        fine_knots: knots of the smooth curves' even grid (:func:`fine_grid`).
+        seed: the protocol's seed.
+        train_snr: optional SNRs of white noise added to training items (augmentation).
+        cache_dir: the responses' cache (``cache_dir/responses``).
+        executor: where the test sets are simulated; default this process.
+        progress: show progress bars.
+        nthread: MuJoCo threads of the fine-grid structure.
+
+    Returns:
+        ``{"train", "val", "uniform", "centre", "smooth"}`` datasets.
+    """
+    partition = designed.partition
+    space = structure.parameter_space
+    augment = None
+    if train_snr:
+        augment = RandomNoise(*(GaussianNoise(snr=s) for s in train_snr))
+    fine = description.build(knots=fine_grid(structure.knots, fine_knots), nthread=nthread)
+    common: dict[str, Any] = {
+        "partition": partition,
+        "cache": Path(cache_dir) / "responses",
+        "progress": progress,
+        "executor": executor,
+    }
+    return {
+        "train": SimulatedResponses(structure, designed, noise=augment, seed=seed),
+        "val": SimulatedResponses(structure, RandomPatterns(space, num_test, seed + 1), **common),
+        "uniform": SimulatedResponses(
+            structure, RandomPatterns(space, num_test, seed + 2), **common
+        ),
+        "centre": SimulatedResponses(
+            structure, CentrePatterns(partition, num_test, seed + 3), **common
+        ),
+        "smooth": SimulatedResponses(
+            fine, SmoothCurves(fine.parameter_space, space, num_test, seed + 4), **common
+        ),
+    }
