@@ -31,8 +31,7 @@ from torchreal.data import GaussianNoise
 from torchreal.evaluation import noise_tables
 from torchreal.features import LogPowerDecay
 from torchreal.nn import fit_classifier, init_exemplars
-from torchreal.optim import LVQ
-from torchreal.training import noisy_copies, training_noise
+from torchreal.training import LVQSchedule, noisy_copies, training_noise
 
 ROOT = Path(__file__).resolve().parents[1]
 WINDOW = 136  # samples in the paper's 1.36 s power window at dt = 0.01 s
@@ -50,17 +49,11 @@ def train_lvq(
     mode="vectorized",
     seed=0,
 ):
-    """The job's LVQ schedule outside Lightning: shuffled batches of 64, linear decay to 0, the
-    first two epochs attracting (the ``paper`` configuration)."""
-    similarity = classifier.similarity
-    optimizer = LVQ(
-        [similarity.exemplars],
-        similarity.exemplar_labels,
-        lr=lr,
-        attract_epochs=attract_epochs,
-        mode=mode,
-    )
-    schedule = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda e: max(1.0 - e / epochs, 0.0))
+    """The job's LVQ schedule outside Lightning (:class:`torchreal.training.LVQSchedule`):
+    shuffled batches of 64, linear decay to 0, the first two epochs attracting (the ``paper``
+    configuration); the responses are embedded once, as the faithful variant's are clean."""
+    schedule = LVQSchedule(lr=lr, attract_epochs=attract_epochs, epochs=epochs, mode=mode)
+    optimizer, scheduler = schedule.optimizer(classifier)
     generator = torch.Generator().manual_seed(seed)
     with torch.no_grad():
         embedded = classifier.embed(responses)
@@ -70,7 +63,7 @@ def train_lvq(
             batch = order[lo : lo + 64]
             optimizer.step(features=embedded[batch], targets=labels[batch])
         optimizer.end_epoch()
-        schedule.step()
+        scheduler.step()
     return classifier
 
 

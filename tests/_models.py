@@ -8,11 +8,10 @@ from pathlib import Path
 import torch
 
 from torchreal.features import log_power_features
-from torchreal.model import Calibration, save_model
 from torchreal.nn import fit_classifier
 from torchreal.patterns import Dichotomy, dichotomy
 from torchreal.sim import Structure, StructureDescription
-from torchreal.training import calibrate
+from torchreal.training import ship_classifier
 
 # What this process has written, by its arguments: test modules asking for the same model get a
 # copy of the first one's directory (the build is deterministic) instead of a rebuild.
@@ -50,19 +49,13 @@ def _write(
     x = torch.from_numpy(designed.responses).float()
     labels = torch.from_numpy(designed.labels)
     classifier = fit_classifier(x, labels, exemplars_per_class=1, shrinkage=1e-2, noise=0.0)
-    calibration = Calibration(
-        dt=structure.dt,
-        num_samples=structure.num_samples,
-        num_classes=designed.num_classes,
-        **calibrate(classifier, x, labels),  # as the training job calibrates
-    )
-    save_model(
+    ship_classifier(  # calibrated and saved as the training job does
         directory,
         classifier,
         partition=designed.partition,
-        calibration=calibration,
-        structure=description,
-        fingerprint=structure.fingerprint,
-        probe=x,
+        structure=structure,
+        description=description,
+        responses=x,
+        labels=labels,
     )
     return designed, classifier, structure

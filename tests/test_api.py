@@ -8,6 +8,7 @@ import warnings
 import pytest
 
 import torchreal
+from torchreal._deprecated import MODULES
 
 OLD_PATHS = {
     "torchreal.modeldir": ("load_model", "torchreal.model"),
@@ -28,7 +29,14 @@ def test_every_name_in_all_resolves_to_its_one_home():
         value = getattr(torchreal, name)
         if name != "__version__":
             home = importlib.import_module(torchreal._API[name])
-            assert getattr(home, name) is value
+            # realize and refine are 0.2's modules too: once imported, the old module stands
+            # in for the verb and calls it.
+            assert (getattr(value, "_call", None) or value) is getattr(home, name)
+
+
+def test_every_old_module_is_listed_with_its_new_home():
+    for old, new in MODULES.items():
+        assert old in OLD_PATHS and OLD_PATHS[old][1].startswith(new)
 
 
 def _fresh(code: str) -> str:

@@ -1,7 +1,7 @@
 """The import paths of torchreal 0.2, kept for one minor release (they go in 0.4).
 
 Each old module is a small file that calls :func:`moved`: the module then forwards every
-attribute to its new home and warns (``DeprecationWarning``, once per name) where it is used.
+attribute to its new home and warns (``DeprecationWarning``) where it is used.
 ``torchreal.realize`` and ``torchreal.refine`` were modules and are now the top-level verbs:
 their old modules stay callable, so ``torchreal.realize(record, model)`` means the same
 whether or not something imported the old module first.
@@ -15,21 +15,32 @@ import warnings
 from collections.abc import Callable
 from typing import Any
 
+MODULES = {
+    "torchreal.batch": "torchreal.inference",
+    "torchreal.bayes": "torchreal.evaluation",
+    "torchreal.figures": "torchreal.evaluation",
+    "torchreal.job": "torchreal.lightning.job",
+    "torchreal.modeldir": "torchreal.model",
+    "torchreal.realize": "torchreal.inference",
+    "torchreal.recipes": "torchreal.training",
+    "torchreal.records": "torchreal.inference",
+    "torchreal.refine": "torchreal.inference",
+    "torchreal.report": "torchreal.training",
+}
+"""0.2's modules and where their names live now."""
+
 
 class _MovedModule(types.ModuleType):
     _target: types.ModuleType
     _call: Callable[..., Any] | None
-    _warned: set[str]
 
     def _warn(self, name: str) -> None:
-        if name not in self._warned:
-            self._warned.add(name)
-            warnings.warn(
-                f"{self.__name__} is deprecated and goes in torchreal 0.4: import "
-                f"{name} from {self._target.__name__}",
-                DeprecationWarning,
-                stacklevel=3,
-            )
+        warnings.warn(
+            f"{self.__name__} is deprecated and goes in torchreal 0.4: import {name} from "
+            f"{MODULES.get(self.__name__, self._target.__name__)}",
+            DeprecationWarning,
+            stacklevel=3,
+        )
 
     def __getattr__(self, name: str) -> Any:
         if name.startswith("__"):
@@ -54,4 +65,3 @@ def moved(name: str, target: types.ModuleType, call: Callable[..., Any] | None =
     assert isinstance(module, _MovedModule)  # for the type checker: the class was just set
     module._target = target
     module._call = call
-    module._warned = set()

@@ -13,7 +13,7 @@
   :func:`torchreal.train`, runs the same steps in a Lightning loop).
 """
 
-from torchreal.training.calibration import calibrate
+from torchreal.training.calibration import calibrate, ship_classifier
 from torchreal.training.fit import Fitted, TrainingOptions, fit, train_exemplars, train_model
 from torchreal.training.protocol import DATASETS, design_classes, experiment_datasets, fine_grid
 from torchreal.training.report import write_report
@@ -44,6 +44,7 @@ __all__ = [
     "fit_variants",
     "lvq_step",
     "noisy_copies",
+    "ship_classifier",
     "train_exemplars",
     "train_model",
     "training_noise",

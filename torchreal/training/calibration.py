@@ -1,12 +1,26 @@
-"""What :func:`torchreal.realize` needs to turn a fitted classifier's scores into an answer."""
+"""What :func:`torchreal.realize` needs beside a classifier, and the directory that holds both.
+
+:func:`calibrate` measures the reject distance, the temperature and the amplitude range on
+labelled responses; :func:`ship_classifier` calibrates a fitted classifier and writes its model
+directory: the one way a model directory is made (the training job, the plain loop of
+:mod:`torchreal.training.fit`, the tests and the notebooks all call it).
+"""
 
 from __future__ import annotations
 
+import os
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
 import torch
 
+from torchreal.model import Calibration, save_model
 from torchreal.nn import RealizationClassifier
+from torchreal.patterns import Partition
+from torchreal.sim import Structure, StructureDescription
 
-__all__ = ["calibrate"]
+__all__ = ["calibrate", "ship_classifier"]
 
 
 def calibrate(
@@ -43,3 +57,55 @@ def calibrate(
             "rms_min": float(rms.min()),
             "rms_max": float(rms.max()),
         }
+
+
+def ship_classifier(
+    directory: str | os.PathLike[str],
+    classifier: RealizationClassifier,
+    *,
+    partition: Partition,
+    structure: Structure,
+    description: StructureDescription,
+    responses: torch.Tensor,
+    labels: torch.Tensor,
+    probe: torch.Tensor | None = None,
+    others: Mapping[str, RealizationClassifier] | None = None,
+    info: Mapping[str, Any] | None = None,
+) -> Path:
+    """Calibrate ``classifier`` on labelled responses and write its model directory.
+
+    Args:
+        directory: where to write (:func:`~torchreal.model.save_model`).
+        classifier: the fitted classifier.
+        partition: the pattern classes it classifies into.
+        structure: the structure it was trained on (its ``dt``, record length, fingerprint and
+            axis labels go into the directory).
+        description: that structure's description (kept, so it can be rebuilt).
+        responses: (N, T) labelled responses to calibrate on (clean and noisy copies).
+        labels: (N,) their classes.
+        probe: (M, T) responses on which the written programs must agree with ``classifier``;
+            default ``responses``.
+        others: other variants, written as ``model_<name>.pt``.
+        info: extra manifest fields.
+
+    Returns:
+        Path: ``directory``.
+    """
+    calibration = Calibration(
+        dt=structure.dt,
+        num_samples=structure.num_samples,
+        num_classes=partition.num_classes,
+        **calibrate(classifier, responses, labels),
+    )
+    x_label, x_scale, y_label = structure.axis_labels()
+    return save_model(
+        directory,
+        classifier,
+        partition=partition,
+        calibration=calibration,
+        structure=description,
+        fingerprint=structure.fingerprint,
+        others=dict(others or {}),
+        probe=responses if probe is None else probe,
+        info={"labels": {"x": x_label, "x_scale": x_scale, "y": y_label}, **(info or {})},
+    )

@@ -20,11 +20,10 @@ from torchreal._io import atomic_write
 from torchreal.data import GaussianNoise, SimulatedResponses
 from torchreal.evaluation import evaluate, linearized_bayes_accuracy, paper_tables
 from torchreal.evaluation.figures import write_figures
-from torchreal.model import Calibration, save_model
 from torchreal.nn import RealizationClassifier
 from torchreal.patterns import Dichotomy
 from torchreal.sim import Structure, StructureDescription
-from torchreal.training.calibration import calibrate
+from torchreal.training.calibration import ship_classifier
 
 __all__ = ["write_report"]
 
@@ -126,23 +125,17 @@ def write_report(
     # Calibrated on the clean training responses and copies at SNR 15 and 7.5.
     generator = torch.Generator().manual_seed(3)
     noisy = [GaussianNoise(std=reference_rms / snr)(train.clean, generator) for snr in (15.0, 7.5)]
-    calibration = Calibration(
-        dt=structure.dt,
-        num_samples=structure.num_samples,
-        num_classes=dichotomy.num_classes,
-        **calibrate(shipped, torch.cat([train.clean, *noisy]), train.labels.repeat(3)),
-    )
-    x_label, x_scale, y_label = structure.axis_labels()
-    save_model(
+    ship_classifier(
         out,
         shipped,
         partition=dichotomy.partition,
-        calibration=calibration,
-        structure=description,
-        fingerprint=structure.fingerprint,
-        others={v: classifiers[v] for v in order[1:]},
+        structure=structure,
+        description=description,
+        responses=torch.cat([train.clean, *noisy]),
+        labels=train.labels.repeat(3),
         probe=test_sets["uniform"][0],
-        info={"variant": recommended, "labels": {"x": x_label, "x_scale": x_scale, "y": y_label}},
+        others={v: classifiers[v] for v in order[1:]},
+        info={"variant": recommended},
     )
     _write_json(out / "results.json", results)
     if plots:
