@@ -12,7 +12,13 @@ import re
 from collections.abc import Mapping
 from typing import Any
 
-from torchreal.evaluation import PAPER_STDS, PAPER_TABLE1, PAPER_TABLE2, PROPORTIONAL_FLOORS
+from torchreal.evaluation import (
+    PAPER_STDS,
+    PAPER_TABLE1,
+    PAPER_TABLE2,
+    PROPORTIONAL_FLOORS,
+    bayes_estimate,
+)
 
 __all__ = [
     "accuracy_markdown",
@@ -71,7 +77,7 @@ def markdown_tables(results: Mapping[str, Any], *, paper: bool = True) -> str:
         if variant in results and name in results[variant]:
             rows = results[variant][name]["fixed_noise"]
             table1.append(_line([f"{name}, {variant}", *_percent(rows)]))
-    for name, rows in results["bayes_limit"].items():
+    for name, rows in bayes_estimate(results).items():
         table1.append(_line([f"Bayes estimate, {name}", *_percent(rows)]))
     proportional = results[results["variant"]]["uniform"]["proportional_noise"]
     header = [

@@ -64,8 +64,7 @@ from benchmarks._peers.records import (
 from torchreal._io import array_digest, save_npz
 from torchreal.evaluation import linearized_bayes_accuracy
 from torchreal.features import log_power_features
-from torchreal.inference import refine
-from torchreal.inference.realization import realize
+from torchreal.inference import realize, refine
 from torchreal.lightning import ResponseDataModule
 from torchreal.model import TrainedModel, load_model
 

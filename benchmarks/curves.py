@@ -27,11 +27,10 @@ if __package__ in (None, ""):
 
 from benchmarks._peers.paper import paper_data, write_json
 from torchreal.features import log_power_features
-from torchreal.inference import refine
-from torchreal.inference.realization import realize
+from torchreal.inference import realize, refine
 from torchreal.model import load_model
+from torchreal.patterns import piecewise_linear
 from torchreal.sim import SpaceStation
-from torchreal.sim.space import piecewise_linear
 from torchreal.sim.station import RATE_SENSORS
 
 ROOT = Path(__file__).resolve().parents[1]

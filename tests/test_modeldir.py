@@ -17,7 +17,7 @@ import torch
 from tests._models import write_model_dir
 from tests._torch_threads import _one_thread  # noqa: F401
 from torchreal.cli import main as cli
-from torchreal.inference.realization import realize
+from torchreal.inference import realize
 from torchreal.model import REQUIRED, Calibration, ModelDirectoryError, load_model, save_model
 from torchreal.sim import StructureDescription
 

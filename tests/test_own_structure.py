@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from torchreal.inference.realization import realize
+from torchreal.inference import realize
 from torchreal.lightning.job import main
 from torchreal.model import load_model
 from torchreal.sim import APPENDAGE_MJCF, StructureDescription

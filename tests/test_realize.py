@@ -12,7 +12,8 @@ import torch
 from tests._models import write_model_dir
 from tests._torch_threads import _one_thread  # noqa: F401
 from torchreal.cli import main
-from torchreal.inference.realization import Realization, load_model, load_response, realize
+from torchreal.inference import Realization, load_response, realize
+from torchreal.model import load_model
 from torchreal.patterns import Partition
 from torchreal.sim import SpaceStation, StructureDescription
 

@@ -189,7 +189,8 @@ def test_help_lists_the_options():
 
 
 def test_realize_reads_the_jobs_output(job):
-    from torchreal.inference.realization import load_model, realize
+    from torchreal.inference import realize
+    from torchreal.model import load_model
 
     out, _ = job
     model = load_model(out)

@@ -257,7 +257,8 @@ def _realize(args: argparse.Namespace) -> int:
         return _realize_many(args)
     args.response = args.response[0]
     # Imported here, not at the top: ``torchreal --help`` should not wait for torch to load.
-    from torchreal.inference.realization import load_model, load_response, plot_realization, realize
+    from torchreal.inference import load_response, plot_realization, realize
+    from torchreal.model import load_model
 
     model = load_model(args.model)
     calibration = model.calibration

@@ -7,9 +7,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from torchreal.patterns import PiecewiseLinearSpace
 from torchreal.patterns.design import Dichotomy
 from torchreal.patterns.partition import Partition
-from torchreal.sim.space import PiecewiseLinearSpace
 
 __all__ = ["CentrePatterns", "PatternSet", "RandomPatterns", "SmoothCurves"]
 

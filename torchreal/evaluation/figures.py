@@ -16,7 +16,7 @@ from torch import Tensor
 
 from torchreal._plotting import pyplot, save_figure
 from torchreal.data import GaussianNoise, ProportionalNoise
-from torchreal.evaluation.tables import PAPER_TABLE1
+from torchreal.evaluation.tables import PAPER_TABLE1, bayes_estimate
 from torchreal.nn import RealizationClassifier
 from torchreal.patterns import Dichotomy, Partition
 from torchreal.patterns.plots import plot_class_bands
@@ -104,12 +104,12 @@ def _plot_accuracy(results: dict[str, Any], out: Path) -> None:
                 label=f"{key}, {name}",
             )
     for name in ("uniform", "centre"):
-        rows = [r for r in results["bayes_limit"][name] if r["snr"] != "inf"]
+        rows = [r for r in bayes_estimate(results)[name] if r["snr"] != "inf"]
         ax.plot(
             [r["snr"] for r in rows],
             [100 * r["accuracy"] for r in rows],
             ":",
-            label=f"Bayes limit, {name}",
+            label=f"Bayes estimate, {name}",
         )
     ax.set(
         xlabel="SNR (rms signal / rms noise)",

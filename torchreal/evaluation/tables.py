@@ -32,6 +32,7 @@ __all__ = [
     "PROPORTIONAL_LEVELS",
     "TEST_SETS",
     "accuracy",
+    "bayes_estimate",
     "evaluate",
     "format_tables",
     "linearized_bayes_accuracy",
@@ -237,6 +238,14 @@ def evaluate(
         }
 
 
+def bayes_estimate(results: Mapping[str, Any]) -> dict[str, list[dict[str, Any]]]:
+    """The Bayes estimate's rows of a ``results.json`` (``bayes_limit`` before torchreal 0.3)."""
+    rows = results.get("bayes_estimate", results.get("bayes_limit"))
+    if rows is None:
+        raise KeyError("results hold no 'bayes_estimate'")
+    return dict(rows)
+
+
 def paper_tables() -> dict[str, list[dict[str, Any]]]:
     """The paper's Tables 1 and 2 as the rows ``results.json`` keeps, accuracies as fractions."""
     return {
@@ -253,7 +262,7 @@ def paper_tables() -> dict[str, list[dict[str, Any]]]:
 
 
 def print_tables(results: dict[str, Any]) -> str:
-    """The tables of every test set and variant, with the paper's numbers and the Bayes limit."""
+    """The tables of every test set and variant, with the paper's numbers and the Bayes estimate."""
     blocks = [
         f"{results['num_classes']} classes, {results['num_test']} cases per test set, "
         f"noise drawn {results['repeats']} times"
@@ -265,7 +274,7 @@ def print_tables(results: dict[str, Any]) -> str:
         for name in TEST_SETS:
             if name in results[variant]:
                 blocks.append(format_tables(results[variant][name], f"{variant}, {name} test set"))
-    for name, rows in results["bayes_limit"].items():
+    for name, rows in bayes_estimate(results).items():
         line = ", ".join(f"SNR {r['snr']}: {100 * r['accuracy']:.1f}" for r in rows)
-        blocks.append(f"Bayes limit (linearised response), {name}: {line}")
+        blocks.append(f"Bayes estimate (linearised response), {name}: {line}")
     return "\n\n".join(blocks)

@@ -27,7 +27,8 @@ from numpy.typing import NDArray
 
 from torchreal._io import atomic_write
 from torchreal._progress import progress_bar
-from torchreal.inference.realization import load_response, realize
+from torchreal.inference.realization import realize
+from torchreal.inference.records import load_response
 from torchreal.inference.refinement import refine
 from torchreal.model import (
     MANIFEST,

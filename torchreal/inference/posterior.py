@@ -19,8 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from torchreal.patterns import Partition
-from torchreal.sim.space import piecewise_linear
+from torchreal.patterns import Partition, piecewise_linear
 
 __all__ = ["TruncatedGaussian", "laplace_covariance", "shortest_interval"]
 

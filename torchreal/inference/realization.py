@@ -45,18 +45,10 @@ from numpy.typing import ArrayLike, NDArray
 
 from torchreal._plotting import pyplot, save_figure
 from torchreal.inference.records import load_response
-from torchreal.model import Calibration, TrainedModel, as_model, load_model
+from torchreal.model import Calibration, TrainedModel, as_model
 from torchreal.patterns import Partition, PiecewiseLinearSpace
 
-__all__ = [
-    "Calibration",
-    "Realization",
-    "TrainedModel",
-    "load_model",
-    "load_response",
-    "plot_realization",
-    "realize",
-]
+__all__ = ["Realization", "plot_realization", "realize"]
 
 # A record whose rms lies more than this factor outside the range of the calibration responses'
 # rms is refused rather than classified: it is in another unit (rad/s^2 against mrad/s^2 is a

@@ -42,9 +42,8 @@ from torchreal.inference.posterior import TruncatedGaussian, laplace_covariance,
 from torchreal.inference.realization import Realization, realize
 from torchreal.inference.records import load_response
 from torchreal.model import TrainedModel, as_model
-from torchreal.patterns import Partition
+from torchreal.patterns import Partition, piecewise_linear
 from torchreal.sim import Structure
-from torchreal.sim.space import piecewise_linear
 
 __all__ = ["Refinement", "refine"]
 

@@ -25,9 +25,8 @@ from torchreal.inference.realization import Realization, realize
 from torchreal.inference.records import load_response
 from torchreal.model import TrainedModel, as_model
 from torchreal.nn import fit_classifier
-from torchreal.patterns import Region, dichotomy
+from torchreal.patterns import PiecewiseLinearSpace, Region, dichotomy
 from torchreal.sim import Structure
-from torchreal.sim.space import PiecewiseLinearSpace
 from torchreal.training import noisy_copies, training_noise
 
 __all__ = ["RoundsRefinement", "refine_rounds"]

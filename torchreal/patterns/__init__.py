@@ -4,7 +4,7 @@ from torchreal.patterns.design import Dichotomy, scatter_matrices
 from torchreal.patterns.dichotomy import dichotomy, variation
 from torchreal.patterns.partition import Partition
 from torchreal.patterns.region import Region, SplitTree
-from torchreal.sim.space import PiecewiseLinearSpace, piecewise_linear
+from torchreal.sim._space import PiecewiseLinearSpace, piecewise_linear
 
 __all__ = [
     "Dichotomy",

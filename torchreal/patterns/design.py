@@ -21,7 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 from torchreal._io import array_digest, save_npz
 from torchreal.patterns.partition import Partition
 from torchreal.patterns.region import Region, SplitTree
-from torchreal.sim.space import PiecewiseLinearSpace
+from torchreal.sim._space import PiecewiseLinearSpace
 
 __all__ = ["Dichotomy", "scatter_matrices"]
 

@@ -17,7 +17,7 @@ from torchreal._progress import progress_bar
 from torchreal.patterns.design import Dichotomy
 from torchreal.patterns.partition import Partition
 from torchreal.patterns.region import Region, SplitTree
-from torchreal.sim.space import PiecewiseLinearSpace
+from torchreal.sim._space import PiecewiseLinearSpace
 
 __all__ = ["dichotomy", "variation"]
 

@@ -23,7 +23,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from torchreal._io import atomic_write
 from torchreal.patterns.region import Region, SplitTree
-from torchreal.sim.space import PiecewiseLinearSpace
+from torchreal.sim._space import PiecewiseLinearSpace
 
 __all__ = ["FORMAT", "Partition"]
 

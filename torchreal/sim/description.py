@@ -35,8 +35,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from torchreal._io import atomic_write
+from torchreal.sim._space import piecewise_linear
 from torchreal.sim.models import BUILTIN_STRUCTURES
-from torchreal.sim.space import piecewise_linear
 from torchreal.sim.station import MJCF_PATH, SpaceStation
 from torchreal.sim.structure import Structure
 

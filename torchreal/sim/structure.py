@@ -17,6 +17,7 @@ from torchreal._progress import progress_bar
 from torchreal.sim._engine import RolloutEngine
 from torchreal.sim._options import number as _number
 from torchreal.sim._remote import executor_slots, remote_chunk_size, run_chunks
+from torchreal.sim._space import PiecewiseLinearSpace
 from torchreal.sim._warp import simulate_warp
 from torchreal.sim.elements import (
     UnknownKind,
@@ -26,7 +27,6 @@ from torchreal.sim.elements import (
     set_clamped_elements,
 )
 from torchreal.sim.errors import SimulationError
-from torchreal.sim.space import PiecewiseLinearSpace
 
 __all__ = ["Structure", "SimulationError"]
 

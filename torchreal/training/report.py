@@ -113,7 +113,7 @@ def write_report(
         "repeats": repeats,
         "test_sets": tables[recommended],
         **tables,
-        "bayes_limit": bayes,
+        "bayes_estimate": bayes,
         "paper": paper_tables(),
         "partition": {
             "simulations": dichotomy.info.get("simulations"),
