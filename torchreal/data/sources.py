@@ -89,9 +89,9 @@ def SmoothCurves(  # noqa: N802
         seed: seed of the random coefficients.
         harmonics: H, the number of cosine and sine terms.
     """
-    where = np.searchsorted(fine.knots, coarse.knots)
-    where = np.clip(where, 0, fine.dim - 1)
-    if not np.allclose(fine.knots[where], coarse.knots, rtol=1e-12, atol=0):
+    # The fine knot nearest each coarse one: a grid value an ulp below a knot is that knot.
+    where = np.abs(fine.knots[None, :] - coarse.knots[:, None]).argmin(axis=1)
+    if not np.allclose(fine.knots[where], coarse.knots, rtol=1e-9, atol=0):
         raise ValueError(
             f"the coarse knots {coarse.knots} must all be on the fine grid {fine.knots}"
         )

@@ -50,19 +50,23 @@ DATASETS = ("train", "val", "uniform", "centre", "smooth")
 def fine_grid(knots: ArrayLike, count: int) -> NDArray[np.float64]:
     """The smooth test curves' grid: ``count`` knots evenly spaced on (0, last knot].
 
-    The model's own knots are added where the even grid misses one.
+    It holds the model's knots exactly: an even grid value within a relative 1e-9 of a knot is
+    that knot (``linspace`` can land an ulp beside it), and a knot the even grid misses is
+    added.
 
     Args:
         knots: (K,) the model's knots, increasing.
         count: knots of the even grid.
 
     Returns:
-        (K',) the grid, increasing, K' >= count.
+        (K',) the grid, strictly increasing, K' >= count, holding every knot.
     """
     knots = np.asarray(knots, dtype=np.float64)
     grid = np.linspace(0.0, knots[-1], count + 1)[1:]
-    missing = [k for k in knots if not np.isclose(grid, k, rtol=1e-12, atol=0.0).any()]
-    return np.sort(np.concatenate([grid, np.asarray(missing, dtype=np.float64)]))
+    nearest = np.abs(grid[:, None] - knots[None, :]).argmin(axis=1)
+    snap = np.isclose(grid, knots[nearest], rtol=1e-9, atol=0.0)
+    grid[snap] = knots[nearest[snap]]
+    return np.unique(np.concatenate([grid, knots]))
 
 
 def _partition_path(
