@@ -8,6 +8,7 @@ from typing import Any
 import lightning as L
 from torch.utils.data import DataLoader
 
+from torchreal._config import integer, number, numbers
 from torchreal.data import SimulatedResponses
 from torchreal.features import LogPowerDecay
 from torchreal.patterns import Dichotomy, Partition
@@ -17,6 +18,7 @@ from torchreal.training.protocol import design_classes, experiment_datasets
 __all__ = ["ResponseDataModule"]
 
 _FEATURE_KEYS = ("window", "left", "right", "num_points", "floor")
+_MAX_BATCH_BYTES = 4 * 2**30
 
 
 @dataclass(frozen=True)
@@ -123,18 +125,21 @@ class ResponseDataModule(L.LightningDataModule):
         scheduler: str | None = None,
     ) -> None:
         super().__init__()
-        self.save_hyperparameters()
+        # The module has a ``seed`` of its own: under one name Lightning's merge of the two
+        # modules' hyperparameters for the logger fails when they differ (--model.seed 1).
+        self.save_hyperparameters(ignore=["seed"])
+        self.hparams["data_seed"] = seed
         self.settings = _Settings(
-            samples_per_region,
-            relative_threshold,
-            max_regions,
-            num_test,
-            fine_knots,
-            None if train_snr is None else tuple(train_snr),
-            batch_size,
+            integer("data.samples_per_region", samples_per_region, minimum=2),
+            number("data.relative_threshold", relative_threshold),
+            None if max_regions is None else integer("data.max_regions", max_regions),
+            integer("data.num_test", num_test),
+            integer("data.fine_knots", fine_knots),
+            None if train_snr is None else numbers("data.train_snr", train_snr, allow_inf=True),
+            integer("data.batch_size", batch_size),
             cache_dir,
-            seed,
-            nthread,
+            integer("data.seed", seed, minimum=0),
+            None if nthread is None else integer("data.nthread", nthread),
             progress,
             scheduler,
         )
@@ -149,6 +154,15 @@ class ResponseDataModule(L.LightningDataModule):
             _station_config(shortcuts, structure), base_dir=config_dir, where="data.structure"
         )
         self.structure: Structure = self.description.build(nthread=nthread, where="data.structure")
+        # Each batch of the dichotomy holds p responses of the record's length, in float64.
+        batch_bytes = self.structure.num_samples * self.settings.samples_per_region * 8
+        if batch_bytes > _MAX_BATCH_BYTES:
+            raise ValueError(
+                f"data.structure: records of {self.structure.num_samples} samples (duration "
+                f"over dt) need {batch_bytes / 2**30:.1f} GiB for one batch of "
+                f"data.samples_per_region = {self.settings.samples_per_region} responses, more "
+                f"than {_MAX_BATCH_BYTES / 2**30:.0f} GiB; shorten the duration or raise dt"
+            )
         self.feature_options = self._feature_options(features or {})
         self.features = LogPowerDecay(
             dt=self.structure.dt, num_samples=self.structure.num_samples, **self.feature_options

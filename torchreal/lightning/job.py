@@ -17,10 +17,12 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from torchreal._config import integer
 from torchreal.configs import TRAINING_CONFIGS, config_path
 from torchreal.evaluation import print_tables
 from torchreal.lightning import RealizationModule, ResponseDataModule
 from torchreal.lightning.cli import TrainCLI
+from torchreal.sim import SimulationError
 from torchreal.training import VARIANTS
 from torchreal.training.report import write_report
 
@@ -154,6 +156,22 @@ def main(args: list[str] | None = None, default_config: str | Path | None = None
     except (ValueError, TypeError, OSError) as error:
         print(f"error: {error}", file=sys.stderr)
         raise SystemExit(2) from None
+    try:
+        repeats = integer("repeats", cli.config["repeats"])
+    except (ValueError, TypeError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        raise SystemExit(2) from None
+    try:
+        return _run(cli, repeats)
+    except (ValueError, TypeError, OSError, MemoryError, SimulationError) as error:
+        # A structure that misbehaves once simulated (it diverges, its responses are all alike,
+        # a file cannot be written): the user's input, said in one line, not a traceback.
+        print(f"error: {error}", file=sys.stderr)
+        raise SystemExit(2) from None
+
+
+def _run(cli: TrainCLI, repeats: int) -> Any:
+    """Fit, save the checkpoint, write the model directory and its report."""
     start = time.perf_counter()
     output = Path(cli.config["output_dir"])
     module, data = cli.model, cli.datamodule
@@ -174,7 +192,7 @@ def main(args: list[str] | None = None, default_config: str | Path | None = None
         description=data.description,
         world_size=cli.trainer.world_size,
         fit_seconds=time.perf_counter() - start,
-        repeats=cli.config["repeats"],
+        repeats=repeats,
         training_noise=module.settings.protocol(),
     )
     print(print_tables(results))

@@ -22,12 +22,14 @@ import lightning as L
 import torch
 from torch import Tensor
 
+from torchreal._config import choice, integer, number, numbers
 from torchreal.data import GaussianNoise, RandomNoise
 from torchreal.features import LogPowerDecay
 from torchreal.nn import FisherProjection, HammingSimilarity, MaxNet, RealizationClassifier
 from torchreal.training import DEFAULT_SHRINKAGE, VARIANTS, fit_variants
 from torchreal.training.fit import TrainingOptions
 from torchreal.training.schedule import (
+    LVQ_MODES,
     LVQSchedule,
     batch_generator,
     lvq_step,
@@ -77,19 +79,37 @@ class RealizationModule(L.LightningModule):
     ) -> None:
         super().__init__()
         self.save_hyperparameters()
+        shrinkage = dict(shrinkage or {})
+        for variant, value in shrinkage.items():
+            choice("model.shrinkage's keys", variant, VARIANTS)
+            number(f"model.shrinkage.{variant}", value, positive=False)
+            if not 0.0 <= value <= 1.0:
+                raise ValueError(
+                    f"model.shrinkage.{variant} must lie in [0, 1], received {value!r}"
+                )
         self.settings = TrainingOptions(
-            exemplars_per_class=exemplars_per_class,
-            num_components=num_components,
-            shrinkage={**DEFAULT_SHRINKAGE, **(shrinkage or {})},
-            lr=lr,
-            attract_epochs=attract_epochs,
-            lvq_mode=lvq_mode,
-            train_snrs=None if train_snrs is None else tuple(train_snrs),
-            train_levels=() if train_levels is None else tuple(train_levels),
-            train_floor=train_floor,
-            copies=copies,
-            recommended=recommended,
-            seed=seed,
+            exemplars_per_class=integer("model.exemplars_per_class", exemplars_per_class),
+            num_components=(
+                None if num_components is None else integer("model.num_components", num_components)
+            ),
+            shrinkage={**DEFAULT_SHRINKAGE, **shrinkage},
+            lr=number("model.lr", lr),
+            attract_epochs=integer("model.attract_epochs", attract_epochs, minimum=0),
+            lvq_mode=choice("model.lvq_mode", lvq_mode, LVQ_MODES),
+            train_snrs=(
+                None
+                if train_snrs is None
+                else numbers("model.train_snrs", train_snrs, allow_inf=True)
+            ),
+            train_levels=(
+                ()
+                if train_levels is None
+                else numbers("model.train_levels", train_levels, empty=True)
+            ),
+            train_floor=number("model.train_floor", train_floor),
+            copies=integer("model.copies", copies),
+            recommended=choice("model.recommended", recommended, VARIANTS),
+            seed=integer("model.seed", seed, minimum=0),
         )
         self.automatic_optimization = False
         self.shrinkage = dict(self.settings.shrinkage)
