@@ -26,8 +26,8 @@ def bare_loop(station, theta, naive=False):
     model = copy.copy(station.mj_model)
     station.configure(model, np.zeros(station.num_knots) if naive else theta)
     data = mujoco.MjData(model)
-    mujoco.mj_setState(model, data, station._initial_state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
-    control = station._control()
+    mujoco.mj_setState(model, data, station.plan.initial_state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    control = station.plan.control
     dofs = [model.jnt_dofadr[station._joint_id(j)] for j in station.joints]
     rows = (station.prelude_samples + np.arange(station.num_samples)) * station.substeps
     sensordata = np.empty((control.shape[0], model.nsensordata))
@@ -39,7 +39,7 @@ def bare_loop(station, theta, naive=False):
         mujoco.mj_step(model, data)
         sensordata[k] = data.sensordata
     elapsed = time.perf_counter() - start
-    return elapsed, sensordata[rows] @ station._sensor_weights
+    return elapsed, sensordata[rows] @ station.plan.sensor_weights
 
 
 def main():

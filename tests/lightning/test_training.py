@@ -285,8 +285,8 @@ def test_the_job_trains_on_a_gpu_as_on_the_cpu(job, tmp_path):
 
 
 def test_the_job_on_a_dask_cluster_gives_the_same_model(job, tmp_path, monkeypatch):
-    import torchreal.sim.structure as structure_module
-    from torchreal.sim._remote import dask_client
+    import torchreal.sim._backends as structure_module
+    from torchreal.sim.dask import dask_client
 
     out, here = job
     config = tmp_path / "tiny.yaml"

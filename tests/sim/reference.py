@@ -24,7 +24,9 @@ def passive_callback_response(structure, theta, *, energy=False):
     if energy:
         model.opt.enableflags |= mujoco.mjtEnableBit.mjENBL_ENERGY
     data = mujoco.MjData(model)
-    mujoco.mj_setState(model, data, structure._initial_state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    mujoco.mj_setState(
+        model, data, structure.plan.initial_state, mujoco.mjtState.mjSTATE_FULLPHYSICS
+    )
     dofs = [model.jnt_dofadr[structure._joint_id(j)] for j in structure.joints]
 
     def torque(rates):
@@ -33,7 +35,7 @@ def passive_callback_response(structure, theta, *, energy=False):
     def passive(m, d):
         d.qfrc_passive[dofs] += torque(d.qvel[dofs])
 
-    control = structure._control()
+    control = structure.plan.control
     response, energies, powers = [], [], []
     mujoco.set_mjcb_passive(passive)
     try:
@@ -44,7 +46,7 @@ def passive_callback_response(structure, theta, *, energy=False):
                 mujoco.mj_forward(model, data)
                 powers.append(np.dot(torque(data.qvel[dofs]), data.qvel[dofs]))
                 if (k - first) % structure.substeps == 0:
-                    response.append(data.sensordata @ structure._sensor_weights)
+                    response.append(data.sensordata @ structure.plan.sensor_weights)
                     energies.append(data.energy.sum())
             mujoco.mj_step(model, data)
         mujoco.mj_forward(model, data)

@@ -9,6 +9,7 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 import pytest
 
+from tests.sim.conftest import make_cantilever
 from torchreal.data import ResponseCache, cache_key
 from torchreal.features import log_power_features
 from torchreal.patterns import dichotomy
@@ -80,19 +81,14 @@ def test_a_worker_killed_mid_run_costs_no_result(client, short_station, local):
 
 
 @pytest.mark.slow  # a cluster of two worker processes: seconds to start
-def test_a_diverged_simulation_on_a_worker_is_raised_here(client, short_station, patterns):
-    class Diverging(type(short_station)):
-        def _simulate_chunk(self, torques, offset):
-            if offset >= 3:
-                raise SimulationError(f"torques: the simulation of pattern {offset} diverged")
-            return super()._simulate_chunk(torques, offset)
-
-    broken = Diverging.__new__(Diverging)
-    broken.__dict__.update(short_station.__getstate__())
+def test_a_diverged_simulation_on_a_worker_is_raised_here(client):
+    # Unchecked steepness: the last pattern drives RK4 far past its stability limit.
+    reckless = make_cantilever(max_step_ratio=np.inf, upper=lambda x: 1e9 * x, nthread=1)
+    torques = np.stack([0.5 * reckless.knots] * 3 + [1e5 * reckless.knots])
     with ThreadPoolExecutor(1) as pool:
         for executor in (client, pool):
-            with pytest.raises(SimulationError, match="pattern 3 diverged"):
-                broken.simulate(patterns[:4], executor=executor, chunk_size=1)
+            with pytest.raises(SimulationError, match=r"pattern 3 .* diverged"):
+                reckless.simulate(torques, executor=executor, chunk_size=1)
 
 
 @pytest.mark.slow  # a cluster of two worker processes: seconds to start

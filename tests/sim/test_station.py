@@ -61,8 +61,8 @@ def test_maneuver_rates_are_covered_by_the_knots(station):
     model = copy.copy(station.mj_model)
     station.configure(model, station.parameter_space.lower)
     data = mujoco.MjData(model)
-    mujoco.mj_setState(model, data, station._initial_state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
-    control = station._control()
+    mujoco.mj_setState(model, data, station.plan.initial_state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    control = station.plan.control
     dof = model.jnt_dofadr[station._joint_id("alpha_starboard")]
     first = station.prelude_samples
     peak = 0.0

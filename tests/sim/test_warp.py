@@ -22,7 +22,8 @@ import pytest
 
 from tests.sim.conftest import make_cantilever
 from torchreal.sim import SimulationError
-from torchreal.sim._warp import simulate_warp, warp_available
+from torchreal.sim._warp import simulate_warp as simulate_plan_on_warp
+from torchreal.sim._warp import warp_available
 
 CANTILEVER_BOUND = 2e-5
 STATION_BOUND = 2e-3
@@ -61,6 +62,13 @@ def needs_cuda(test):
         return test(*args, **kwargs)
 
     return run
+
+
+def simulate_warp(structure, torques, device=None):
+    """The warp backend on ``structure``'s plan, without ``simulate``'s dispatch: the patterns
+    (N, K) or (K,) checked by the structure, the responses (N, T) or (T,)."""
+    responses = simulate_plan_on_warp(structure.plan, structure.validate(torques), device=device)
+    return responses[0] if np.ndim(torques) == 1 else responses
 
 
 def patterns(structure, n, seed=0):

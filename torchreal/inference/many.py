@@ -36,8 +36,8 @@ from torchreal.model import (
     load_model,
     verify_files,
 )
-from torchreal.sim import Structure, close_client, connect_scheduler
-from torchreal.sim._remote import executor_slots
+from torchreal.sim import Structure
+from torchreal.sim.dask import broadcast, close_client, connect_scheduler, executor_slots
 
 __all__ = ["RECORD_SUFFIXES", "find_records", "realize_records"]
 
@@ -220,7 +220,7 @@ def realize_records(
         shared: Any = source
         submit: Any = None
         if client is not None:
-            (shared,) = client.scatter([source], broadcast=True, hash=False)
+            shared = broadcast(client, source)
             submit = client.submit
         elif jobs > 1:
             pool = ProcessPoolExecutor(jobs, mp_context=get_context("spawn"))

@@ -3,7 +3,7 @@
 NumPy and MuJoCo only: nothing here imports torch.
 """
 
-from torchreal.sim._remote import close_client, connect_scheduler
+from torchreal.sim.dask import close_client, connect_scheduler
 from torchreal.sim.description import StructureDescription
 from torchreal.sim.knots import quantile_knots, segment_times
 from torchreal.sim.models import APPENDAGE_MJCF, STATION_MJCF

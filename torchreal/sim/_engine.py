@@ -1,8 +1,12 @@
-"""Batched rollouts of one compiled structure over many sets of actuator parameters.
+"""MuJoCo's batched rollouts of a simulation plan, in this process, for many patterns at once.
 
-Each simulation gets its own copy of the model (MuJoCo's rollout takes one model per trajectory),
-and the copies are reused from chunk to chunk, so a batch costs one model copy per slot, not per
-simulation. All stepping happens inside MuJoCo's threads.
+Each simulation gets its own copy of the plan's model (MuJoCo's rollout takes one model per
+trajectory), and the copies are reused from chunk to chunk, so a batch costs one model copy per
+slot, not per simulation. All stepping happens inside MuJoCo's threads.
+
+Divergence: MuJoCo resets a simulation whose ``qpos``, ``qvel`` or ``qacc`` is NaN or exceeds
+``mjMAXVAL`` in magnitude, and goes on; its clock then jumps back, which is how a reset is told
+here, besides a response that is not finite.
 """
 
 from __future__ import annotations
@@ -14,6 +18,11 @@ import mujoco
 import numpy as np
 from mujoco import rollout
 from numpy.typing import NDArray
+
+from torchreal.sim.errors import SimulationError
+from torchreal.sim.plan import SimulationPlan
+
+__all__ = ["RolloutEngine"]
 
 Configure = Callable[[mujoco.MjModel, int], None]
 
@@ -40,52 +49,61 @@ class _Pool:
 
 
 class RolloutEngine:
-    """Runs open-loop rollouts of ``model`` in chunks of ``chunk_size`` on ``nthread`` threads.
+    """Simulates ``plan`` for up to ``chunk_size`` patterns per call on ``nthread`` threads.
 
     Args:
-        model: the compiled model; it is copied, never modified.
-        initial_state: (nstate,) full physics state (``mjSTATE_FULLPHYSICS``) to start from.
-        control: (nstep, nu) open-loop controls, row k applied during step k.
-        rows: (nrow,) indices of the steps whose sensor data is kept.
+        plan: the experiment; its model is copied, never modified.
         nthread: MuJoCo threads; 1 steps on the calling thread.
-        chunk_size: simulations per rollout call.
+        chunk_size: simulations per rollout call; default ``max(4 * nthread, 8)``, enough to
+            keep every thread busy.
     """
 
     def __init__(
-        self,
-        model: mujoco.MjModel,
-        initial_state: NDArray[np.float64],
-        control: NDArray[np.float64],
-        rows: NDArray[np.int64],
-        *,
-        nthread: int,
-        chunk_size: int,
+        self, plan: SimulationPlan, *, nthread: int, chunk_size: int | None = None
     ) -> None:
-        self.model = model
-        self.nstep = int(control.shape[0])
-        self.rows = rows
+        self.plan = plan
         self.nthread = nthread
-        self.chunk_size = chunk_size
-        self._initial_state = np.ascontiguousarray(np.tile(initial_state, (chunk_size, 1)))
-        self._control = np.ascontiguousarray(np.tile(control, (chunk_size, 1, 1)))
+        self.chunk_size = max(4 * nthread, 8) if chunk_size is None else chunk_size
+        model, size = plan.model, self.chunk_size
+        self._initial_state = np.ascontiguousarray(np.tile(plan.initial_state, (size, 1)))
+        self._control = np.ascontiguousarray(np.tile(plan.control, (size, 1, 1)))
         nstate = mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_FULLPHYSICS.value)
-        self._state = np.empty((chunk_size, self.nstep, nstate))
-        self._sensordata = np.empty((chunk_size, self.nstep, model.nsensordata))
-        self._models = [copy.copy(model) for _ in range(chunk_size)]
+        self._state = np.empty((size, plan.nstep, nstate))
+        self._sensordata = np.empty((size, plan.nstep, model.nsensordata))
+        self._models = [copy.copy(model) for _ in range(size)]
         self._datas = [mujoco.MjData(model) for _ in range(max(nthread, 1))]
         self._pool: _Pool | None = _Pool(nthread)
-        self._t0 = float(initial_state[0])
+        self._t0 = float(plan.initial_state[0])
 
-    def run(self, n: int, configure: Configure) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """Roll out ``n <= chunk_size`` simulations.
+    def simulate(self, torques: NDArray[np.float64], offset: int = 0) -> NDArray[np.float64]:
+        """Responses (n, num_samples) of ``n <= chunk_size`` patterns (n, K), already validated.
 
-        Args:
-            n: number of simulations in this chunk.
-            configure: ``configure(model, i)`` writes simulation i's parameters into ``model``.
+        Raises:
+            SimulationError: a simulation diverged; the message names its pattern as
+                ``offset + i``, its index in the caller's batch.
+        """
+        sensordata, time = self._rollout(
+            torques.shape[0], lambda model, i: self.plan.configure(model, torques[i])
+        )
+        # A diverged MuJoCo simulation is reset and goes on: its clock jumps back.
+        diverged = ~np.all(np.abs(time - self._expected_time()) < 0.5 * self.plan.timestep, 1)
+        responses = sensordata @ self.plan.sensor_weights
+        diverged |= ~np.all(np.isfinite(responses), axis=1)
+        if diverged.any():
+            i = int(np.argmax(diverged))
+            raise SimulationError(
+                f"torques: the simulation of pattern {offset + i} {torques[i]} diverged"
+            )
+        return responses
+
+    def _rollout(
+        self, n: int, configure: Configure
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Roll out ``n`` simulations; ``configure(model, i)`` writes pattern i into its model.
 
         Returns:
-            ``(sensordata, time)``: (n, nrow, nsensordata) sensor data at ``rows`` and (n, nstep)
-            the simulation time after each step, for the caller's divergence checks.
+            ``(sensordata, time)``: (n, num_samples, nsensordata) the sensor data at the plan's
+            rows and (n, nstep) the simulation time after each step.
         """
         if self._pool is None:
             raise RuntimeError("this rollout engine was closed")
@@ -98,16 +116,16 @@ class RolloutEngine:
             self._datas,
             self._initial_state[:n],
             self._control[:n],
-            nstep=self.nstep,
+            nstep=self.plan.nstep,
             state=state,
             sensordata=sensordata,
             chunk_size=1,
         )
-        return sensordata[:, self.rows, :], state[:, :, 0].copy()
+        return sensordata[:, self.plan.rows, :], state[:, :, 0].copy()
 
-    def expected_time(self) -> NDArray[np.float64]:
+    def _expected_time(self) -> NDArray[np.float64]:
         """(nstep,) simulation time after each step of a healthy rollout."""
-        return self._t0 + self.model.opt.timestep * np.arange(1, self.nstep + 1)
+        return self._t0 + self.plan.timestep * np.arange(1, self.plan.nstep + 1, dtype=np.float64)
 
     def close(self) -> None:
         """Shut the thread pool down."""

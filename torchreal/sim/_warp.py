@@ -1,18 +1,18 @@
 """Batched rollouts on MuJoCo Warp: every pattern of the unknown is one world of one batch.
 
-The same experiment as :meth:`Structure.simulate` (the model's initial full physics state, the
-open-loop controls of ``Structure._control``, the rows the rollout engine keeps, the sensor
-weights), stepped by ``mujoco_warp`` on a CUDA device or on warp's CPU device. The patterns
-differ only in the model fields that ``Structure.configure`` writes (the clamp actuators'
-``actuator_biasprm`` and ``actuator_forcerange``), so those fields get a leading batch dimension
-of N (``mujoco_warp.put_model(..., batch_sizes=...)``) and world n reads row n.
+The experiment of a :class:`~torchreal.sim.plan.SimulationPlan` (its model's initial full physics
+state, open-loop controls, recorded rows and sensor weights), stepped by ``mujoco_warp`` on a
+CUDA device or on warp's CPU device. The patterns differ only in the model fields that
+:meth:`SimulationPlan.configure` writes (the clamp actuators' ``actuator_biasprm`` and
+``actuator_forcerange``), so those fields get a leading batch dimension of N
+(``mujoco_warp.put_model(..., batch_sizes=...)``) and world n reads row n.
 
 MuJoCo Warp computes in float32: responses agree with the float64 CPU engine to a relative error
 (max |warp - cpu| / max |cpu|) of about 1e-5 on the cantilever and up to 1e-3 on the station,
 whose slew amplifies rounding (``tests/sim/test_warp.py`` gives the measured figures).
 
 Divergence: MuJoCo resets a simulation whose ``qpos``, ``qvel`` or ``qacc`` is NaN or exceeds
-``mjMAXVAL`` in magnitude, and :meth:`Structure.simulate` detects the reset from the clock;
+``mjMAXVAL`` in magnitude, and the CPU engine detects the reset from the clock;
 MuJoCo Warp never resets, so here the same test is applied on the device after every step.
 
 The optional dependencies are imported when a function runs, never at import time, so that
@@ -24,16 +24,14 @@ import dataclasses
 import functools
 import importlib
 from types import ModuleType
-from typing import TYPE_CHECKING, Any, no_type_check
+from typing import Any, no_type_check
 
 import mujoco
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 
 from torchreal.sim.errors import SimulationError
-
-if TYPE_CHECKING:
-    from torchreal.sim.structure import Structure
+from torchreal.sim.plan import SimulationPlan
 
 # No ``from __future__ import annotations`` here: warp reads the kernels' annotations as objects,
 # and ``wp`` is a local of ``_kernels``, not a module global.
@@ -43,7 +41,7 @@ __all__ = ["simulate_warp", "warp_available"]
 _INSTALL_HINT = "pip install torchreal[warp]"
 
 _PATTERN_FIELDS = ("actuator_biasprm", "actuator_forcerange")
-"""The model fields ``Structure.configure`` writes (``set_clamped_elements``)."""
+"""The model fields ``SimulationPlan.configure`` writes (``set_clamped_elements``)."""
 
 _MAX_VALUE = float(getattr(mujoco, "mjMAXVAL", 1e10))
 """MuJoCo's bound on a sane ``qpos``, ``qvel`` or ``qacc`` entry; past it MuJoCo resets."""
@@ -167,16 +165,16 @@ def _kernels(wp: ModuleType) -> tuple[Any, Any, Any]:
 
 
 def _batched_fields(
-    structure: "Structure", template: mujoco.MjModel, mjw: ModuleType, torques: NDArray[np.float64]
+    plan: SimulationPlan, template: mujoco.MjModel, mjw: ModuleType, torques: NDArray[np.float64]
 ) -> tuple[str, ...]:
     """The model fields that differ from pattern to pattern, checked batchable in MuJoCo Warp.
 
     Besides the fields known to be written (``_PATTERN_FIELDS``), any other field of
     ``mujoco_warp.Model`` that a second, different pattern changes is found here, so that a
-    change to ``Structure.configure`` cannot silently leave a world with another's value.
+    change to ``SimulationPlan.configure`` cannot silently leave a world with another's value.
     """
     probe = copy.copy(template)
-    structure.configure(probe, 2.0 * torques[0] + 1.0 + np.arange(torques.shape[1]))
+    plan.configure(probe, 2.0 * torques[0] + 1.0 + np.arange(torques.shape[1]))
     specs = {f.name: f.type for f in dataclasses.fields(mjw.Model)}
     changed = set(_PATTERN_FIELDS)
     for name, spec in specs.items():
@@ -188,14 +186,14 @@ def _batched_fields(
         shape = getattr(specs.get(name), "shape", ())
         if not shape or shape[0] != "*":
             raise NotImplementedError(
-                f"Structure.configure writes the model field {name!r}, which MuJoCo Warp "
+                f"SimulationPlan.configure writes the model field {name!r}, which MuJoCo Warp "
                 "cannot hold per world; the warp backend cannot simulate these patterns"
             )
     return tuple(sorted(changed))
 
 
 def _put_patterns(
-    structure: "Structure",
+    plan: SimulationPlan,
     template: mujoco.MjModel,
     model: Any,
     fields: tuple[str, ...],
@@ -207,7 +205,7 @@ def _put_patterns(
     }
     scratch = copy.copy(template)
     for n, pattern in enumerate(torques):
-        structure.configure(scratch, pattern)
+        plan.configure(scratch, pattern)
         for name in fields:
             values[name][n] = getattr(scratch, name)
     for name in fields:
@@ -225,45 +223,43 @@ def _put_patterns(
 
 
 def simulate_warp(
-    structure: "Structure", torques: ArrayLike, *, device: str | None = None
+    plan: SimulationPlan, torques: NDArray[np.float64], *, device: str | None = None
 ) -> NDArray[np.float64]:
-    """Simulate :meth:`Structure.simulate`'s experiment for every pattern on MuJoCo Warp.
+    """Simulate ``plan``'s experiment for every pattern on MuJoCo Warp.
 
     All N patterns are the N worlds of one batch: the model is put on the device once, with the
-    fields that ``structure.configure`` writes batched over worlds, then stepped ``nstep`` times
-    (one CUDA graph per step on a GPU). Sample k is world n's weighted sensor data at the step
-    row ``(prelude_samples + k) * substeps``, as the CPU engine keeps it.
+    fields that :meth:`SimulationPlan.configure` writes batched over worlds, then stepped
+    ``nstep`` times (one CUDA graph per step on a GPU). Sample k is world n's weighted sensor
+    data at the step ``plan.rows[k]``, as the CPU engine keeps it.
 
     Args:
-        structure: the structure and its experiment; it is not modified.
-        torques: (N, K) or (K,) values of the unknown at the knots, checked by
-            :meth:`Structure.validate`.
+        plan: the experiment; it is not modified.
+        torques: (N, K) values of the unknown at the knots, already checked by
+            :meth:`Structure.validate <torchreal.sim.Structure.validate>`.
         device: a warp device, ``"cuda:0"`` or ``"cpu"``; default the first CUDA device, else
             warp's CPU device (correct but slow: it runs the worlds one after another).
 
     Returns:
-        float64 (N, num_samples) responses, or (num_samples,) for a (K,) input, in the units of
-        :meth:`Structure.simulate`; computed in float32 (see the module's note on accuracy).
+        float64 (N, num_samples) responses, in the units of
+        :meth:`Structure.simulate <torchreal.sim.Structure.simulate>`; computed in float32 (see
+        the module's note on accuracy).
 
     Raises:
         ImportError: warp-lang or mujoco-warp is missing (``pip install torchreal[warp]``).
         RuntimeError: ``device`` names CUDA and there is none, or warp cannot use it.
         NotImplementedError: the model uses a feature MuJoCo Warp lacks, or the patterns
             change a model field that it cannot hold per world.
-        ValueError: the patterns fail :meth:`Structure.validate`.
         SimulationError: a simulation diverged; the message names the pattern.
     """
     wp, mjw = _import_warp()
-    array = structure.validate(torques)
-    single = np.ndim(torques) == 1
-    nworld = array.shape[0]
+    nworld = torques.shape[0]
     warp_device = _resolve_device(wp, device)
 
-    template = copy.copy(structure.mj_model)
+    template = copy.copy(plan.model)
     # Configured with the largest pattern, not left with placeholders: put_model derives flags
     # from the actuators (any nonzero affine bias), and these must hold for every world.
-    structure.configure(template, array[int(np.argmax(np.abs(array).sum(axis=1)))])
-    fields = _batched_fields(structure, template, mjw, array)
+    plan.configure(template, torques[int(np.argmax(np.abs(torques).sum(axis=1)))])
+    fields = _batched_fields(plan, template, mjw, torques)
 
     signature = mujoco.mjtState.mjSTATE_FULLPHYSICS.value
     if mujoco.mj_stateSize(template, mujoco.mjtState.mjSTATE_PLUGIN.value):
@@ -272,26 +268,25 @@ def simulate_warp(
         )
     signature &= ~mujoco.mjtState.mjSTATE_PLUGIN.value  # empty, and mujoco_warp has no such bit
 
-    control = structure._control()
-    nstep = control.shape[0]
+    nstep = plan.nstep
     sample_of_step = np.full(nstep, -1, dtype=np.int32)
-    rows = (structure.prelude_samples + np.arange(structure.num_samples)) * structure.substeps
-    sample_of_step[rows] = np.arange(structure.num_samples, dtype=np.int32)
+    sample_of_step[plan.rows] = np.arange(plan.num_samples, dtype=np.int32)
 
     set_ctrl, record, advance = _kernels(wp)
-    nu = structure.mj_model.nu
+    nu = plan.model.nu
     with wp.ScopedDevice(warp_device):
         model = mjw.put_model(template, batch_sizes=dict.fromkeys(fields, nworld))
-        _put_patterns(structure, template, model, fields, array)
+        _put_patterns(plan, template, model, fields, torques)
         data = mjw.make_data(template, nworld=nworld)
-        state = np.tile(structure._initial_state, (nworld, 1)).astype(np.float32)
+        state = np.tile(plan.initial_state, (nworld, 1)).astype(np.float32)
         mjw.set_state(model, data, wp.array(state, dtype=wp.float32), signature)
 
         step = wp.zeros(1, dtype=wp.int32)
-        control_d = wp.array(control.astype(np.float32), dtype=wp.float32)
+        control_d = wp.array(plan.control.astype(np.float32), dtype=wp.float32)
         sample_d = wp.array(sample_of_step, dtype=wp.int32)
-        weights_d = wp.array(structure._sensor_weights, dtype=wp.float64)
-        responses = wp.zeros((nworld, structure.num_samples), dtype=wp.float64)
+        # A writable copy: the plan's arrays are read-only, and warp may wrap a host array.
+        weights_d = wp.array(np.array(plan.sensor_weights), dtype=wp.float64)
+        responses = wp.zeros((nworld, plan.num_samples), dtype=wp.float64)
         diverged = wp.zeros(nworld, dtype=wp.int32)
 
         def one_step(batch: Any) -> None:
@@ -336,5 +331,5 @@ def simulate_warp(
     bad |= ~np.all(np.isfinite(out), axis=1)
     if bad.any():
         i = int(np.argmax(bad))
-        raise SimulationError(f"torques: the simulation of pattern {i} {array[i]} diverged")
-    return out[0] if single else out
+        raise SimulationError(f"torques: the simulation of pattern {i} {torques[i]} diverged")
+    return out

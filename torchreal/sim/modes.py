@@ -10,7 +10,8 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
 
-from torchreal.sim.structure import Structure, _full_inertia
+from torchreal.sim._build import full_inertia, object_id
+from torchreal.sim.structure import Structure
 
 __all__ = ["ModalAnalysis", "modal_analysis"]
 
@@ -90,18 +91,19 @@ def modal_analysis(structure: Structure, linear_coefficient: float = 0.0) -> Mod
     structure.configure(model, linear_coefficient * structure.knots)
     data = mujoco.MjData(model)
     mujoco.mj_setState(
-        model, data, structure._initial_state, mujoco.mjtState.mjSTATE_FULLPHYSICS.value
+        model, data, structure.plan.initial_state, mujoco.mjtState.mjSTATE_FULLPHYSICS.value
     )
     data.ctrl[:] = 0.0
     mujoco.mj_forward(model, data)
-    inertia = _full_inertia(model, data)
+    inertia = full_inertia(model, data)
     dq, dv = _acceleration_jacobians(model, data)
     stiffness, damping = -inertia @ dq, -inertia @ dv
     stiffness = 0.5 * (stiffness + stiffness.T)
     omega2, shapes = scipy.linalg.eigh(stiffness, inertia)
     flexible = omega2 > (2 * np.pi * 1e-3) ** 2
     omega, shapes = np.sqrt(omega2[flexible]), shapes[:, flexible]
-    dofs = [model.jnt_dofadr[structure._joint_id(j)] for j in structure.joints]
+    joints = [object_id(model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in structure.joints]
+    dofs = [model.jnt_dofadr[j] for j in joints]
     participation = np.sum(shapes[dofs] ** 2, axis=0)
     modal_damping = np.einsum("in,ij,jn->n", shapes, damping, shapes)
     ratios = modal_damping / (2 * omega)

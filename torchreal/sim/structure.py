@@ -13,48 +13,17 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from torchreal._progress import progress_bar
+from torchreal.sim import _build
+from torchreal.sim._backends import simulate_plan
+from torchreal.sim._build import INTEGRATORS, Bound
 from torchreal.sim._engine import RolloutEngine
 from torchreal.sim._options import number as _number
-from torchreal.sim._remote import executor_slots, remote_chunk_size, run_chunks
-from torchreal.sim._warp import simulate_warp
-from torchreal.sim.elements import (
-    UnknownKind,
-    add_clamped_elements,
-    element_name,
-    segment_slopes,
-    set_clamped_elements,
-)
+from torchreal.sim.elements import UnknownKind, add_clamped_elements, segment_slopes
 from torchreal.sim.errors import SimulationError
+from torchreal.sim.plan import SimulationPlan
 from torchreal.sim.space import PiecewiseLinearSpace
 
 __all__ = ["Structure", "SimulationError"]
-
-Bound = Callable[[NDArray[np.float64]], ArrayLike]
-
-_INTEGRATORS = {
-    "Euler": mujoco.mjtIntegrator.mjINT_EULER,
-    "RK4": mujoco.mjtIntegrator.mjINT_RK4,
-    "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
-    "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
-}
-
-
-def _available_cpus() -> int:
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not on Linux
-        return os.cpu_count() or 1
-
-
-def _full_inertia(model: mujoco.MjModel, data: mujoco.MjData) -> NDArray[np.float64]:
-    """The dense (nv, nv) joint-space inertia matrix at ``data``'s configuration."""
-    inertia = np.zeros((model.nv, model.nv))
-    try:
-        mujoco.mj_fullM(model, data, inertia)  # MuJoCo >= 4
-    except TypeError:
-        mujoco.mj_fullM(model, inertia, data.qM)
-    return inertia
 
 
 class Structure:
@@ -72,6 +41,11 @@ class Structure:
     response every ``dt`` seconds with all the model's own actuators off. The response is the
     mean over ``sensors`` of each sensor's reading; a 3-D sensor (``frameangacc``,
     ``framelinacc``, ...) is projected on the first joint's axis in the world frame at the start.
+
+    The structure builds its experiment once, as :attr:`plan` (a frozen
+    :class:`~torchreal.sim.plan.SimulationPlan`: the compiled model, initial state, controls,
+    recorded steps, sensor weights and the unknown's elements), and every backend of
+    :meth:`simulate` simulates that plan.
 
     Args:
         spec: the MJCF as an ``mujoco.MjSpec``, an XML string, or a path to an XML file.
@@ -123,7 +97,7 @@ class Structure:
         nthread: int | None = None,
         max_step_ratio: float = 1.0,
     ) -> None:
-        spec = self._load_spec(spec)
+        spec = _build.load_spec(spec)
         self.joints = (joints,) if isinstance(joints, str) else tuple(joints)
         self.sensors = (sensors,) if isinstance(sensors, str) else tuple(sensors)
         if not self.joints:
@@ -132,10 +106,8 @@ class Structure:
             raise ValueError("sensors must name at least one sensor")
         if unknown not in ("damping", "stiffness"):
             raise ValueError(f"unknown must be 'damping' or 'stiffness', got {unknown!r}")
-        if integrator not in _INTEGRATORS:
-            raise ValueError(
-                f"integrator must be one of {sorted(_INTEGRATORS)}, got {integrator!r}"
-            )
+        if integrator not in INTEGRATORS:
+            raise ValueError(f"integrator must be one of {sorted(INTEGRATORS)}, got {integrator!r}")
         dt = _number("dt", dt)
         duration = _number("duration", duration)
         if duration < dt:
@@ -153,43 +125,47 @@ class Structure:
         self.integrator = integrator
         # +inf switches the stability check off on purpose; NaN would do it by accident.
         self.max_step_ratio = _number("max_step_ratio", max_step_ratio, allow_inf=True)
-        self.nthread = _available_cpus() if nthread is None else int(nthread)
+        self.nthread = _build.available_cpus() if nthread is None else int(nthread)
 
         self._xml = spec.to_xml()  # before the unknown's elements: the structure itself
-        self._base_nu = self._count_actuators(spec)
+        own_actuators = int(spec.compile().nu)
         knots = np.asarray(knots, dtype=np.float64)
         self.parameter_space = PiecewiseLinearSpace(
             knots,
-            self._bound(lower, knots, 0.0, "lower"),
-            self._bound(upper, knots, np.inf, "upper"),
+            _build.bound_values(lower, knots, 0.0, "lower"),
+            _build.bound_values(upper, knots, np.inf, "upper"),
         )
         self.knots = self.parameter_space.knots
         for joint in self.joints:
             add_clamped_elements(spec, joint, self.num_knots, unknown)
-        self.mj_model = self._compile(spec, structural_damping)
-        self._check_joints_and_sensors()
-        self._element_ids = np.array(
-            [
-                [
-                    self._id(mujoco.mjtObj.mjOBJ_ACTUATOR, element_name(j, i, unknown))
-                    for i in range(self.num_knots)
-                ]
-                for j in self.joints
-            ]
+        self.mj_model = _build.compile_model(
+            spec,
+            joints=self.joints,
+            sensors=self.sensors,
+            integrator=integrator,
+            timestep=self.dt / self.substeps,
+            structural_damping=structural_damping,
         )
-        self._references = np.array(
-            [
-                self.mj_model.qpos_spring[self.mj_model.jnt_qposadr[self._joint_id(j)]]
-                for j in self.joints
-            ]
+        _build.check_joints_and_sensors(self.mj_model, self.joints, self.sensors)
+        ids = _build.element_ids(self.mj_model, self.joints, self.num_knots, unknown)
+        references = _build.spring_references(self.mj_model, self.joints)
+        initial_state, sensor_weights, self._inverse_inertia = _build.initial_quantities(
+            self.mj_model, self.joints, self.sensors, keyframe
         )
-        self._initial_state, self._sensor_weights, self._inverse_inertia = self._initial_quantities(
-            keyframe
+        self._prelude = _build.check_prelude(prelude, own_actuators)
+        self.plan = SimulationPlan.build(
+            self.mj_model,
+            initial_state=initial_state,
+            prelude=self._prelude,
+            substeps=self.substeps,
+            num_samples=self.num_samples,
+            sensor_weights=sensor_weights,
+            knots=self.knots,
+            unknown=unknown,
+            element_ids=ids,
+            references=references,
         )
-        self._prelude = self._check_prelude(prelude)
         self._engine: RolloutEngine | None = None
-
-    # -- construction -------------------------------------------------------------------------
 
     @classmethod
     def from_mjcf(
@@ -206,104 +182,8 @@ class Structure:
             raise FileNotFoundError(f"no MJCF file at {str(path)!r}")
         return cls(Path(path), joints=joint, sensors=sensors, knots=knots, **options)
 
-    @staticmethod
-    def _load_spec(spec: mujoco.MjSpec | str | os.PathLike[str]) -> mujoco.MjSpec:
-        if isinstance(spec, mujoco.MjSpec):
-            return (
-                spec.copy() if hasattr(spec, "copy") else mujoco.MjSpec.from_string(spec.to_xml())
-            )
-        if isinstance(spec, str) and spec.lstrip().startswith("<"):
-            return mujoco.MjSpec.from_string(spec)
-        if isinstance(spec, (str, os.PathLike)):
-            return mujoco.MjSpec.from_file(str(spec))
-        raise TypeError(
-            f"spec must be an MjSpec, an XML string or a path, got {type(spec).__name__}"
-        )
-
-    @staticmethod
-    def _count_actuators(spec: mujoco.MjSpec) -> int:
-        return int(spec.compile().nu)
-
-    @staticmethod
-    def _bound(
-        bound: Bound | ArrayLike | None, knots: NDArray[np.float64], default: float, name: str
-    ) -> NDArray[np.float64]:
-        if bound is None:
-            return np.full_like(knots, default)
-        values = np.asarray(bound(knots) if callable(bound) else bound, dtype=np.float64)
-        if values.shape != knots.shape:
-            raise ValueError(
-                f"{name} must give one value per knot {knots.shape}, got {values.shape}"
-            )
-        return values
-
-    def _compile(self, spec: mujoco.MjSpec, structural_damping: bool) -> mujoco.MjModel:
-        for name in self.joints:
-            if spec.joint(name) is None:
-                raise ValueError(f"joints: the model has no joint named {name!r}")
-        for name in self.sensors:
-            if spec.sensor(name) is None:
-                raise ValueError(f"sensors: the model has no sensor named {name!r}")
-        spec.option.integrator = _INTEGRATORS[self.integrator]
-        spec.option.timestep = self.dt / self.substeps
-        model = spec.compile()
-        if not structural_damping:
-            model.dof_damping[:] = 0.0
-        return model
-
-    def _id(self, kind: mujoco.mjtObj, name: str) -> int:
-        return int(mujoco.mj_name2id(self.mj_model, kind, name))
-
     def _joint_id(self, name: str) -> int:
-        return self._id(mujoco.mjtObj.mjOBJ_JOINT, name)
-
-    def _check_joints_and_sensors(self) -> None:
-        allowed = (mujoco.mjtJoint.mjJNT_HINGE.value, mujoco.mjtJoint.mjJNT_SLIDE.value)
-        for name in self.joints:
-            kind = int(self.mj_model.jnt_type[self._joint_id(name)])
-            if kind not in allowed:
-                raise ValueError(f"joints: {name!r} must be a hinge or slide joint, got {kind}")
-        for name in self.sensors:
-            dim = self.mj_model.sensor_dim[self._id(mujoco.mjtObj.mjOBJ_SENSOR, name)]
-            if dim not in (1, 3):
-                raise ValueError(f"sensors: {name!r} must be 1-D or 3-D, got dimension {dim}")
-
-    def _initial_quantities(
-        self, keyframe: str | None
-    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-        model = self.mj_model
-        data = mujoco.MjData(model)
-        if keyframe is not None:
-            key = self._id(mujoco.mjtObj.mjOBJ_KEY, keyframe)
-            if key < 0:
-                raise ValueError(f"keyframe: the model has no keyframe named {keyframe!r}")
-            mujoco.mj_resetDataKeyframe(model, data, key)
-        mujoco.mj_forward(model, data)
-        spec = mujoco.mjtState.mjSTATE_FULLPHYSICS.value
-        state = np.empty(mujoco.mj_stateSize(model, spec))
-        mujoco.mj_getState(model, data, state, spec)
-        axis = data.xaxis[self._joint_id(self.joints[0])].copy()
-        weights = np.zeros(model.nsensordata)
-        for name in self.sensors:
-            sensor = self._id(mujoco.mjtObj.mjOBJ_SENSOR, name)
-            adr, dim = model.sensor_adr[sensor], model.sensor_dim[sensor]
-            weights[adr : adr + dim] += (axis if dim == 3 else 1.0) / len(self.sensors)
-        inverse = np.linalg.inv(_full_inertia(model, data))
-        dofs = [model.jnt_dofadr[self._joint_id(j)] for j in self.joints]
-        return state, weights, np.diag(inverse)[dofs]
-
-    def _check_prelude(self, prelude: ArrayLike | None) -> NDArray[np.float64]:
-        if prelude is None:
-            return np.zeros((0, self._base_nu))
-        prelude = np.asarray(prelude, dtype=np.float64)
-        if prelude.ndim != 2 or prelude.shape[1] != self._base_nu:
-            raise ValueError(
-                f"prelude must be (n_prelude, {self._base_nu}) controls for the model's own "
-                f"actuators, got shape {prelude.shape}"
-            )
-        if not np.all(np.isfinite(prelude)):
-            raise ValueError("prelude must be finite")
-        return prelude
+        return _build.object_id(self.mj_model, mujoco.mjtObj.mjOBJ_JOINT, name)
 
     # -- properties ---------------------------------------------------------------------------
 
@@ -326,7 +206,8 @@ class Structure:
     def fingerprint(self) -> str:
         """A hash of everything that determines the responses: model, experiment, knots."""
         digest = hashlib.sha256(self._xml.encode())
-        for array in (self.knots, self._prelude, self._sensor_weights, self._initial_state):
+        plan = self.plan
+        for array in (self.knots, self._prelude, plan.sensor_weights, plan.initial_state):
             digest.update(np.ascontiguousarray(array).tobytes())
         digest.update(
             repr(
@@ -419,48 +300,15 @@ class Structure:
 
     # -- simulation -----------------------------------------------------------------------------
 
-    def _control(self) -> NDArray[np.float64]:
-        nstep = (self.prelude_samples + self.num_samples) * self.substeps
-        control = np.zeros((nstep, self.mj_model.nu))
-        held = np.repeat(self._prelude, self.substeps, axis=0)
-        control[: held.shape[0], : self._base_nu] = held
-        return control
-
-    def _get_engine(self) -> RolloutEngine:
-        if self._engine is None:
-            rows = (self.prelude_samples + np.arange(self.num_samples)) * self.substeps
-            self._engine = RolloutEngine(
-                self.mj_model,
-                self._initial_state,
-                self._control(),
-                rows,
-                nthread=self.nthread,
-                chunk_size=max(4 * self.nthread, 8),
-            )
-        return self._engine
-
     def configure(self, model: mujoco.MjModel, torques: NDArray[np.float64]) -> None:
         """Write one pattern's values at the knots (K,) into ``model``'s elements."""
-        for ids, reference in zip(self._element_ids, self._references, strict=True):
-            set_clamped_elements(model, ids, self.knots, torques, self.unknown, reference)
+        self.plan.configure(model, torques)
 
-    def _simulate_chunk(self, torques: NDArray[np.float64], offset: int) -> NDArray[np.float64]:
-        engine = self._get_engine()
-        sensordata, time = engine.run(
-            torques.shape[0], lambda model, i: self.configure(model, torques[i])
-        )
-        # A diverged MuJoCo simulation is reset and goes on: its clock jumps back.
-        diverged = ~np.all(
-            np.abs(time - engine.expected_time()) < 0.5 * self.mj_model.opt.timestep, 1
-        )
-        responses = sensordata @ self._sensor_weights
-        diverged |= ~np.all(np.isfinite(responses), axis=1)
-        if diverged.any():
-            i = int(np.argmax(diverged))
-            raise SimulationError(
-                f"torques: the simulation of pattern {offset + i} {torques[i]} diverged"
-            )
-        return responses
+    def _get_engine(self) -> RolloutEngine:
+        """This structure's rollout engine for this process, built on first use."""
+        if self._engine is None:
+            self._engine = RolloutEngine(self.plan, nthread=self.nthread)
+        return self._engine
 
     def simulate(
         self,
@@ -478,9 +326,10 @@ class Structure:
         Args:
             torques: (N, K) or (K,) values of the unknown at the knots (N m for a hinge's torque).
             executor: where to simulate: None for this process (``nthread`` MuJoCo threads), a
-                ``distributed.Client`` or its ``get_executor()`` (the structure is sent once to
-                every worker), or any ``concurrent.futures`` executor. Each task simulates a
-                chunk of patterns on one MuJoCo thread; the workers need torchreal installed.
+                ``distributed.Client`` or its ``get_executor()`` (the structure's :attr:`plan`
+                is sent once to every worker), or any ``concurrent.futures`` executor. Each task
+                simulates a chunk of patterns on one MuJoCo thread; the workers need torchreal
+                installed.
             chunk_size: patterns per task on an executor; default about two tasks per worker
                 thread, at most 64. The responses do not depend on it.
             on_chunk: ``on_chunk(offset, responses)`` is called with each chunk's (n, T)
@@ -507,40 +356,18 @@ class Structure:
             ImportError, RuntimeError: ``backend="warp"`` without its packages or its device.
         """
         array = self.validate(torques)
-        single = np.ndim(torques) == 1
-        if chunk_size is not None and (
-            isinstance(chunk_size, bool) or int(chunk_size) != chunk_size or chunk_size < 1
-        ):
-            raise ValueError(f"chunk_size must be a positive integer, received {chunk_size!r}")
-        if backend not in ("mujoco", "warp"):
-            raise ValueError(f"backend must be 'mujoco' or 'warp', received {backend!r}")
-        if backend == "warp":
-            if executor is not None:
-                raise ValueError("backend='warp' runs one batch on one device: give no executor")
-            responses = simulate_warp(self, array, device=device)
-            if on_chunk is not None:
-                on_chunk(0, responses)
-            return responses[0] if single else responses
-        out = np.empty((array.shape[0], self.num_samples))
-        bar = progress_bar(progress, total=array.shape[0], desc="simulate")
-
-        def done(start: int, block: NDArray[np.float64]) -> None:
-            out[start : start + block.shape[0]] = block
-            bar.update(block.shape[0])
-            if on_chunk is not None:
-                on_chunk(start, block)
-
-        try:
-            if executor is None:
-                chunk = self._get_engine().chunk_size
-                for start in range(0, array.shape[0], chunk):
-                    done(start, self._simulate_chunk(array[start : start + chunk], start))
-            else:
-                chunk = chunk_size or remote_chunk_size(array.shape[0], executor_slots(executor))
-                run_chunks(self, array, executor, int(chunk), done)
-        finally:
-            bar.close()
-        return out[0] if single else out
+        responses = simulate_plan(
+            self.plan,
+            array,
+            engine=self._get_engine,
+            executor=executor,
+            chunk_size=chunk_size,
+            on_chunk=on_chunk,
+            progress=progress,
+            backend=backend,
+            device=device,
+        )
+        return responses[0] if np.ndim(torques) == 1 else responses
 
     # -- lifecycle ------------------------------------------------------------------------------
 
