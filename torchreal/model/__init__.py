@@ -1,10 +1,36 @@
-"""The model directory: the one format a trained model travels in, written and verified here.
+r"""A trained model as a directory that travels: written, read and checked here, and only here.
 
-:func:`save_model` writes it, :func:`load_model` reads it back and checks every byte and field
-against its manifest (:class:`ModelDirectoryError` names the file and field that fails).
+A model directory holds
+
+================== ===========================================================================
+``model.pt2``      the classifier as a ``torch.export`` program: responses ``(B, T)`` float32
+                   -> classes ``(B,)`` int64 (what :mod:`torchreal.inference.realization` runs)
+``model_scores.pt2`` the same classifier's ``(class scores (B, C), projected features (B, m))``
+``model.pt``       the classifier in TorchScript (``forward``, ``scores``, ``embed``)
+``model_*.pt``     other variants in TorchScript (the job's ``model_faithful.pt``)
+``partition.json`` the pattern classes: the split tree and the bounds, a few kilobytes
+``calibration.json`` the record (``dt``, ``num_samples``), reject distance, temperature, scale
+``structure.json`` the structure's description with its MJCF text: rebuild and re-simulate it
+``manifest.json``  format version, versions, record length, dt, classes, the features'
+                   options, the structure's fingerprint, and the size and SHA-256 of every
+                   file above
+================== ===========================================================================
+
+:func:`load_model` checks all of it before answering: every file's size and SHA-256 against the
+manifest, every JSON file field by field, each program's record length, dtype and class count
+against the manifest, and that the program archives hold nothing that would be unpickled. Any
+mismatch raises :class:`ModelDirectoryError` (a ``ValueError``) naming the file and the field.
+Nothing here depends on the working directory or on a cache, so a directory copied to another
+machine loads the same.
+
+The modules: :mod:`~torchreal.model.manifest` (the file names, the format, the manifest and its
+check), :mod:`~torchreal.model.calibration`, :mod:`~torchreal.model.archive` (the programs,
+exported and checked), :mod:`~torchreal.model.save` and :mod:`~torchreal.model.load`.
 """
 
-from torchreal.model.directory import (
+from torchreal.model.calibration import Calibration
+from torchreal.model.load import TrainedModel, as_model, load_model
+from torchreal.model.manifest import (
     CALIBRATION,
     FORMAT,
     MANIFEST,
@@ -14,14 +40,10 @@ from torchreal.model.directory import (
     SCORES_PROGRAM,
     SCRIPT,
     STRUCTURE,
-    Calibration,
     ModelDirectoryError,
-    TrainedModel,
-    as_model,
-    load_model,
-    save_model,
     verify_files,
 )
+from torchreal.model.save import save_model
 
 __all__ = [
     "CALIBRATION",

@@ -1,0 +1,99 @@
+"""The calibration: what a model expects of a record, and when it refuses or rejects one.
+
+It travels as ``calibration.json`` in the model directory (:meth:`Calibration.load` reads and
+checks it); :func:`~torchreal.model.save_model` writes it.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from torchreal.model.manifest import ModelDirectoryError, read_json
+
+__all__ = ["Calibration"]
+
+
+@dataclass(frozen=True)
+class Calibration:
+    r"""What the classifier expects of a record, and when to refuse or reject it.
+
+    Attributes:
+        dt: sampling interval of the responses, s.
+        num_samples: samples per response.
+        reject_distance: Euclidean distance from the projected features Y to the nearest
+            exemplar, in projected feature units, above which a response fits no class well.
+        num_classes: C.
+        temperature: :math:`\sigma^2 > 0`, the within-class variance per projected dimension;
+            probabilities are ``softmax(scores / temperature)``. Default 1.
+        rms_min: the smallest rms of the calibration responses (0: no check).
+        rms_max: the largest (inf: no check). A record whose rms lies more than a factor 1000
+            outside ``[rms_min, rms_max]`` is refused as being in another unit or of another
+            sensor, rather than classified.
+    """
+
+    dt: float
+    num_samples: int
+    reject_distance: float
+    num_classes: int
+    temperature: float = 1.0
+    rms_min: float = 0.0
+    rms_max: float = math.inf
+
+    def __post_init__(self) -> None:
+        checks = {
+            "dt": math.isfinite(self.dt) and self.dt > 0,
+            "num_samples": self.num_samples >= 1,
+            "reject_distance": self.reject_distance >= 0,  # +inf allowed: never reject
+            "num_classes": self.num_classes >= 1,
+            "temperature": math.isfinite(self.temperature) and self.temperature > 0,
+            "rms_min": math.isfinite(self.rms_min) and self.rms_min >= 0,
+            "rms_max": self.rms_max >= self.rms_min,
+        }
+        for name, valid in checks.items():
+            if not valid:
+                raise ValueError(f"field {name} is out of range: {getattr(self, name)!r}")
+
+    @classmethod
+    def from_dict(cls, data: Any) -> Calibration:
+        """Read the fields of ``calibration.json``, each checked."""
+        if not isinstance(data, dict):
+            raise ValueError("a calibration must be a JSON object")
+        try:
+            return cls(
+                dt=float(data["dt"]),
+                num_samples=int(data["num_samples"]),
+                reject_distance=float(data["reject_distance"]),
+                num_classes=int(data["num_classes"]),
+                temperature=float(data.get("temperature", 1.0)),
+                rms_min=float(data.get("rms_min", 0.0)),
+                rms_max=float(data.get("rms_max", math.inf)),
+            )
+        except KeyError as error:
+            raise ValueError(f"missing field {error.args[0]}") from None
+        except (TypeError, ValueError) as error:
+            raise ValueError(f"malformed field: {error}") from None
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str]) -> Calibration:
+        """Read and check a ``calibration.json``."""
+        path = Path(path)
+        try:
+            return cls.from_dict(read_json(path))
+        except ValueError as error:
+            raise ModelDirectoryError(f"{path.name}: {error}") from None
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON-ready fields."""
+        return {
+            "dt": self.dt,
+            "num_samples": self.num_samples,
+            "reject_distance": self.reject_distance,
+            "num_classes": self.num_classes,
+            "temperature": self.temperature,
+            "rms_min": self.rms_min,
+            "rms_max": self.rms_max,
+        }
