@@ -18,7 +18,8 @@ from torchreal.training.protocol import design_classes, experiment_datasets
 __all__ = ["ResponseDataModule"]
 
 _FEATURE_KEYS = ("window", "left", "right", "num_points", "floor")
-_MAX_BATCH_BYTES = 4 * 2**30
+_MAX_DESIGN_BYTES = 4 * 2**30
+_UNBOUNDED_REGIONS = 64
 
 
 @dataclass(frozen=True)
@@ -154,14 +155,17 @@ class ResponseDataModule(L.LightningDataModule):
             _station_config(shortcuts, structure), base_dir=config_dir, where="data.structure"
         )
         self.structure: Structure = self.description.build(nthread=nthread, where="data.structure")
-        # Each batch of the dichotomy holds p responses of the record's length, in float64.
-        batch_bytes = self.structure.num_samples * self.settings.samples_per_region * 8
-        if batch_bytes > _MAX_BATCH_BYTES:
+        # The dichotomy keeps p responses of the record's length per class, in float64; with
+        # no bound on the classes, count on as many as _UNBOUNDED_REGIONS.
+        regions = self.settings.max_regions or _UNBOUNDED_REGIONS
+        design_bytes = self.structure.num_samples * self.settings.samples_per_region * regions * 8
+        if design_bytes > _MAX_DESIGN_BYTES:
             raise ValueError(
                 f"data.structure: records of {self.structure.num_samples} samples (duration "
-                f"over dt) need {batch_bytes / 2**30:.1f} GiB for one batch of "
-                f"data.samples_per_region = {self.settings.samples_per_region} responses, more "
-                f"than {_MAX_BATCH_BYTES / 2**30:.0f} GiB; shorten the duration or raise dt"
+                f"over dt) need {design_bytes / 2**30:.1f} GiB for the training set "
+                f"({self.settings.samples_per_region} responses for each of up to {regions} "
+                f"classes), more than {_MAX_DESIGN_BYTES / 2**30:.0f} GiB; shorten the duration, "
+                "raise dt or lower data.max_regions"
             )
         self.feature_options = self._feature_options(features or {})
         self.features = LogPowerDecay(

@@ -23,7 +23,10 @@ from torchreal.sim.elements import UnknownKind, add_clamped_elements, segment_sl
 from torchreal.sim.errors import SimulationError
 from torchreal.sim.plan import SimulationPlan
 
-__all__ = ["Structure", "SimulationError"]
+__all__ = ["MAX_STEPS", "Structure", "SimulationError"]
+
+MAX_STEPS = 2**24
+"""The most integration steps a record may take (the open-loop controls hold one row each)."""
 
 
 class Structure:
@@ -122,6 +125,12 @@ class Structure:
         self.dt = dt
         self.substeps = int(substeps)
         self.num_samples = int(round(duration / dt))
+        if self.num_samples * self.substeps > MAX_STEPS:
+            raise ValueError(
+                f"duration / dt * substeps = {self.num_samples * self.substeps} steps per "
+                f"record (duration {duration!r} s, dt {dt!r} s), more than {MAX_STEPS}: a "
+                "record that long does not fit in memory; shorten the duration or raise dt"
+            )
         self.integrator = integrator
         # +inf switches the stability check off on purpose; NaN would do it by accident.
         self.max_step_ratio = _number("max_step_ratio", max_step_ratio, allow_inf=True)
