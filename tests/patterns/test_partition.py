@@ -2,7 +2,6 @@
 
 import hashlib
 import json
-import time
 
 import numpy as np
 import pytest
@@ -79,6 +78,21 @@ def _orphan(p):
         p["tree"][key].append(value)
 
 
+class _CountedReads(list):
+    """A tree's ``axis`` list that counts the node visits (one read of ``axis[node]`` each)
+    and stops a walk that goes on past ``budget`` visits, as a loop over a cycle would."""
+
+    def __init__(self, values, budget):
+        super().__init__(values)
+        self.reads, self.budget = 0, budget
+
+    def __getitem__(self, index):
+        self.reads += 1
+        if self.reads > self.budget:
+            raise RuntimeError(f"the tree's nodes were visited more than {self.budget} times")
+        return super().__getitem__(index)
+
+
 @pytest.mark.parametrize(
     ("edit", "message"),
     [
@@ -96,12 +110,23 @@ def _orphan(p):
         (lambda p: p.__setitem__("knots", [2.0, 1.0]), "strictly increasing"),
     ],
 )
-def test_a_resealed_bad_tree_is_refused_never_followed(saved, edit, message):
+def test_a_resealed_bad_tree_is_refused_never_followed(saved, edit, message, monkeypatch):
     rewrite(saved, edit, reseal=True)
-    start = time.perf_counter()
+    counted = []
+    from_dict = SplitTree.from_dict.__func__
+
+    def counting_from_dict(cls, data):
+        tree = from_dict(cls, data)
+        # Validation and then the regions' walk each visit a node at most once.
+        tree.axis = _CountedReads(tree.axis, budget=2 * len(tree.axis))
+        counted.append(tree.axis)
+        return tree
+
+    monkeypatch.setattr(SplitTree, "from_dict", classmethod(counting_from_dict))
     with pytest.raises(ValueError, match=message):
         Partition.load(saved)
-    assert time.perf_counter() - start < 5.0  # refused, not looped over
+    # Refused within two visits per node (a walk round a cycle raises RuntimeError instead).
+    assert all(0 < axis.reads <= axis.budget for axis in counted)
 
 
 def test_truncated_or_foreign_files(saved, tmp_path):
