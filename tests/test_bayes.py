@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from scipy import stats
 
 from torchreal.evaluation.bayes import (
     linearized_bayes_accuracy,
@@ -31,14 +32,30 @@ def _grid_mass_above_cut(record, response, std, cut=0.5):
     return weight[grid > cut].sum() / weight.sum()
 
 
-def test_linearized_correct_is_the_accuracy_per_draw():
+def test_linearized_correct_matches_the_exact_accuracy_of_a_linear_response():
+    """x = a theta, one cut at 0.5 in the unit box: the Bayes decision is the side of the cut
+    the least-squares estimate falls on (the box is symmetric about the cut), so a pattern at
+    distance d from the cut is decided right with probability Phi(d / s), s the posterior std."""
     partition = _halves()
     simulate = lambda theta: np.atleast_2d(theta)[:, :1] * A  # noqa: E731
-    patterns, stds = np.array([[0.4], [0.7]]), [0.0, 0.1 * np.linalg.norm(A)]
-    correct = linearized_bayes_correct(simulate, partition, patterns, stds, draws=50, seed=3)
-    assert correct.shape == (2, 2, 50) and correct[0].all() and not correct[1].all()
-    accuracy = linearized_bayes_accuracy(simulate, partition, patterns, stds, draws=50, seed=3)
-    assert accuracy == [float(c.mean()) for c in correct]
+    patterns = np.array([[0.4], [0.7], [0.95]])
+    posterior_stds = np.array([0.1, 0.25])  # of theta: the noise std over |a|
+    stds = [0.0, *(posterior_stds * np.linalg.norm(A))]
+    draws = 1000
+    correct = linearized_bayes_correct(
+        simulate, partition, patterns, stds, draws=draws, samples=1000, seed=3
+    )
+    assert correct.shape == (3, 3, draws) and correct[0].all()  # no noise: always right
+    distance = np.abs(patterns[:, 0] - 0.5)
+    for s, posterior_std in enumerate(posterior_stds, start=1):
+        exact = stats.norm.cdf(distance / posterior_std)
+        binomial = np.sqrt(exact * (1 - exact) / draws)
+        rate = correct[s].mean(axis=1)
+        assert np.all(np.abs(rate - exact) <= 4 * binomial + 1e-3), (posterior_std, rate, exact)
+    # The accuracy is the mean of these draws, the same draws for the same seed.
+    few = linearized_bayes_correct(simulate, partition, patterns, stds, draws=5, seed=4)
+    accuracy = linearized_bayes_accuracy(simulate, partition, patterns, stds, draws=5, seed=4)
+    assert accuracy == [float(c.mean()) for c in few]
 
 
 def test_sampled_check_equals_the_exact_posterior_of_a_linear_response():
