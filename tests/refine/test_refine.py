@@ -35,16 +35,48 @@ def patterns(model):
     return space.sample(6, np.random.default_rng(11))
 
 
+def _box_masses(partition, mean, std):
+    """(C,) each class's mass under independent N(mean_k, std_k^2) truncated to the space.
+
+    A class is a box, so its mass is a product over the knots of normal CDF differences.
+    """
+    space = partition.space
+
+    def mass(lower, upper):
+        return np.prod(stats.norm.cdf((upper - mean) / std) - stats.norm.cdf((lower - mean) / std))
+
+    return np.array([mass(r.lower, r.upper) for r in partition.regions]) / mass(
+        space.lower, space.upper
+    )
+
+
 def test_a_noiseless_record_is_recovered_within_the_budget(model, patterns):
-    space = model["loaded"].partition.space
-    for theta in patterns[:3]:
+    partition = model["loaded"].partition
+    space = partition.space
+    width = space.upper - space.lower
+    # Three patterns, and the first moved to one posterior width inside a cut of its class,
+    # where the class probabilities split between the two sides.
+    region = partition.regions[partition.classify(patterns[0])[0]]
+    axis = int(np.argmax(region.lower > space.lower + 1e-9 * width))
+    assert region.lower[axis] > space.lower[axis]  # a cut, not the space's bound
+    near_cut = patterns[0].copy()
+    near_cut[axis] = region.lower[axis] + 1e-3 * width[axis]
+    for n, theta in enumerate([*patterns[:3], near_cut]):
         record = model["structure"].simulate(theta)
         result = refine(record, model["loaded"], structure=model["structure"])
         assert result.simulations <= 60
         np.testing.assert_allclose(result.values, theta, atol=1e-4 * space.upper.max())
-        assert result.class_index == model["loaded"].partition.classify(theta)[0]
-        assert result.class_probabilities.sum() == pytest.approx(1.0)
+        if n < 3:
+            assert result.class_index == partition.classify(theta)[0]
+        # Without noise the posterior is the fit's resolution, 1e-3 of each range (the
+        # Laplace part is rounding): its class masses by the normal CDF, against the 8000
+        # samples' class frequencies.
+        std = np.sqrt(np.diag(result.covariance) + (1e-3 * width) ** 2)
+        exact = _box_masses(partition, result.values, std)
+        error = np.abs(result.class_probabilities - exact)
+        np.testing.assert_array_less(error, 4 * np.sqrt(exact * (1 - exact) / 8000) + 1e-3)
         assert not result.misfit
+    assert 0.1 < exact.max() < 0.95  # the near-cut pattern's mass did split
 
 
 def test_under_noise_the_band_and_the_noise_level_are_honest(model, patterns):
