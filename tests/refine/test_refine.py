@@ -96,8 +96,26 @@ def test_under_noise_the_band_and_the_noise_level_are_honest(model, patterns):
         inside.append((lower <= theta) & (theta <= upper))
         estimates.append(result.noise_std)
         assert 0.5 < result.misfit_ratio < 2.0 and not result.misfit
-    assert np.mean(inside) >= 0.7  # 24 knot values; the nominal rate is 0.9
+    # 24 knot values are too few for the band's coverage: the slow test below counts 256.
+    assert np.mean(inside) >= 20 / 24
     assert np.median(estimates) == pytest.approx(std, rel=0.1)
+
+
+@pytest.mark.slow
+def test_the_band_holds_94_percent_of_the_true_knot_values(model):
+    """The README's figure for refine's 90 % band, 94 % (aim 85-95 %), on 64 records here.
+
+    Measured 240 of 256 knot values, 93.75 %: within the README's rounding to the per cent.
+    """
+    std = 2e-5
+    rng = np.random.default_rng(3)
+    inside = []
+    for theta in model["loaded"].partition.space.sample(64, np.random.default_rng(11)):
+        clean = model["structure"].simulate(theta)
+        record = clean + std * rng.standard_normal(clean.size)
+        lower, upper = refine(record, model["loaded"], structure=model["structure"]).band(0.9)
+        inside.append((lower <= theta) & (theta <= upper))
+    assert 0.935 <= np.mean(inside) <= 0.95
 
 
 def test_a_record_the_model_cannot_explain_is_flagged(model, patterns):
