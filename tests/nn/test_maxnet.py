@@ -79,10 +79,17 @@ def test_near_ties_one_ulp_apart():
 
 
 def test_adaptive_schedule_is_fast():
-    x = torch.randn(500, 64, generator=torch.Generator().manual_seed(1))
-    fast, plain = maxnet(x), maxnet(x, epsilon=1 / 65)
-    assert torch.equal(fast.winners, plain.winners)
-    assert fast.iterations.max() <= 20 < plain.iterations.max()
+    """The README's figures: about 6 iterations, where the plain 1/65 form needs 58-69.
+
+    On the inputs of ``benchmarks/classifier.py`` (64 Gaussian scores, 1 and 1024 rows), the
+    mean iterations are 6.0 and 5.92 against 58 and 69.0.
+    """
+    for batch, plain_mean in ((1, 58.0), (1024, 69.0)):
+        x = torch.randn(batch, 64, generator=torch.Generator().manual_seed(batch))
+        fast, plain = maxnet(x), maxnet(x, epsilon=1 / 65)
+        assert torch.equal(fast.winners, x.argmax(-1)) and torch.equal(plain.winners, fast.winners)
+        assert round(float(fast.iterations.float().mean())) == 6
+        assert float(plain.iterations.float().mean()) == pytest.approx(plain_mean, abs=0.5)
 
 
 def test_constant_and_single_unit_rows():

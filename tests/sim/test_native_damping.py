@@ -34,9 +34,8 @@ def test_energy_lost_equals_work_of_gimbal_torque():
     work = h / 3 * (power[0] + power[-1] + 4 * power[1:-1:2].sum() + 2 * power[2:-1:2].sum())
     lost = energy[0] - energy[-1]
     assert lost > 0
-    np.testing.assert_allclose(
-        -work, lost, rtol=1e-5
-    )  # 4e-7 measured; 6e-2 with structural damping
+    # The README's figure, 4e-7 (measured 3.97e-7; 6e-2 with structural damping on).
+    np.testing.assert_allclose(-work, lost, rtol=4e-7)
     # The native simulation is the same trajectory.
     native = station.simulate(theta)
     np.testing.assert_allclose(native, response, rtol=0, atol=1e-9 * np.abs(response).max())
