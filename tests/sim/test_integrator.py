@@ -28,10 +28,11 @@ def test_rk4_at_dt_0_01_is_within_8_5e_4_of_dt_0_001(case):
     assert error == pytest.approx(8.5e-4, abs=0.05e-4)
 
 
-@pytest.mark.parametrize("integrator", ["implicitfast", "implicit", "Euler"])
-def test_other_integrators_at_dt_0_01_are_far_worse(case, integrator):
-    """Measured: RK4 8e-4, implicit and implicitfast 5.6e-2, Euler 9.9e-2."""
+@pytest.mark.parametrize(
+    ("integrator", "error"), [("implicitfast", 5.6e-2), ("implicit", 5.6e-2), ("Euler", 9.9e-2)]
+)
+def test_other_integrators_at_dt_0_01_are_far_worse(case, integrator, error):
+    """The README's figures: implicit and implicitfast 5.6e-2, Euler 9.9e-2 (RK4 8.5e-4)."""
     station, theta, reference = case
-    rk4 = _relative_error(station.simulate(theta), reference, station.time)
     other = SpaceStation(duration=20.0, integrator=integrator, nthread=1).simulate(theta)
-    assert _relative_error(other, reference, station.time) > 5 * rk4
+    assert _relative_error(other, reference, station.time) == pytest.approx(error, abs=0.05e-2)

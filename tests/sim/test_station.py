@@ -34,19 +34,26 @@ def test_gimbal_takes_part_in_the_dominant_mode(station):
     modes = modal_analysis(station, coefficient)
     k = modes.nearest(1.47)
     assert modes.frequencies[k] == pytest.approx(1.474, abs=0.0005)  # the README's 1.474 Hz
-    # The gimbals supply most of the mode's damping at mid-range damping...
-    assert modes.unknown_share[k] > 0.7
+    # The gimbals supply most of the mode's damping at mid-range damping (the README's 87 %)...
+    assert round(100 * modes.unknown_share[k]) == 87
     # ...and the modes hidden from them (the wings flapping in phase) exist but are not dominant.
     hidden = modes.unknown_participation < 1e-12 * modes.unknown_participation.max()
     assert hidden.any() and not hidden[k]
 
 
 def test_amplitude_like_the_paper(station, bound_responses):
-    """Figs. 5 and 9: a peak of about 0.005 rad/s^2 at the start, decaying over the 50 s."""
+    """Figs. 5 and 9: a peak of about 0.005 rad/s^2 at the start, decaying over the 50 s.
+
+    The README's figures (``python scripts/simulate.py``): peaks of 0.0049-0.0052 rad/s^2 in
+    the first 2 s, and an amplitude at the end of 0.28 of the peak at the lower bound, 0.0028
+    at the upper.
+    """
+    ratios = []
     for response in bound_responses:
         start, end = np.abs(response[:200]).max(), np.abs(response[-200:]).max()
-        assert 0.003 < start < 0.008
-        assert end < 0.5 * start
+        assert 0.0049 <= round(start, 4) <= 0.0052
+        ratios.append(end / start)
+    assert round(ratios[0], 2) == 0.28 and round(ratios[1], 4) == 0.0028
     # More damping, faster decay: the decay is what identifies the damping.
     ends = np.abs(bound_responses[:, -500:]).max(axis=1)
     assert ends[1] < ends[2] < ends[0]
@@ -71,7 +78,8 @@ def test_maneuver_rates_are_covered_by_the_knots(station):
         mujoco.mj_step(model, data)
         if k >= first:
             peak = max(peak, abs(data.qvel[dof]))
-    assert 0.5 * station.knots[-1] < peak <= station.knots[-1]
+    # The README's "about 5.5e-4 rad/s" (measured 5.48e-4), under the last knot, 6e-4.
+    assert peak == pytest.approx(5.5e-4, abs=0.05e-4) and peak <= station.knots[-1]
 
 
 def test_linear_damping_gives_exponential_envelope(station):
