@@ -41,6 +41,20 @@ def test_gimbal_takes_part_in_the_dominant_mode(station):
     assert hidden.any() and not hidden[k]
 
 
+def test_the_bounds_damp_the_dominant_mode_as_the_readme_says(station):
+    """The README: the lower line damps the mode by about 0.12 % of critical, of the order of
+    the structure's own 0.09 %; the upper by about 1.2 % (the gimbals' part: each ratio less
+    the structure's, measured 0.116 % and 1.16 % over 0.093 %)."""
+    lower, upper = station.damping_bounds
+    ratio = {}
+    for coefficient in (0.0, lower, upper):
+        modes = modal_analysis(station, coefficient)
+        ratio[coefficient] = modes.damping_ratios[modes.nearest(1.47)]
+    assert round(100 * ratio[0.0], 2) == 0.09
+    assert round(100 * (ratio[lower] - ratio[0.0]), 2) == 0.12
+    assert round(100 * (ratio[upper] - ratio[0.0]), 1) == 1.2
+
+
 def test_amplitude_like_the_paper(station, bound_responses):
     """Figs. 5 and 9: a peak of about 0.005 rad/s^2 at the start, decaying over the 50 s.
 
