@@ -8,7 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+import yaml
 
+from tests.optim.test_lvq import hand_written_lvq
 from torchreal.lightning import RealizationModule
 from torchreal.lightning.job import main
 from torchreal.patterns import Partition
@@ -39,6 +41,16 @@ model:
   exemplars_per_class: 2
   copies: 1
 """
+
+
+def _uniform_test_set(cache):
+    """The job's uniform test set, (6, 600) float32 and (6,), read back from its cache."""
+    from torchreal.lightning import ResponseDataModule
+
+    data = ResponseDataModule(**yaml.safe_load(TINY)["data"], cache_dir=str(cache))
+    data.setup()
+    uniform = data.datasets["uniform"]
+    return uniform.clean.to(torch.float32), uniform.labels
 
 
 @pytest.fixture(scope="module")
@@ -79,10 +91,17 @@ def test_the_job_writes_every_output(job):
     assert {(row["level"], row["floor"]) for row in saved["proportional_noise"]} == {
         (level, floor) for level in (0.05, 0.1, 0.15, 0.2) for floor in (5e-5, 1e-4)
     }
-    for row in saved["fixed_noise"] + saved["proportional_noise"]:
-        assert 0.0 <= row["accuracy"] <= 1.0
     for key in ("uniform", "centre", "smooth", "training"):
         assert key in saved["faithful"] and key in saved["noise_aware"]
+    # One noise draw of six cases per setting: every accuracy counts whole cases.
+    for row in saved["fixed_noise"] + saved["proportional_noise"]:
+        assert 6 * row["accuracy"] == pytest.approx(round(6 * row["accuracy"]), abs=1e-9)
+    # Without noise the table is what the shipped programs make of the uniform test set.
+    clean, labels = _uniform_test_set(out.parent / "cache")
+    for variant, program in (("noise_aware", "model.pt"), ("faithful", "model_faithful.pt")):
+        hits = (torch.jit.load(str(out / program))(clean) == labels).double().mean()
+        assert saved[variant]["uniform"]["fixed_noise"][0]["accuracy"] == float(hits), variant
+    assert saved["fixed_noise"] == saved["noise_aware"]["uniform"]["fixed_noise"]
     assert Partition.load(out / "partition.json").num_classes == 3
     assert not (out / "partition.npz").exists()  # the training responses stay in the cache
     manifest = json.loads((out / "manifest.json").read_text())
@@ -119,25 +138,46 @@ def test_checkpoint_rebuilds_both_classifiers(job):
     assert checkpoint["reference_rms"] > 0
 
 
-def test_lvq_moves_the_exemplars_in_every_step_without_autograd(job, tmp_path):
+def test_lvq_moves_the_exemplars_in_every_step_without_autograd(job, tmp_path, monkeypatch):
     """Each training step changes both variants' exemplars, leaves no gradient behind and
-    builds no graph: the LVQ rule is the optimiser's own step, not a backward pass."""
+    builds no graph: the LVQ rule is the optimiser's own step, not a backward pass. The
+    faithful variant's step is, bit for bit, the rule written as a loop (eqs. 12-14).
+
+    The sequential rule: this tiny problem's exemplars of a class lie closer together than the
+    float32 rounding of the vectorised rule's expanded distances, so its winner could flip
+    (tests/optim/test_lvq.py checks the vectorised rule on separated data)."""
     import lightning as L
-    import yaml
 
     from torchreal.lightning import ResponseDataModule
 
     out, _ = job
     options = yaml.safe_load(TINY)
     data = ResponseDataModule(**options["data"], cache_dir=str(out.parent / "cache"))
-    module = RealizationModule(**options["model"])
-    steps = []
+    module = RealizationModule(**options["model"], lvq_mode="sequential")
+    steps, faithful = [], []
+    backward = torch.Tensor.backward
+    backwards = []
+
+    def counted_backward(self, *args, **kwargs):
+        backwards.append(self.shape)
+        return backward(self, *args, **kwargs)
+
+    monkeypatch.setattr(torch.Tensor, "backward", counted_backward)
 
     class Watch(L.Callback):
         def on_train_batch_start(self, trainer, pl_module, batch, batch_idx):
             self.before = {
                 v: c.similarity.exemplars.detach().clone() for v, c in pl_module.classifiers.items()
             }
+            classifier = pl_module.classifiers["faithful"]
+            with torch.no_grad():
+                self.embedded = classifier.embed(batch[0]).numpy()
+            (self.lr,) = (
+                group["lr"]
+                for optimizer in trainer.optimizers
+                for group in optimizer.param_groups
+                if group["params"][0] is classifier.similarity.exemplars
+            )
 
         def on_train_batch_end(self, trainer, pl_module, outputs, batch, batch_idx):
             for variant, classifier in pl_module.classifiers.items():
@@ -149,6 +189,15 @@ def test_lvq_moves_the_exemplars_in_every_step_without_autograd(job, tmp_path):
                         exemplars.grad is None and exemplars.grad_fn is None,
                     )
                 )
+            similarity = pl_module.classifiers["faithful"].similarity
+            expected = hand_written_lvq(
+                self.before["faithful"].numpy(),
+                similarity.exemplar_labels.numpy(),
+                [[(self.embedded, batch[1].numpy())]],
+                [[self.lr]],
+                attract_epochs=1,  # epoch 0 of the two attracting ones
+            )
+            faithful.append((similarity.exemplars.detach().numpy().copy(), expected))
 
     trainer = L.Trainer(
         max_epochs=1,
@@ -162,10 +211,13 @@ def test_lvq_moves_the_exemplars_in_every_step_without_autograd(job, tmp_path):
         default_root_dir=tmp_path,
     )
     trainer.fit(module, datamodule=data)
-    assert module.automatic_optimization is False
+    assert backwards == []  # no loss was ever backpropagated
     assert {variant for variant, _, _ in steps} == {"noise_aware", "faithful"}
     assert all(moved for _, moved, _ in steps), steps
     assert all(clean for _, _, clean in steps), steps
+    assert faithful
+    for exemplars, expected in faithful:
+        np.testing.assert_array_equal(exemplars, expected)
 
 
 def test_help_lists_the_options():
@@ -197,10 +249,23 @@ def test_realize_reads_the_jobs_output(job):
     # The structure rebuilt from the directory alone simulates the classes' centres.
     structure = model.build_structure(nthread=1)
     centres = np.array([region.centre for region in model.partition.regions])
+    # The references: the shipped TorchScript program, and the checkpoint's eager classifier
+    # for the scores behind the confidence (realize reads the exported programs).
+    scripted = torch.jit.load(str(out / "model.pt"))
+    restored = RealizationModule.load_from_checkpoint(out / "checkpoint.ckpt", weights_only=True)
+    temperature = model.calibration.temperature
     hits = 0
     for label, response in enumerate(structure.simulate(centres)):
         result = realize(response, model)
-        assert 0 < result.confidence <= 1 and result.lower.shape == (4,)
+        x = torch.from_numpy(response).to(torch.float32)[None]
+        assert result.class_index == int(scripted(x)[0])
+        box = model.partition.regions[result.class_index]
+        assert np.array_equal(result.lower, box.lower) and np.array_equal(result.upper, box.upper)
+        with torch.no_grad():
+            scores = restored.classifiers["noise_aware"].scores(x)[0].double()
+        probabilities = torch.softmax(scores / temperature, dim=0)
+        assert int(probabilities.argmax()) == result.class_index
+        assert result.confidence == pytest.approx(float(probabilities.max()), abs=1e-4)
         hits += result.class_index == label
     assert hits >= 2
     noise = np.random.default_rng(0).normal(0, 1e-3, 600)
