@@ -2,9 +2,12 @@
 
     python benchmarks/accuracy.py [--quick] [--json PATH] [--plot PATH] [--methods ...]
         [--refine-draws N] [--refine-cases N] [--rounds-cases N] [--cases N] [--draws N]
+        [--model DIR] [--cache-dir DIR]
 
 The paper's problem (``configs/paper.yaml``: 16 classes, 512 training simulations) and its test
-patterns (``uniform``, ``centre``: 64 each). Every noisy record is drawn once, from one root
+patterns (``uniform``, ``centre``: 64 each), the model ``--model`` (default ``outputs/paper``,
+``python scripts/train.py``; another job's output brings its own classes and test sets, from
+its ``config.yaml``). Every noisy record is drawn once, from one root
 ``SeedSequence(2026)`` with an independent stream per (protocol, setting, draw)
 (``benchmarks/_peers/records.py``), and every method classifies those same arrays: Table 1's
 white noise (std = the training set's rms over the SNR) and Table 2's proportional noise.
@@ -51,7 +54,7 @@ if __package__ in (None, ""):
 
 from benchmarks._peers import classical, report
 from benchmarks._peers.metrics import expected_calibration_error, reliability_bins, smallest_sets
-from benchmarks._peers.paper import paper_data, write_json
+from benchmarks._peers.paper import add_model_arguments, model_data, model_or_exit, write_json
 from benchmarks._peers.records import (
     PROTOCOLS,
     ROOT_SEED,
@@ -67,10 +70,9 @@ from torchreal.features import log_power_features
 from torchreal.inference import refine
 from torchreal.inference.realization import realize
 from torchreal.lightning import ResponseDataModule
-from torchreal.model import TrainedModel, load_model
+from torchreal.model import TrainedModel
 
 ROOT = Path(__file__).resolve().parents[1]
-MODEL_DIR = ROOT / "outputs" / "paper"
 PEERS = ("lda-nearest-centroid", "knn", "mlp", "sbi-npe")
 METHODS = (
     "torchreal-faithful",
@@ -131,24 +133,23 @@ class Outcome:
 
 @dataclass(frozen=True)
 class Problem:
-    """The paper's classes, training simulations, model and test sets."""
+    """The model directory, its classes, training simulations and test sets."""
 
+    directory: Path
     data: ResponseDataModule
     model: TrainedModel
     reference_rms: float
     tests: dict[str, tuple[NDArray, NDArray, NDArray]]  # protocol: (patterns, labels, clean)
 
 
-def _tree(partition: Any) -> dict[str, Any]:
-    return {k: v for k, v in partition.to_dict().items() if k != "info"}
+def load_problem(directory: Path, cache_dir: Path, cases: int) -> Problem:
+    """The model directory and the data module it was trained on (cached classes, test sets).
 
-
-def load_problem(cases: int) -> Problem:
-    """The paper config's data module (cached classes and test sets) and its model directory."""
-    data = paper_data(ROOT / "outputs" / "cache")
-    model = load_model(MODEL_DIR)
-    if _tree(model.partition) != _tree(data.partition):
-        raise ValueError(f"{MODEL_DIR}'s classes are not the paper config's dichotomy")
+    A missing model directory, or one whose classes are not its data's, ends the run with
+    ``error: ...`` and exit status 2.
+    """
+    model = model_or_exit(directory)
+    data = model_data(model, directory, cache_dir)
     reference_rms = float(data.datasets["train"].clean.pow(2).mean().sqrt())
     tests = {}
     for protocol in PROTOCOLS:
@@ -158,14 +159,18 @@ def load_problem(cases: int) -> Problem:
             dataset.labels.numpy()[:cases],
             dataset.clean.double().numpy()[:cases],
         )
-    return Problem(data, model, reference_rms, tests)
+    return Problem(Path(directory), data, model, reference_rms, tests)
 
 
 # -- torchreal --------------------------------------------------------------------------------
 
 
-def faithful_method(fit_seconds: float | None) -> Method:
-    script = torch.jit.load(str(MODEL_DIR / "model_faithful.pt"))
+def faithful_method(directory: Path, fit_seconds: float | None) -> Method | str:
+    """``model_faithful.pt`` of the model directory, or the reason it is left out."""
+    path = directory / "model_faithful.pt"
+    if not path.is_file():
+        return f"{directory} holds no model_faithful.pt (not a training job's output)"
+    script = torch.jit.load(str(path))
 
     def predict(records, setting):
         with torch.no_grad():
@@ -324,7 +329,12 @@ def peer_method(name: str, peer: Any, train: tuple, note: str) -> Method:
 
 
 def _cached_predict(
-    method: Method, protocol: str, setting: Setting, records: NDArray, cache: Path | None
+    method: Method,
+    protocol: str,
+    setting: Setting,
+    records: NDArray,
+    cache: Path | None,
+    model_dir: Path | None,
 ) -> tuple[list[Prediction], float]:
     """A slow row's predictions for one setting and the seconds they took, kept in ``cache``
     so that a rerun resumes.
@@ -342,7 +352,7 @@ def _cached_predict(
         ]
         return parts, time.perf_counter() - start
 
-    if cache is None or method.cases is None:
+    if cache is None or model_dir is None or method.cases is None:
         return compute()
     key = array_digest(
         {
@@ -350,7 +360,7 @@ def _cached_predict(
             "protocol": np.array(protocol),
             "setting": np.array(setting.key),
             "records": records,
-            "model": np.frombuffer((MODEL_DIR / "manifest.json").read_bytes(), dtype=np.uint8),
+            "model": np.frombuffer((model_dir / "manifest.json").read_bytes(), dtype=np.uint8),
         }
     )
     path = cache / f"{method.name}-{key[:32]}.npz"
@@ -383,11 +393,15 @@ def _cached_predict(
 
 
 def run_method(
-    method: Method, tests: dict[str, NoisyRecords], cache: Path | None = None
+    method: Method,
+    tests: dict[str, NoisyRecords],
+    cache: Path | None = None,
+    model_dir: Path | None = None,
 ) -> Outcome:
     """Classify the records of every protocol and setting the method sees.
 
-    A slow row (one with ``cases``) keeps each setting's predictions in ``cache``.
+    A slow row (one with ``cases``) keeps each setting's predictions in ``cache``, keyed by
+    the manifest of the model directory ``model_dir`` (none kept without one).
     """
     outcome = Outcome()
     start_all = time.perf_counter()
@@ -399,7 +413,7 @@ def run_method(
             draws = stack.shape[0]
             records = stack.reshape(-1, stack.shape[-1])
             truth = np.tile(labels, draws)
-            parts, seconds = _cached_predict(method, protocol, setting, records, cache)
+            parts, seconds = _cached_predict(method, protocol, setting, records, cache, model_dir)
             outcome.seconds += seconds
             classes = np.concatenate([part[0] for part in parts])
             outcome.correct[protocol][setting.key] = (classes == truth).reshape(draws, -1)
@@ -576,6 +590,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     )
     parser.add_argument("--no-resume", action="store_true", help="compute everything again")
     parser.add_argument("--sbi-epochs", type=int, help="most sbi epochs (default until it stops)")
+    add_model_arguments(parser)
     args = parser.parse_args(argv)
     defaults = {  # (quick, full)
         "cases": (16, 64),
@@ -604,13 +619,14 @@ def build_methods(
     train: tuple | None,
 ) -> dict[str, Method]:
     """Every requested row that can run here; a row that cannot is printed with its reason."""
-    job_seconds = json.loads((MODEL_DIR / "results.json").read_text()).get("fit_seconds")
+    results = problem.directory / "results.json"  # the training job's, beside the model
+    job_seconds = json.loads(results.read_text()).get("fit_seconds") if results.is_file() else None
     probe = problem.tests["uniform"][2][:2].astype(np.float32)
     methods: dict[str, Method] = {}
     for name in names:
         built: Method | str
         if name == "torchreal-faithful":
-            built = faithful_method(job_seconds)
+            built = faithful_method(problem.directory, job_seconds)
         elif name == "torchreal-noise-aware":
             built = noise_aware_method(problem.model, job_seconds, probe)
         elif name == "torchreal-refine":
@@ -639,7 +655,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     torch.set_num_threads(1)  # tiny ops; MuJoCo runs its own threads
     start = time.perf_counter()
     with threadpool_limits(1):  # BLAS threads thrash on 2 shared cores
-        problem = load_problem(args.cases)
+        problem = load_problem(args.model, args.cache_dir, args.cases)
         structure = problem.model.build_structure(nthread=2)
         settings = tuple(s for s in SETTINGS if not args.quick or s.key in QUICK_SETTINGS)
         tests = {
@@ -659,7 +675,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         methods = build_methods(names, problem, args, structure, train)
         outcomes = {}
         for name, method in methods.items():
-            outcomes[name] = run_method(method, tests, None if args.no_resume else args.resume)
+            cache = None if args.no_resume else args.resume
+            outcomes[name] = run_method(method, tests, cache, problem.directory)
             print(f"ran {name}: {sum(outcomes[name].records(p) for p in PROTOCOLS)} records")
         bayes = None
         if "bayes-estimate" in args.methods:

@@ -14,6 +14,7 @@ Then the estimate's sampling error over the 64 cases: the standard error of the 
 cases as the unit (their per-case accuracies over ``--draws`` draws), beside the binomial one.
 
     python benchmarks/bayes_check.py [--points 4] [--samples 1024] [--draws 20] [--json PATH]
+        [--model DIR] [--cache-dir DIR]
 """
 
 import argparse
@@ -27,27 +28,24 @@ from threadpoolctl import threadpool_limits
 if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from benchmarks._peers.paper import paper_data, write_json
+from benchmarks._peers.paper import add_model_arguments, model_data, model_or_exit, write_json
 from torchreal.evaluation.bayes import linearized_bayes_correct, sampled_bayes_check
-from torchreal.model import load_model
 
-ROOT = Path(__file__).resolve().parents[1]
 SNRS = (30.0, 7.5)
 TABLE1 = (30.0, 15.0, 10.0, 7.5)
 
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--model", default=str(ROOT / "outputs" / "paper"))
-    parser.add_argument("--cache-dir", default=str(ROOT / "outputs" / "cache"))
+    add_model_arguments(parser)
     parser.add_argument("--points", type=int, default=4, help="patterns checked by sampling")
     parser.add_argument("--samples", type=int, default=1024, help="simulations per pattern, SNR")
     parser.add_argument("--draws", type=int, default=20, help="noisy records per pattern, SNR")
     parser.add_argument("--json", type=Path, help="write the results here")
     args = parser.parse_args(argv)
     start = time.perf_counter()
-    model = load_model(args.model)
-    data = paper_data(args.cache_dir)
+    model = model_or_exit(args.model)
+    data = model_data(model, args.model, args.cache_dir)
     structure = model.build_structure(nthread=2)
     partition = model.partition
     reference_rms = float(data.datasets["train"].clean.pow(2).mean().sqrt())

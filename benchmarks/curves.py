@@ -11,6 +11,7 @@ sensor), as a fraction of the admissible region's width there. The band coverage
 refine's 90 % band holds the true curve's values at the knots.
 
     python benchmarks/curves.py [--quick] [--snrs inf 15 7.5] [--json PATH] [--no-sbi]
+        [--model DIR] [--cache-dir DIR]
 """
 
 import argparse
@@ -25,16 +26,13 @@ import torch
 if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from benchmarks._peers.paper import paper_data, write_json
+from benchmarks._peers.paper import add_model_arguments, model_data, model_or_exit, write_json
 from torchreal.features import log_power_features
 from torchreal.inference import refine
 from torchreal.inference.realization import realize
-from torchreal.model import load_model
 from torchreal.sim import SpaceStation
 from torchreal.sim.space import piecewise_linear
 from torchreal.sim.station import RATE_SENSORS
-
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def time_weighted_error(estimate, truth_knots, truth, rates, space):
@@ -83,10 +81,9 @@ def _fit_npe(data, model, reference_rms):
     return PosteriorClasses(model.partition).fit(log_power_features(records), patterns)
 
 
-def main():
+def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--model", default=str(ROOT / "outputs" / "paper"))
-    parser.add_argument("--cache-dir", default=str(ROOT / "outputs" / "cache"))
+    add_model_arguments(parser)
     parser.add_argument("--quick", action="store_true", help="16 curves, SNR inf and 15")
     parser.add_argument("--snrs", nargs="+", default=["inf", "15", "7.5"])
     parser.add_argument("--json", help="write the results here")
@@ -98,11 +95,11 @@ def main():
         default=[2.5e-5, 5e-5, 1e-4, 1.5e-4, 3e-4, 4.5e-4, 6e-4],
         help="knots of the refine row on a finer grid (rad/s; the model's knots among them)",
     )
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     torch.set_num_threads(1)
 
-    model = load_model(args.model)
-    data = paper_data(args.cache_dir)
+    model = model_or_exit(args.model)
+    data = model_data(model, args.model, args.cache_dir)
     smooth = data.datasets["smooth"]
     fine_knots = np.linspace(0.0, model.partition.space.knots[-1], smooth.patterns.shape[1] + 1)[1:]
     cases = 16 if args.quick else smooth.patterns.shape[0]

@@ -9,6 +9,7 @@ estimate - truth over the gimbal rates the decay visits, weighted by the time sp
 fraction of the admissible width).
 
     python benchmarks/refinement.py [--cases 16] [--snr 15] [--rounds 3] [--json P] [--plot P]
+        [--model DIR] [--cache-dir DIR]
 """
 
 import argparse
@@ -23,13 +24,10 @@ import torch
 if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from benchmarks._peers.paper import paper_data, write_json
+from benchmarks._peers.paper import add_model_arguments, model_data, model_or_exit, write_json
 from torchreal.inference import refine, refine_rounds
-from torchreal.model import load_model
 from torchreal.sim import SpaceStation
 from torchreal.sim.station import RATE_SENSORS
-
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def curve_error(estimate, truth, rates, space):
@@ -40,20 +38,19 @@ def curve_error(estimate, truth, rates, space):
     return float(np.sqrt(np.mean((error / width) ** 2)))
 
 
-def main():
+def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--model", default=str(ROOT / "outputs" / "paper"))
-    parser.add_argument("--cache-dir", default=str(ROOT / "outputs" / "cache"))
+    add_model_arguments(parser)
     parser.add_argument("--cases", type=int, default=16)
     parser.add_argument("--snr", type=float, default=15.0)
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--json", help="write the results here")
     parser.add_argument("--plot", help="write band width and curve error against simulations")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     torch.set_num_threads(1)
 
-    model = load_model(args.model)
-    data = paper_data(args.cache_dir)
+    model = model_or_exit(args.model)
+    data = model_data(model, args.model, args.cache_dir)
     uniform = data.datasets["uniform"]
     theta = uniform.patterns[: args.cases]
     clean = uniform.clean[: args.cases].double().numpy()
