@@ -1,16 +1,17 @@
-"""benchmarks/accuracy.py: its metrics against hand-computed values, its records, the harness."""
+"""benchmarks/accuracy.py: its metrics against hand-computed values, its records, the harness
+(on synthetic predictors, and end to end on a model the test trains)."""
 
 import json
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
 from benchmarks._peers.metrics import expected_calibration_error, reliability_bins, smallest_sets
 from benchmarks._peers.records import SETTINGS, NoisyRecords, draw_records, stream
+from tests.lightning.test_training import TINY
 
-ROOT = Path(__file__).resolve().parents[1]
 SETTING = {s.key: s for s in SETTINGS}
 
 
@@ -238,15 +239,44 @@ def test_harness_on_synthetic_predictors(tmp_path):
     assert all(w.stat().st_size > 10_000 for w in written)
 
 
-@pytest.mark.slow
-def test_harness_on_the_paper_model(tmp_path):
-    if not (ROOT / "outputs" / "paper" / "manifest.json").exists():
-        pytest.skip("needs the paper model in outputs/paper: python scripts/train.py")
-    pytest.importorskip("sklearn", reason="the peers need scikit-learn (the bench extra)")
-    from benchmarks import accuracy
+@pytest.fixture(scope="module")
+def tiny_job(tmp_path_factory):
+    """The training job on tests/lightning's tiny station: a model directory of 3 classes."""
+    from torchreal.lightning.job import main
 
+    root = tmp_path_factory.mktemp("accuracy")
+    (root / "tiny.yaml").write_text(TINY)
+    out, cache = root / "out", root / "cache"
+    main(
+        [
+            "--config",
+            str(root / "tiny.yaml"),
+            "--output-dir",
+            str(out),
+            "--data.cache_dir",
+            str(cache),
+        ]
+    )
+    return out, cache
+
+
+@pytest.mark.slow
+def test_harness_on_a_model_it_trains(tiny_job, tmp_path):
+    pytest.importorskip("sklearn", reason="the peers need scikit-learn (the dev extra)")
+    import torch
+
+    from benchmarks import accuracy
+    from torchreal.lightning import ResponseDataModule
+
+    out, cache = tiny_job
     result = accuracy.main(
         [
+            "--model",
+            str(out),
+            "--cache-dir",
+            str(cache),
+            "--resume",
+            str(tmp_path / "resume"),
             "--quick",
             "--cases",
             "2",
@@ -267,17 +297,31 @@ def test_harness_on_the_paper_model(tmp_path):
         ]
     )
     saved = json.loads((tmp_path / "a.json").read_text())
-    assert saved["num_classes"] == 16 and saved["num_test"] == 2
+    job = json.loads((out / "results.json").read_text())
+    assert saved["num_classes"] == job["num_classes"] == 3 and saved["num_test"] == 2
     for protocol in ("uniform", "centre"):
         assert set(saved[protocol]) >= {"torchreal-noise-aware", "knn", "bayes-estimate"}
         assert set(saved[protocol]["knn"]) == set(accuracy.QUICK_SETTINGS)
         assert "10%/1e-04" not in saved[protocol]["bayes-estimate"]
-    assert saved["centre"]["torchreal-noise-aware"]["inf"] == 1.0  # clean, near a class centre
+    # Without noise each row is what the shipped program makes of the job's own test records.
+    data = ResponseDataModule(**yaml.safe_load(TINY)["data"], cache_dir=str(cache))
+    data.setup()
+    for protocol in ("uniform", "centre"):
+        clean = data.datasets[protocol].clean[:2].to(torch.float32)
+        labels = data.datasets[protocol].labels[:2]
+        for name, program in (
+            ("torchreal-noise-aware", "model.pt"),
+            ("torchreal-faithful", "model_faithful.pt"),
+        ):
+            hits = (torch.jit.load(str(out / program))(clean) == labels).double().mean()
+            assert saved[protocol][name]["inf"] == float(hits), (protocol, name)
     assert saved["records"]["torchreal-refine"]["total"] == 2 * len(accuracy.QUICK_SETTINGS)
     assert saved["records"]["knn"]["total"] == 2 * 2 * (1 + 3)
     assert set(saved["calibration"]) >= {"torchreal-noise-aware", "torchreal-refine", "mlp"}
     assert "torchreal-faithful" not in saved["calibration"]
     assert math.isfinite(saved["seconds"]["mlp"]["fit"])
+    assert saved["seconds"]["torchreal-noise-aware"]["fit"] == job["fit_seconds"]
+    assert 0 < saved["refinement"]["torchreal-refine"]["mean_simulations"] <= 60
     assert result["settings"] == list(accuracy.QUICK_SETTINGS)
 
 
