@@ -24,11 +24,15 @@ OLD_PATHS = {
 
 
 def test_every_name_in_all_resolves_to_its_one_home():
-    for name in torchreal.__all__:
-        value = getattr(torchreal, name)
-        if name != "__version__":
-            home = importlib.import_module(torchreal._API[name])
-            assert getattr(home, name) is value
+    # In a fresh interpreter: once something in this one imports the old modules (collecting
+    # the package's doctests does), torchreal.realize and torchreal.refine are those callable
+    # modules (see the last test here).
+    wrong = _fresh(
+        "import importlib, torchreal\n"
+        "print([name for name in torchreal.__all__ if name != '__version__' and getattr("
+        "importlib.import_module(torchreal._API[name]), name) is not getattr(torchreal, name)])"
+    )
+    assert wrong == "[]"
 
 
 def _fresh(code: str) -> str:
@@ -61,9 +65,10 @@ def test_the_command_lines_help_does_not_import_torch():
 
 
 @pytest.mark.parametrize("old", sorted(OLD_PATHS))
-def test_an_old_path_warns_and_gives_the_same_object(old):
+def test_an_old_path_warns_and_gives_the_same_object(old, monkeypatch):
     name, new = OLD_PATHS[old]
     module = importlib.import_module(old)
+    monkeypatch.setattr(module, "_warned", set())  # a name warns once: earlier uses here hide it
     with pytest.warns(DeprecationWarning, match=f"{old} is deprecated"):
         value = getattr(module, name)
     assert value is getattr(importlib.import_module(new), name)
