@@ -25,13 +25,15 @@ OLD_PATHS = {
 
 
 def test_every_name_in_all_resolves_to_its_one_home():
-    for name in torchreal.__all__:
-        value = getattr(torchreal, name)
-        if name != "__version__":
-            home = importlib.import_module(torchreal._API[name])
-            # realize and refine are 0.2's modules too: once imported, the old module stands
-            # in for the verb and calls it.
-            assert (getattr(value, "_call", None) or value) is getattr(home, name)
+    # In a fresh interpreter: once something in this one imports the old modules (collecting
+    # the package's doctests does), torchreal.realize and torchreal.refine are those callable
+    # modules (see the last test here).
+    wrong = _fresh(
+        "import importlib, torchreal\n"
+        "print([name for name in torchreal.__all__ if name != '__version__' and getattr("
+        "importlib.import_module(torchreal._API[name]), name) is not getattr(torchreal, name)])"
+    )
+    assert wrong == "[]"
 
 
 def test_every_old_module_is_listed_with_its_new_home():
