@@ -10,7 +10,7 @@ patterns (``uniform``, ``centre``: 64 each). Every noisy record is drawn once, f
 =======
 The paper's problem (``configs/paper.yaml``: 16 classes, 512 training simulations) and its test
 patterns (``uniform``, ``centre``: 64 each), the model ``--model`` (default ``outputs/paper``,
-``python scripts/train.py``; another job's output brings its own classes and test sets, from
+``torchreal train``; another job's output brings its own classes and test sets, from
 its ``config.yaml``). Every noisy record is drawn once, from one root
 >>>>>>> wt-tests
 ``SeedSequence(2026)`` with an independent stream per (protocol, setting, draw)

@@ -4,7 +4,7 @@ The gimbal rates of the paper model's 64 uniform test patterns over the recorded
 (``SpaceStation(sensors=RATE_SENSORS)``) give the share of time in each segment of the default
 knots (:func:`torchreal.sim.segment_times`) and the knots at quantiles of the rate magnitude
 (:func:`torchreal.sim.quantile_knots`, ``--top`` the last knot's quantile). Train on those
-with ``python scripts/train.py --data.knots "[...]"``; the README compares the two runs.
+with ``torchreal train --data.knots "[...]"``; the README compares the two runs.
 
     python benchmarks/knots.py [--top 0.95] [--json PATH]
 """

@@ -23,7 +23,7 @@ def test_a_benchmark_without_a_model_directory_exits_2(name, kind, tmp_path, cap
     assert stopped.value.code == 2
     err = capsys.readouterr().err
     assert err.startswith(f"error: no model directory at {directory}"), err
-    assert f"train one with python scripts/train.py --output-dir {directory}" in err
+    assert f"train one with torchreal train --output-dir {directory}" in err
     assert not (tmp_path / "cache").exists()  # stopped before simulating anything
     # SystemExit(2) is all Python shows of it when run as a script: no traceback.
 

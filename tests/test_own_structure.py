@@ -1,4 +1,4 @@
-"""Your own structure as configuration: scripts/train.py end to end on an MJCF, config errors."""
+"""Your own structure as configuration: the training job end to end on an MJCF, config errors."""
 
 import json
 import re

@@ -35,7 +35,7 @@ def add_model_arguments(parser: argparse.ArgumentParser) -> None:
         "--model",
         type=Path,
         default=DEFAULT_MODEL,
-        help="the trained model directory (default outputs/paper: python scripts/train.py)",
+        help="the trained model directory (default outputs/paper: torchreal train)",
     )
     parser.add_argument(
         "--cache-dir",
@@ -59,7 +59,7 @@ def model_or_exit(directory: str | os.PathLike[str]) -> TrainedModel:
         why = "" if not path.exists() else f" ({error})"
         _fail(
             f"no model directory at {path}{why}; train one with "
-            f"python scripts/train.py --output-dir {path}"
+            f"torchreal train --output-dir {path}"
         )
 
 
