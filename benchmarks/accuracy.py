@@ -4,15 +4,10 @@
         [--refine-draws N] [--refine-cases N] [--rounds-cases N] [--cases N] [--draws N]
         [--model DIR] [--cache-dir DIR]
 
-<<<<<<< HEAD
 The paper's problem (the ``paper`` configuration: 16 classes, 512 training simulations) and its test
-patterns (``uniform``, ``centre``: 64 each). Every noisy record is drawn once, from one root
-=======
-The paper's problem (``configs/paper.yaml``: 16 classes, 512 training simulations) and its test
 patterns (``uniform``, ``centre``: 64 each), the model ``--model`` (default ``outputs/paper``,
 ``torchreal train``; another job's output brings its own classes and test sets, from
 its ``config.yaml``). Every noisy record is drawn once, from one root
->>>>>>> wt-tests
 ``SeedSequence(2026)`` with an independent stream per (protocol, setting, draw)
 (``benchmarks/_peers/records.py``), and every method classifies those same arrays: Table 1's
 white noise (std = the training set's rms over the SNR) and Table 2's proportional noise.

@@ -28,14 +28,8 @@ if __package__ in (None, ""):
 
 from benchmarks._peers.paper import add_model_arguments, model_data, model_or_exit, write_json
 from torchreal.features import log_power_features
-<<<<<<< HEAD
 from torchreal.inference import realize, refine
-from torchreal.model import load_model
 from torchreal.patterns import piecewise_linear
-=======
-from torchreal.inference import refine
-from torchreal.inference.realization import realize
->>>>>>> wt-tests
 from torchreal.sim import SpaceStation
 from torchreal.sim.station import RATE_SENSORS
 

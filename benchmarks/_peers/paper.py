@@ -25,7 +25,7 @@ from torchreal.model import ModelDirectoryError, TrainedModel, load_model
 ROOT = Path(__file__).resolve().parents[2]
 DEFAULT_MODEL = ROOT / "outputs" / "paper"
 DEFAULT_CACHE = ROOT / "outputs" / "cache"
-# The data of configs/paper.yaml, for a model directory without the job's config.yaml.
+# The data of the paper configuration, for a model directory without the job's config.yaml.
 PAPER_DATA = {"samples_per_region": 32, "relative_threshold": 0.05, "num_test": 64}
 
 
@@ -58,8 +58,7 @@ def model_or_exit(directory: str | os.PathLike[str]) -> TrainedModel:
     except (FileNotFoundError, ModelDirectoryError) as error:
         why = "" if not path.exists() else f" ({error})"
         _fail(
-            f"no model directory at {path}{why}; train one with "
-            f"torchreal train --output-dir {path}"
+            f"no model directory at {path}{why}; train one with torchreal train --output-dir {path}"
         )
 
 
@@ -77,7 +76,7 @@ def model_data(
         options = dict((yaml.safe_load(config.read_text()) or {}).get("data") or {})
         source = str(config)
     else:
-        options, source = dict(PAPER_DATA), "configs/paper.yaml (no config.yaml beside it)"
+        options, source = dict(PAPER_DATA), "the paper configuration (no config.yaml beside it)"
     options.update(cache_dir=str(cache_dir), progress=False, scheduler=None)
     data = ResponseDataModule(**options)
     data.setup()
@@ -95,19 +94,8 @@ def _tree(partition: Any) -> dict[str, Any]:
 
 
 def paper_data(cache_dir: str | os.PathLike[str]) -> ResponseDataModule:
-<<<<<<< HEAD
     """The ``paper`` configuration's data module, set up from the responses in ``cache_dir``."""
-    data = ResponseDataModule(
-        samples_per_region=32,
-        relative_threshold=0.05,
-        num_test=64,
-        cache_dir=str(cache_dir),
-        progress=False,
-    )
-=======
-    """``configs/paper.yaml``'s data module, set up from the response cache in ``cache_dir``."""
     data = ResponseDataModule(**PAPER_DATA, cache_dir=str(cache_dir), progress=False)
->>>>>>> wt-tests
     data.setup()
     return data
 
