@@ -1,6 +1,7 @@
 """Realizing a measured response: the model directory, realize, the command line."""
 
 import json
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -280,3 +281,42 @@ def test_many_records_on_local_processes_and_a_dask_cluster(model, records, caps
             k: v for k, v in b["refined"].items() if k not in drop
         }
         assert a["refined"]["simulations"] <= 12
+
+
+def test_an_existing_file_wins_over_the_pattern_its_name_reads_as(model, records, tmp_path, capsys):
+    from torchreal.inference import find_records
+
+    shutil.copy(records / "record_0.csv", tmp_path / "trial[2].csv")
+    shutil.copy(records / "record_2.csv", tmp_path / "trial2.csv")
+    assert find_records([str(tmp_path / "trial[2].csv")]) == [str(tmp_path / "trial[2].csv")]
+    # Realized as the one record it is: class 0, not trial2.csv's class 2.
+    single = main(["realize", str(tmp_path / "trial[2].csv"), "--model", str(model["dir"])])
+    assert single == 0 and "class: 0 of 4" in capsys.readouterr().out
+
+
+def test_a_record_that_exhausts_memory_gets_its_line_and_the_rest_go_on(
+    model, records, monkeypatch, capsys
+):
+    from torchreal.inference import many
+
+    real = many.load_response
+
+    def load(name, **kwargs):
+        if name.endswith("record_1.npy"):
+            raise MemoryError("Unable to allocate 3.2 GiB")
+        return real(name, **kwargs)
+
+    monkeypatch.setattr(many, "load_response", load)
+    argv = ["realize", str(records), "--model", str(model["dir"]), "--json", "--quiet"]
+    assert main(argv) == 2
+    lines = {Path(line["response"]).name: line for line in _lines(capsys.readouterr().out)}
+    assert len(lines) == 5 and lines["record_1.npy"]["error"].startswith("MemoryError: Unable")
+    assert lines["record_2.csv"]["class_index"] == 2 and lines["record_3.npy"]["class_index"] == 3
+
+
+def test_simulate_refuses_to_write_into_a_model_directory(model, capsys):
+    target = model["dir"] / "model.pt2"
+    before = target.read_bytes()
+    assert main(["simulate", "--model", str(model["dir"]), "--output", str(target)]) == 2
+    assert "lies inside the model directory" in capsys.readouterr().err
+    assert target.read_bytes() == before

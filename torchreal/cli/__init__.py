@@ -247,7 +247,13 @@ def _is_many(responses: list[str]) -> bool:
     import glob
     import os
 
-    return len(responses) > 1 or os.path.isdir(responses[0]) or glob.has_magic(responses[0])
+    # An existing file is one record, even when its name reads as a pattern (trial[2].csv).
+    only = responses[0]
+    return (
+        len(responses) > 1
+        or os.path.isdir(only)
+        or (glob.has_magic(only) and not os.path.isfile(only))
+    )
 
 
 def _realize(args: argparse.Namespace) -> int:
@@ -301,6 +307,21 @@ def _realize(args: argparse.Namespace) -> int:
     return 0
 
 
+def _refuse_inside_a_model(output: str) -> None:
+    """A record written into a model directory would replace or add to its files."""
+    from pathlib import Path
+
+    from torchreal.model import MANIFEST
+
+    resolved = Path(output).resolve()
+    for directory in resolved.parents:
+        if (directory / MANIFEST).is_file():
+            raise ValueError(
+                f"--output {output} lies inside the model directory {directory}; write the "
+                "record elsewhere"
+            )
+
+
 def _simulate(args: argparse.Namespace) -> int:
     import numpy as np  # imported on use, as in _realize: --help stays quick
 
@@ -308,6 +329,7 @@ def _simulate(args: argparse.Namespace) -> int:
     from torchreal.model import load_model
 
     model = load_model(args.model)
+    _refuse_inside_a_model(args.output)
     if args.pattern is not None:
         try:
             theta = np.array([float(v) for v in args.pattern.split(",")])

@@ -49,7 +49,8 @@ def find_records(arguments: Sequence[str]) -> list[str]:
     """The records named by ``arguments``, in the order given, each once.
 
     Files stand for themselves, directories for their .csv and .npy files (sorted) and glob
-    patterns for their matches (sorted). A name that is neither an existing directory nor a
+    patterns for their matches (sorted). An existing file is itself even when its name reads as
+    a pattern (``trial[2].csv``). A name that is neither an existing file or directory nor a
     pattern stays as given, so that a missing file becomes that record's error.
 
     Raises:
@@ -58,7 +59,9 @@ def find_records(arguments: Sequence[str]) -> list[str]:
     found: list[str] = []
     seen: set[str] = set()
     for argument in arguments:
-        if os.path.isdir(argument):
+        if os.path.isfile(argument):
+            matches = [argument]
+        elif os.path.isdir(argument):
             matches = sorted(
                 str(p) for p in Path(argument).iterdir() if p.suffix.lower() in RECORD_SUFFIXES
             )
@@ -156,8 +159,15 @@ def _realize_one(
                 own.close()
             result["refined"] = refined.to_dict(options["level"])
         return result
-    except (OSError, ValueError, TypeError, RuntimeError) as error:
-        return {"response": name, "error": str(error)}
+    except Exception as error:  # noqa: BLE001 - one record's failure, whatever it is, is its own
+        return {"response": name, "error": _message(error)}
+
+
+def _message(error: BaseException) -> str:
+    """A record's error line: the message, with the kind where it is not a plain bad input."""
+    if isinstance(error, OSError | ValueError | TypeError):
+        return str(error)
+    return f"{type(error).__name__}: {error}"
 
 
 def _read(name: str, model: TrainedModel, source_dt: float | None) -> NDArray[np.float64]:
@@ -213,7 +223,7 @@ def realize_records(
     client: Any = None
     bar = progress_bar(progress, total=len(records), desc="realize", unit="record")
     pool: ProcessPoolExecutor | None = None
-    pending: deque[Future[dict[str, Any]] | dict[str, Any]] = deque()
+    pending: deque[tuple[str, Future[dict[str, Any]]] | dict[str, Any]] = deque()
     try:
         client = connect_scheduler(scheduler)
         source = _ModelSource.of(model_dir, carry_files=client is not None)
@@ -231,15 +241,15 @@ def realize_records(
         for name in records:
             try:
                 response = _read(name, model, source_dt)
-            except (OSError, ValueError) as error:
-                pending.append({"response": name, "error": str(error)})
+            except Exception as error:  # noqa: BLE001 - a MemoryError too: the rest go on
+                pending.append({"response": name, "error": _message(error)})
             else:
                 if submit is None:
                     pending.append(_realize_one(source, name, response, options, False))
                 else:
                     future = submit(_realize_one, shared, name, response, options, True)
                     future.add_done_callback(lambda _: bar.update(1))
-                    pending.append(future)
+                    pending.append((name, future))
             while len(pending) > window or (pending and isinstance(pending[0], dict)):
                 yield _result(pending.popleft(), bar)
         while pending:
@@ -248,16 +258,23 @@ def realize_records(
         bar.close()
         for item in pending:
             if not isinstance(item, dict):
-                item.cancel()
+                item[1].cancel()
         if pool is not None:
             pool.shutdown(cancel_futures=True)
         if client is not None:
             close_client(client)
 
 
-def _result(item: Future[dict[str, Any]] | dict[str, Any], bar: Any) -> dict[str, Any]:
-    """A finished record's result; the bar counts the ones done here (futures count their own)."""
+def _result(item: tuple[str, Future[dict[str, Any]]] | dict[str, Any], bar: Any) -> dict[str, Any]:
+    """A finished record's result; the bar counts the ones done here (futures count their own).
+
+    A worker that died on a record (out of memory, killed) gives that record an error line.
+    """
     if isinstance(item, dict):
         bar.update(1)
         return item
-    return item.result()
+    name, future = item
+    try:
+        return future.result()
+    except Exception as error:  # noqa: BLE001 - the record's own failure; the rest go on
+        return {"response": name, "error": _message(error)}
