@@ -1,4 +1,10 @@
-"""Measurement noise as composable, seeded transforms of response tensors (Tables 1 and 2)."""
+"""Measurement noise as composable, seeded transforms of response tensors (Tables 1 and 2).
+
+Every draw is made on the device of the generator that is passed and then moved to the
+responses' device, so one generator gives the same noise whether the responses are on the CPU,
+a GPU or any other device; the output keeps the responses' device and dtype. Without a
+generator, the responses' own device's default generator draws.
+"""
 
 from __future__ import annotations
 
@@ -43,6 +49,11 @@ def local_rms(x: Tensor, window: int) -> Tensor:
     return ((power[..., hi] - power[..., lo]) / (hi - lo).to(x.dtype)).clamp(min=0).sqrt()
 
 
+def _draw_device(generator: torch.Generator | None, x: Tensor) -> torch.device:
+    """Where the draws for ``x`` are made: on ``generator``'s device, else on ``x``'s."""
+    return x.device if generator is None else generator.device
+
+
 class NoiseTransform:
     """A transform ``noise(x, generator=None) -> x + noise`` of responses (..., T)."""
 
@@ -51,11 +62,20 @@ class NoiseTransform:
         raise NotImplementedError
 
     def __call__(self, x: Tensor, generator: torch.Generator | None = None) -> Tensor:
-        """Return ``x`` plus a fresh draw of the noise (from ``generator`` when given)."""
+        """Return ``x`` plus a fresh draw of the noise (from ``generator`` when given).
+
+        Args:
+            x: (..., T) floating-point responses, on any device.
+            generator: the noise stream; the draw is made on its device and moved to ``x``'s.
+
+        Returns:
+            (..., T) noisy responses, on ``x``'s device, in ``x``'s dtype.
+        """
         if not torch.is_floating_point(x):
             raise TypeError(f"noise needs a floating-point tensor, got {x.dtype}")
-        draw = torch.randn(x.shape, generator=generator, dtype=x.dtype, device=x.device)
-        return x + self.std(x) * draw
+        device = _draw_device(generator, x)
+        draw = torch.randn(x.shape, generator=generator, dtype=x.dtype, device=device)
+        return x + self.std(x) * draw.to(x.device)
 
 
 class GaussianNoise(NoiseTransform):
@@ -144,10 +164,14 @@ class RandomNoise(NoiseTransform):
     def __call__(self, x: Tensor, generator: torch.Generator | None = None) -> Tensor:
         """Apply a randomly chosen transform to each signal (row) of ``x`` (..., T)."""
         rows = x.reshape(-1, x.shape[-1])
-        choice = torch.randint(len(self.transforms), (rows.shape[0],), generator=generator)
+        device = _draw_device(generator, x)
+        count = len(self.transforms)
+        choice = torch.randint(count, (rows.shape[0],), generator=generator, device=device)
         out = rows.clone()
         for k, transform in enumerate(self.transforms):
-            pick = (choice == k).nonzero().flatten()
+            # The indices are found where the choice was drawn, then moved: the responses'
+            # device may hold no values to find them from (meta).
+            pick = (choice == k).nonzero().flatten().to(rows.device)
             if pick.numel():
                 out[pick] = transform(rows[pick], generator)
         return out.reshape(x.shape)
