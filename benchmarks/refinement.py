@@ -109,10 +109,9 @@ def main():
     if args.json:
         write_json(args.json, {"cases": args.cases, "snr": args.snr, "summary": summary}, indent=2)
     if args.plot:
-        from torchreal._plotting import pyplot, save_figure
+        from torchreal._plotting import save_figure, subplots
 
-        plt = pyplot()
-        fig, (a, b) = plt.subplots(1, 2, figsize=(10, 3.8))
+        fig, (a, b) = subplots(1, 2, figsize=(10, 3.8))
         names = [n for n in summary if n.startswith("round")]
         for axis, key, label in (
             (a, "band_width", "band width"),

@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from torchreal._plotting import pyplot, save_figure
+from torchreal._plotting import save_figure, subplots
 
 __all__ = ["format_tables", "plot", "reliability_path", "versions"]
 
@@ -109,7 +109,6 @@ def reliability_path(path: Path) -> Path:
 
 def plot(result: dict[str, Any], path: Path) -> list[Path]:
     """Accuracy against the noise per method and protocol; reliability diagrams beside it."""
-    plt = pyplot()
     names = _methods(result)
     tables = [
         ("Table 1: white noise, SNR", [k for k in result["settings"] if "%" not in k]),
@@ -117,7 +116,7 @@ def plot(result: dict[str, Any], path: Path) -> list[Path]:
     ]
     tables = [(title, keys) for title, keys in tables if keys]
     most = max((r.get("total", 0) for r in result.get("records", {}).values()), default=0)
-    fig, axes = plt.subplots(
+    fig, axes = subplots(
         len(PROTOCOLS), len(tables), figsize=(6 * len(tables), 7), squeeze=False, sharey=True
     )
     for row, protocol in enumerate(PROTOCOLS):
@@ -146,7 +145,7 @@ def plot(result: dict[str, Any], path: Path) -> list[Path]:
     if calibrated:
         cols = min(4, len(calibrated))
         rows = -(-len(calibrated) // cols)
-        fig, axes = plt.subplots(rows, cols, figsize=(3.2 * cols, 3.2 * rows), squeeze=False)
+        fig, axes = subplots(rows, cols, figsize=(3.2 * cols, 3.2 * rows), squeeze=False)
         for ax in axes.flat[len(calibrated) :]:
             ax.axis("off")
         for ax, name in zip(axes.flat, calibrated, strict=False):

@@ -14,7 +14,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from torchreal._plotting import pyplot, save_figure
+from torchreal._plotting import save_figure, subplots
 from torchreal.data import GaussianNoise, ProportionalNoise
 from torchreal.evaluation.tables import PAPER_TABLE1
 from torchreal.nn import RealizationClassifier
@@ -28,14 +28,13 @@ __all__ = ["write_figures"]
 def _plot_responses(
     structure: Structure, features: torch.nn.Module, clean: Tensor, rms: float, out: Path
 ) -> None:
-    plt = pyplot()
     generator = torch.Generator().manual_seed(0)
     noisy = {
         "SNR 15 (Fig. 9)": GaussianNoise(std=rms / 15)(clean, generator),
         "10 %, MNL 1e-4 (Fig. 10)": ProportionalNoise(0.10, 1e-4)(clean, generator),
         "20 %, MNL 1e-4 (Fig. 10)": ProportionalNoise(0.20, 1e-4)(clean, generator),
     }
-    fig, axes = plt.subplots(len(noisy) + 1, 1, figsize=(10, 8), sharex=True, sharey=True)
+    fig, axes = subplots(len(noisy) + 1, 1, figsize=(10, 8), sharex=True, sharey=True)
     axes[0].plot(structure.time, clean, lw=0.5)
     axes[0].set_title("clean response (Fig. 5)")
     for ax, (name, x) in zip(axes[1:], noisy.items(), strict=True):
@@ -49,7 +48,7 @@ def _plot_responses(
 
     with torch.no_grad():
         rows = features(torch.stack([clean, *noisy.values()])).numpy()
-    fig, ax = plt.subplots(figsize=(8, 4))
+    fig, ax = subplots(figsize=(8, 4))
     for name, row in zip(["clean", *noisy], rows, strict=True):
         ax.plot(row, label=name)
     ax.set(
@@ -70,13 +69,12 @@ def _plot_confusion(
     variant: str,
     out: Path,
 ) -> None:
-    plt = pyplot()
     x, y = uniform
     with torch.no_grad():
         predicted = classifier(GaussianNoise(std=rms / 15)(x, torch.Generator().manual_seed(1)))
     matrix = np.zeros((num_classes, num_classes), dtype=int)
     np.add.at(matrix, (y.numpy(), predicted.numpy()), 1)
-    fig, ax = plt.subplots(figsize=(6, 5))
+    fig, ax = subplots(figsize=(6, 5))
     image = ax.imshow(matrix, cmap="Blues")
     fig.colorbar(image, ax=ax)
     ax.set(
@@ -89,8 +87,7 @@ def _plot_confusion(
 
 
 def _plot_accuracy(results: dict[str, Any], out: Path) -> None:
-    plt = pyplot()
-    fig, ax = plt.subplots(figsize=(7, 4.5))
+    fig, ax = subplots(figsize=(7, 4.5))
     finite = [row for row in PAPER_TABLE1 if not math.isinf(row)]
     ax.plot(finite, [PAPER_TABLE1[s] for s in finite], "ks--", label="paper, Table 1")
     variant = results["variant"]

@@ -43,7 +43,7 @@ import numpy as np
 import torch
 from numpy.typing import ArrayLike, NDArray
 
-from torchreal._plotting import pyplot, save_figure
+from torchreal._plotting import save_figure, subplots
 from torchreal.inference.records import load_response
 from torchreal.model import Calibration, TrainedModel, as_model, load_model
 from torchreal.patterns import Partition, PiecewiseLinearSpace
@@ -248,14 +248,13 @@ def plot_realization(
     Returns:
         Path: ``path``.
     """
-    plt = pyplot()
     y = np.asarray(response, dtype=np.float64).ravel()
     if partition is not None:
         space = partition.space
     else:
         space = PiecewiseLinearSpace(realization.knots, realization.lower, realization.upper)
     rates = np.linspace(0.0, 1.05 * space.knots[-1], 200)
-    fig, (left, right) = plt.subplots(1, 2, figsize=(11, 3.8))
+    fig, (left, right) = subplots(1, 2, figsize=(11, 3.8))
     left.plot(dt * np.arange(y.size), y, lw=0.6, color="C0")
     left.set(xlabel="time (s)", ylabel=response_label, title="measured response")
     if partition is not None:

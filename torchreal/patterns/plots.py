@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from torchreal._plotting import pyplot, save_figure
+from torchreal._plotting import colormap, save_figure, subplots
 from torchreal.patterns.design import Dichotomy
 from torchreal.patterns.partition import Partition
 
@@ -29,15 +29,14 @@ def plot_class_bands(
     A box of knot values is a band of piecewise-linear curves whose edges are the curves through
     its two corners (interpolation weights are non-negative).
     """
-    plt = pyplot()
     space = partition.space
     x = np.linspace(0.0, 1.05 * space.knots[-1], 200)
     cols = min(4, partition.num_classes)
     rows = math.ceil(partition.num_classes / cols)
-    fig, axes = plt.subplots(
+    fig, axes = subplots(
         rows, cols, figsize=(3.2 * cols, 2.6 * rows), squeeze=False, sharex=True, sharey=True
     )
-    colours = plt.get_cmap("tab20")
+    colours = colormap("tab20")
     for r, (ax, region) in enumerate(zip(axes.flat, partition.regions, strict=False)):
         ax.fill_between(
             x_scale * x, space.curve(space.lower, x), space.curve(space.upper, x), color="0.9"
@@ -66,24 +65,15 @@ def plot_class_bands(
 
 def plot_class_boxes(partition: Partition | Dichotomy, path: str | os.PathLike[str]) -> Path:
     """The regions projected on every pair of knot axes, a dichotomy's samples coloured by class."""
-    plt = pyplot()
     pairs = list(itertools.combinations(range(partition.space.dim), 2))
     cols = min(3, len(pairs)) or 1
     rows = max(math.ceil(len(pairs) / cols), 1)
-    fig, axes = plt.subplots(rows, cols, figsize=(3.6 * cols, 3.2 * rows), squeeze=False)
-    colours = plt.get_cmap("tab20")
+    fig, axes = subplots(rows, cols, figsize=(3.6 * cols, 3.2 * rows), squeeze=False)
+    colours = colormap("tab20")
     for ax, (i, j) in zip(axes.flat, pairs, strict=False):
         for r, region in enumerate(partition.regions):
-            ax.add_patch(
-                plt.Rectangle(
-                    (region.lower[i], region.lower[j]),
-                    region.upper[i] - region.lower[i],
-                    region.upper[j] - region.lower[j],
-                    fill=False,
-                    ec=colours(r % 20),
-                    lw=1.0,
-                )
-            )
+            (x0, y0), (x1, y1) = (region.lower[[i, j]], region.upper[[i, j]])
+            ax.plot([x0, x1, x1, x0, x0], [y0, y0, y1, y1, y0], color=colours(r % 20), lw=1.0)
         if isinstance(partition, Dichotomy):
             ax.scatter(
                 partition.samples[:, i],
@@ -92,7 +82,6 @@ def plot_class_boxes(partition: Partition | Dichotomy, path: str | os.PathLike[s
                 c=[colours(r % 20) for r in partition.labels],
             )
         ax.set(xlabel=f"f(x{i + 1})", ylabel=f"f(x{j + 1})")
-        ax.autoscale_view()
     for ax in axes.flat[len(pairs) :]:
         ax.set_visible(False)
     fig.suptitle("classes as boxes, projected on pairs of knot values")

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike
 
-from torchreal._plotting import pyplot, save_figure
+from torchreal._plotting import save_figure, subplots
 from torchreal.sim.structure import Structure
 
 __all__ = ["plot_responses"]
@@ -30,12 +30,10 @@ def plot_responses(
         path: image file to write (its suffix picks the format).
         labels: optional names of the N patterns.
     """
-    plt = pyplot()
-
     torques, responses = np.atleast_2d(torques), np.atleast_2d(responses)
     space = structure.parameter_space
     rates = np.linspace(0.0, 1.05 * structure.knots[-1], 200)
-    fig, (left, right) = plt.subplots(1, 2, figsize=(12, 4.2), width_ratios=(1, 2))
+    fig, (left, right) = subplots(1, 2, figsize=(12, 4.2), width_ratios=(1, 2))
     milli = 1e3 * rates  # rates in mrad/s keep the axis readable
     left.fill_between(
         milli,
