@@ -61,7 +61,7 @@ from benchmarks._peers.records import (
     draw_records,
     training_copies,
 )
-from torchreal._io import array_digest, save_npz
+from torchreal._io import array_digest, load_npz, save_npz
 from torchreal.evaluation import linearized_bayes_accuracy
 from torchreal.features import log_power_features
 from torchreal.inference import refine
@@ -356,8 +356,7 @@ def _cached_predict(
     path = cache / f"{method.name}-{key[:32]}.npz"
     if path.exists():
         try:
-            with np.load(path, allow_pickle=False) as stored:
-                arrays = {name: stored[name] for name in stored.files}
+            arrays = load_npz(path)
             digest = str(arrays.pop("digest"))
         except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as error:
             print(f"  {path.name} unreadable ({error}); computing again")

@@ -1,14 +1,18 @@
-"""Atomic writes: many threads at once get the mode a plain open() gives, the umask untouched."""
+"""Atomic writes: many threads at once get the mode a plain open() gives, the umask untouched;
+a damaged .npz is refused with its file closed."""
 
+import gc
 import os
 import stat
 import threading
+import warnings
+import zipfile
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
 
-from torchreal._io import atomic_write, save_npz
+from torchreal._io import atomic_write, load_npz, save_npz
 
 
 @pytest.fixture(params=[0o022, 0o077, 0o027])
@@ -65,3 +69,15 @@ def test_a_failed_write_leaves_the_old_file_and_no_temporary(tmp_path):
         atomic_write(target, failing)
     assert target.read_bytes() == b"old"
     assert [p.name for p in tmp_path.iterdir()] == ["a.json"]
+
+
+def test_a_damaged_npz_is_refused_and_its_file_closed(tmp_path):
+    path = save_npz(tmp_path / "a.npz", x=np.arange(1000))
+    assert load_npz(path)["x"].tolist() == list(range(1000))
+    path.write_bytes(path.read_bytes()[:100])  # truncated: the zip's central directory is gone
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        with pytest.raises(zipfile.BadZipFile):
+            load_npz(path)
+        gc.collect()  # an unclosed file warns when it is collected (np.load alone leaves one)
+    assert not [w for w in caught if issubclass(w.category, ResourceWarning)]

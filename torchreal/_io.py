@@ -59,6 +59,18 @@ def save_npz(path: str | os.PathLike[str], **arrays: np.ndarray) -> Path:
     return atomic_write(path, lambda file: np.savez(file, allow_pickle=False, **arrays))
 
 
+def load_npz(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
+    """Every array of an ``.npz`` file (no pickled objects), the file closed whatever happens.
+
+    Raises what :func:`numpy.load` raises on a damaged file (``OSError``, ``ValueError``,
+    ``EOFError``, ``zipfile.BadZipFile``), and ``FileNotFoundError`` on a missing one.
+    """
+    # The file is opened here, not by np.load: when the archive is damaged, np.load's NpzFile
+    # fails before it owns the file it opened and leaves it open (a ResourceWarning).
+    with open(path, "rb") as handle, np.load(handle, allow_pickle=False) as file:
+        return {name: file[name] for name in file.files}
+
+
 def array_digest(arrays: dict[str, Any]) -> str:
     """SHA-256 over named arrays: each name, dtype, shape and bytes, in name order."""
     digest = hashlib.sha256()

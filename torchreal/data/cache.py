@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from torchreal._io import save_npz
+from torchreal._io import load_npz, save_npz
 from torchreal._progress import progress_bar
 from torchreal.sim.structure import Structure
 
@@ -72,12 +72,12 @@ class ResponseCache:
         if not path.exists():
             return None
         try:
-            with np.load(path, allow_pickle=False) as file:
-                stored_key, checksum = str(file["key"]), str(file["checksum"])
-                responses = np.asarray(file["responses"], dtype=np.float64)
-                # A partial file names its rows (chunks finish in any order on a cluster); an
-                # older one, and a finished file, hold the first rows.
-                rows = np.asarray(file["rows"], dtype=np.int64) if "rows" in file else None
+            file = load_npz(path)
+            stored_key, checksum = str(file["key"]), str(file["checksum"])
+            responses = np.asarray(file["responses"], dtype=np.float64)
+            # A partial file names its rows (chunks finish in any order on a cluster); an
+            # older one, and a finished file, hold the first rows.
+            rows = np.asarray(file["rows"], dtype=np.int64) if "rows" in file else None
         except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as error:
             warnings.warn(
                 f"{path}: unreadable cache ({error}); rebuilding", CacheWarning, stacklevel=3

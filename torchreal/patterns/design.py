@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from torchreal._io import array_digest, save_npz
+from torchreal._io import array_digest, load_npz, save_npz
 from torchreal.patterns.partition import Partition
 from torchreal.patterns.region import Region, SplitTree
 from torchreal.sim.space import PiecewiseLinearSpace
@@ -178,9 +178,9 @@ class Dichotomy:
         text = path.read_text(encoding="utf-8")
         npz = path.with_suffix(".npz")
         try:
-            with np.load(npz, allow_pickle=False) as file:
-                arrays = {name: file[name] for name in _ARRAYS}
-                digest, paired = str(file["sha256"]), str(file["partition_sha256"])
+            file = load_npz(npz)
+            arrays = {name: file[name] for name in _ARRAYS}
+            digest, paired = str(file["sha256"]), str(file["partition_sha256"])
         except FileNotFoundError:
             raise
         except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as error:
