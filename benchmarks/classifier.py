@@ -23,8 +23,8 @@ import time
 
 import torch
 
-from torchreal import LVQ, FisherProjection, maxnet
-from torchreal.nn import fit_classifier
+from torchreal.nn import FisherProjection, fit_classifier, maxnet
+from torchreal.optim import LVQ
 
 SYNC = [lambda: None]  # torch.cuda.synchronize on a GPU: a kernel launch is not its run
 

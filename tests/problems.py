@@ -4,8 +4,9 @@ import math
 
 import torch
 
-from torchreal import LVQ, LogPowerDecay
+from torchreal.features import LogPowerDecay
 from torchreal.nn import fit_classifier
+from torchreal.optim import LVQ
 
 
 def damped_responses(batch, num_classes=4, length=5000, dtype=torch.float32, seed=0):

@@ -25,10 +25,13 @@ OLD_PATHS = {
 
 def test_every_name_in_all_resolves_to_its_one_home():
     for name in torchreal.__all__:
-        value = getattr(torchreal, name)
-        if name != "__version__":
-            home = importlib.import_module(torchreal._API[name])
-            assert getattr(home, name) is value
+        if name == "__version__":
+            continue
+        home = importlib.import_module(torchreal._API[name])
+        # The lazy lookup itself: once 0.2's module torchreal.realize or torchreal.refine has been
+        # imported (the doctest collection imports every module), the package attribute of that
+        # name is the old module, whose calls the last test of this file checks.
+        assert torchreal.__getattr__(name) is getattr(home, name)
 
 
 def _fresh(code: str) -> str:

@@ -8,7 +8,7 @@ from torch import Tensor, nn
 
 from tests._torch_threads import _one_thread  # noqa: F401
 from tests.problems import damped_responses, small_classifier
-from torchreal import MaxNet, RealizationClassifier
+from torchreal.nn import MaxNet, RealizationClassifier
 
 
 @pytest.fixture(scope="module")

@@ -8,7 +8,7 @@ import tracemalloc
 import numpy as np
 import pytest
 
-from torchreal import records
+from torchreal.inference import records
 from torchreal.inference.records import (
     load_response,
     read_record,

@@ -1,7 +1,10 @@
 """The import paths of torchreal 0.2, kept for one minor release (they go in 0.4).
 
 Each old module is a small file that calls :func:`moved`: the module then forwards every
-attribute to its new home and warns (``DeprecationWarning``, once per name) where it is used.
+attribute to its new home and warns (``DeprecationWarning``) on every use; the warnings filters
+decide how often it is shown (by default once per calling line). A warning of its own once per
+name would be spent by the first tool to list the module (``dir()`` then ``getattr``, as
+pytest's collection does) and never reach the caller.
 ``torchreal.realize`` and ``torchreal.refine`` were modules and are now the top-level verbs:
 their old modules stay callable, so ``torchreal.realize(record, model)`` means the same
 whether or not something imported the old module first.
@@ -19,17 +22,14 @@ from typing import Any
 class _MovedModule(types.ModuleType):
     _target: types.ModuleType
     _call: Callable[..., Any] | None
-    _warned: set[str]
 
     def _warn(self, name: str) -> None:
-        if name not in self._warned:
-            self._warned.add(name)
-            warnings.warn(
-                f"{self.__name__} is deprecated and goes in torchreal 0.4: import "
-                f"{name} from {self._target.__name__}",
-                DeprecationWarning,
-                stacklevel=3,
-            )
+        warnings.warn(
+            f"{self.__name__} is deprecated and goes in torchreal 0.4: import "
+            f"{name} from {self._target.__name__}",
+            DeprecationWarning,
+            stacklevel=3,
+        )
 
     def __getattr__(self, name: str) -> Any:
         if name.startswith("__"):
@@ -54,4 +54,3 @@ def moved(name: str, target: types.ModuleType, call: Callable[..., Any] | None =
     assert isinstance(module, _MovedModule)  # for the type checker: the class was just set
     module._target = target
     module._call = call
-    module._warned = set()

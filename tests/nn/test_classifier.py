@@ -2,7 +2,8 @@ import pytest
 import torch
 
 from tests.problems import damped_responses, small_classifier
-from torchreal import LogPowerDecay, MaxNet, RealizationClassifier
+from torchreal.features import LogPowerDecay
+from torchreal.nn import MaxNet, RealizationClassifier
 
 
 @pytest.fixture(scope="module")
