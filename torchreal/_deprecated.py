@@ -1,7 +1,10 @@
 """The import paths of torchreal 0.2, kept for one minor release (they go in 0.4).
 
 Each old module is a small file that calls :func:`moved`: the module then forwards every
-attribute to its new home and warns (``DeprecationWarning``) where it is used.
+attribute to its new home and warns (``DeprecationWarning``) on every use; the warnings filters
+decide how often it is shown (by default once per calling line). A warning of its own once per
+name would be spent by the first tool to list the module (``dir()`` then ``getattr``, as
+pytest's collection does) and never reach the caller.
 ``torchreal.realize`` and ``torchreal.refine`` were modules and are now the top-level verbs:
 their old modules stay callable, so ``torchreal.realize(record, model)`` means the same
 whether or not something imported the old module first.

@@ -255,9 +255,9 @@ class RealizationModule(L.LightningModule):
 
     def _accuracy_step(self, batch: tuple[Tensor, Tensor], batch_idx: int, prefix: str) -> None:
         responses, labels = batch
-        # Drawn on the CPU (the generator's device), then moved: the same noise on any device.
+        # Drawn on the generator's device (the CPU): the same noise on any device.
         noise = GaussianNoise(std=self.reference_rms / 15.0)
-        noisy = noise(responses.cpu(), self._monitor_generator(batch_idx)).to(responses.device)
+        noisy = noise(responses, self._monitor_generator(batch_idx))
         for variant in VARIANTS:
             for name, x in (("clean", responses), ("snr15", noisy)):
                 correct = (self.classifier(variant)(x) == labels).float().mean()

@@ -110,9 +110,8 @@ def variant_batch(
     """
     if variant != "noise_aware":
         return responses, labels
-    # Drawn on the CPU (the generator's device), then moved: the same copies on any device.
-    x, y = noisy_copies(responses.cpu(), labels.cpu(), noise, copies, generator)
-    return x.to(responses.device), y.to(labels.device)
+    # The noise is drawn on the generator's device: the same copies on any device.
+    return noisy_copies(responses, labels, noise, copies, generator)
 
 
 def lvq_step(
