@@ -24,3 +24,27 @@ def test_the_committed_results_use_one_spelling():
         assert '"bayes_limit"' not in text, path.name
         if path.name.startswith(("paper", "appendage")):
             assert set(bayes_estimate(json.loads(text))) == {"uniform", "centre"}
+
+
+def test_a_count_of_samples_is_window_samples_and_a_window_is_seconds():
+    import inspect
+
+    import torch
+
+    from torchreal.data import ProportionalNoise
+    from torchreal.features import LogPowerDecay
+
+    assert LogPowerDecay().window == 1.36  # seconds
+    x = torch.sin(torch.linspace(0.0, 60.0, 1000))[None]
+    new = ProportionalNoise(0.1, 1e-4, window_samples=50)
+    with pytest.warns(DeprecationWarning, match="spelled window_samples"):
+        old = ProportionalNoise(0.1, 1e-4, window=50)
+    assert old.window_samples == new.window_samples == 50
+    assert torch.equal(
+        old(x, torch.Generator().manual_seed(0)), new(x, torch.Generator().manual_seed(0))
+    )
+    # No public signature of the noise models names a count of samples plain "window".
+    for name in ("local_rms",):
+        from torchreal.data import noise
+
+        assert "window" not in inspect.signature(getattr(noise, name)).parameters

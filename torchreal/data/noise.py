@@ -8,6 +8,8 @@ generator, the responses' own device's default generator draws.
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import torch
 from torch import Tensor
@@ -38,10 +40,14 @@ def snr(clean: Tensor, noisy: Tensor) -> Tensor:
     return (_rms(clean) / _rms(noisy - clean)).squeeze(-1)
 
 
-def local_rms(x: Tensor, window: int) -> Tensor:
-    """Centred moving rms of ``x`` (..., T) over ``window`` samples (fewer at the ends)."""
+def local_rms(x: Tensor, window_samples: int) -> Tensor:
+    """Centred moving rms of ``x`` (..., T) over ``window_samples`` samples (fewer at the ends).
+
+    (A ``window`` in torchreal is in seconds; a count of samples is ``window_samples``.)
+    """
+    window = int(window_samples)
     if window < 1:
-        raise ValueError(f"window must be a positive number of samples, got {window}")
+        raise ValueError(f"window_samples must be a positive number, received {window_samples}")
     power = torch.nn.functional.pad(x.pow(2).cumsum(-1), (1, 0))
     t = torch.arange(x.shape[-1], device=x.device)
     lo = (t - window // 2).clamp(min=0)
@@ -112,26 +118,52 @@ class ProportionalNoise(NoiseTransform):
 
     .. math:: \sigma(t) = \max(\text{level} \cdot \operatorname{rms}_w(a)(t),\ \text{floor}),
 
-    with :math:`\operatorname{rms}_w` the centred moving rms over ``window`` samples (136, two
-    periods of the station's 1.47 Hz mode): as the signal decays the noise falls with it, down
-    to the floor, the paper's minimum noise level (MNL).
+    with :math:`\operatorname{rms}_w` the centred moving rms over ``window_samples`` samples
+    (136, two periods of the station's 1.47 Hz mode at its 0.01 s): as the signal decays the
+    noise falls with it, down to the floor, the paper's minimum noise level (MNL).
 
     Args:
         level: noise rms as a fraction of the signal's local rms (0.1 for 10 %).
         floor: the minimum noise level, in the response's unit.
-        window: samples of the moving rms.
+        window_samples: samples of the moving rms.
+        window: 0.2's name of ``window_samples`` (a count of samples), deprecated: a
+            ``window`` elsewhere in torchreal is in seconds.
     """
 
-    def __init__(self, level: float, floor: float, window: int = 136) -> None:
+    def __init__(
+        self,
+        level: float,
+        floor: float,
+        window_samples: int = 136,
+        *,
+        window: int | None = None,
+    ) -> None:
         if not level >= 0 or not floor >= 0:
             raise ValueError(f"level and floor must be non-negative, got {level=}, {floor=}")
-        self.level, self.floor, self.window = float(level), float(floor), int(window)
+        if window is not None:
+            warnings.warn(
+                "ProportionalNoise(window=) is deprecated and goes in torchreal 0.4: it counts "
+                "samples, so it is spelled window_samples",
+                DeprecationWarning,
+                stacklevel=2,
+            )
+            window_samples = window
+        self.level, self.floor = float(level), float(floor)
+        self.window_samples = int(window_samples)
+
+    @property
+    def window(self) -> int:
+        """0.2's name of :attr:`window_samples` (deprecated)."""
+        return self.window_samples
 
     def std(self, x: Tensor) -> Tensor:  # noqa: D102
-        return (self.level * local_rms(x, self.window)).clamp(min=self.floor)
+        return (self.level * local_rms(x, self.window_samples)).clamp(min=self.floor)
 
     def __repr__(self) -> str:
-        return f"ProportionalNoise(level={self.level}, floor={self.floor}, window={self.window})"
+        return (
+            f"ProportionalNoise(level={self.level}, floor={self.floor}, "
+            f"window_samples={self.window_samples})"
+        )
 
 
 class ComposeNoise(NoiseTransform):

@@ -52,7 +52,7 @@ NoiseModel = Literal["white", "proportional"]
 # are deterministic to the last bit) and small beside the curvature of the response.
 _STEP = 1e-5
 # Moving-rms window of the proportional weights, samples (two periods of the station's mode).
-_WINDOW = 136
+_WINDOW_SAMPLES = 136
 
 
 class _Budget(Exception):
@@ -144,7 +144,7 @@ class Refinement:
 def _weights(record: NDArray[np.float64], noise: NoiseModel) -> NDArray[np.float64]:
     if noise == "white":
         return np.full_like(record, 1.0 / math.sqrt(float(np.mean(record**2))))
-    envelope = local_rms(torch.from_numpy(record), _WINDOW).numpy()
+    envelope = local_rms(torch.from_numpy(record), _WINDOW_SAMPLES).numpy()
     return 1.0 / np.maximum(envelope, 1e-3 * envelope.max())
 
 
