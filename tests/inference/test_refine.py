@@ -11,6 +11,7 @@ from tests._models import write_model_dir
 from tests._torch_threads import _one_thread  # noqa: F401
 from torchreal.cli import main as cli
 from torchreal.inference import TruncatedGaussian, laplace_covariance, refine, refine_rounds
+from torchreal.inference.refinement import default_budget
 from torchreal.model import load_model
 from torchreal.patterns import Partition, PiecewiseLinearSpace, SplitTree
 from torchreal.sim import SpaceStation, StructureDescription
@@ -75,7 +76,7 @@ def test_a_noiseless_record_is_recovered_within_the_budget(model, patterns):
         exact = _box_masses(partition, result.values, std)
         error = np.abs(result.class_probabilities - exact)
         np.testing.assert_array_less(error, 4 * np.sqrt(exact * (1 - exact) / 8000) + 1e-3)
-        assert not result.misfit
+        assert result.converged and not result.misfit
     assert 0.1 < exact.max() < 0.95  # the near-cut pattern's mass did split
 
 
@@ -124,13 +125,25 @@ def test_a_record_the_model_cannot_explain_is_flagged(model, patterns):
     assert refine(clipped, model["loaded"], structure=model["structure"]).misfit
     other = SpaceStation(duration=NUM_SAMPLES * 0.01, slew_duration=9.0, nthread=1)
     result = refine(other.simulate(patterns[0]), model["loaded"], structure=model["structure"])
-    assert result.misfit and result.misfit_ratio > 3.0
+    assert result.converged and result.misfit and result.misfit_ratio > 3.0
 
 
 def test_the_budget_is_kept(model, patterns):
     record = model["structure"].simulate(patterns[1])
     result = refine(record, model["loaded"], structure=model["structure"], max_simulations=7)
     assert result.simulations <= 7
+    # Out of budget is said as such, not as a misfit, however large the residual so far.
+    assert not result.converged and not result.misfit
+    strict = refine(
+        record,
+        model["loaded"],
+        structure=model["structure"],
+        max_simulations=7,
+        misfit_threshold=0.5 * result.misfit_ratio,
+    )
+    assert not strict.converged and not strict.misfit
+    assert result.to_dict()["converged"] is False
+    assert default_budget(4) == 60 and default_budget(7) == 96  # 12 (K + 1)
     with pytest.raises(ValueError, match="max_simulations must be an integer >= 2"):
         refine(record, model["loaded"], max_simulations=1)
     with pytest.raises(ValueError, match="noise must be 'white' or 'proportional'"):
@@ -207,11 +220,14 @@ def test_the_cli_adds_the_refined_fields(model, patterns, tmp_path, capsys):
     assert cli([*argv, "--json", "--level", "0.8"]) == 0
     refined = json.loads(capsys.readouterr().out)["refined"]
     keys = {"class_index", "class_lower", "class_upper", "probabilities", "knots", "estimate"}
-    keys |= {"lower", "upper", "level", "simulations", "seconds", "misfit"}
-    assert keys <= set(refined) and refined["level"] == 0.8
+    keys |= {"lower", "upper", "level", "simulations", "seconds", "converged", "misfit"}
+    assert keys <= set(refined) and refined["level"] == 0.8 and refined["converged"] is True
     np.testing.assert_allclose(refined["estimate"], patterns[3], rtol=1e-3)
     assert cli([*argv, "--plot", str(tmp_path / "refined.png")]) == 0
-    assert "fitted curve at the knots, 90 % band" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "fitted curve at the knots, 90 % band" in out and "converged, residual" in out
+    assert cli([*argv, "--max-simulations", "5"]) == 0  # one Jacobian, then no step
+    assert "NOT CONVERGED - the budget of 5 simulations ran out" in capsys.readouterr().out
     assert (tmp_path / "refined.png").stat().st_size > 10_000
     assert cli([*argv, "--level", "1.5"]) == 2
 

@@ -92,9 +92,9 @@ def _parser() -> argparse.ArgumentParser:
     realize.add_argument(
         "--max-simulations",
         type=int,
-        default=60,
+        default=None,
         metavar="N",
-        help="the most simulations --refine may use (60)",
+        help="the most simulations --refine may use (default 12 (K + 1) for K knots: 60 for 4)",
     )
     realize.add_argument(
         "--jobs",
@@ -144,6 +144,22 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _verdict(refined: dict) -> str:
+    """How the fit ended: converged and explained, converged and a misfit, or out of budget."""
+    if not refined.get("converged", True):
+        return (
+            f"NOT CONVERGED - the budget of {refined['simulations']} simulations ran out before "
+            f"the fit settled (residual {refined['misfit_ratio']:.2f} x the noise so far); give "
+            "a larger --max-simulations"
+        )
+    if refined["misfit"]:
+        return (
+            f"MISFIT - the model does not explain this record (residual "
+            f"{refined['misfit_ratio']:.1f} x the noise)"
+        )
+    return f"converged, residual {refined['misfit_ratio']:.2f} x the noise"
+
+
 def _summary(result: dict, response: str) -> str:
     lines = [
         f"response: {response}",
@@ -167,13 +183,7 @@ def _summary(result: dict, response: str) -> str:
         level = 100 * refined["level"]
         lines += [
             f"refined: class {refined['class_index']}, {refined['simulations']} simulations in "
-            f"{refined['seconds']:.1f} s; "
-            + (
-                f"MISFIT - the model does not explain this record (residual "
-                f"{refined['misfit_ratio']:.1f} x the noise)"
-                if refined["misfit"]
-                else f"residual {refined['misfit_ratio']:.2f} x the noise"
-            ),
+            f"{refined['seconds']:.1f} s; " + _verdict(refined),
             f"fitted curve at the knots, {level:g} % band:",
             f"  {'rate (rad/s)':>14}  {'estimate':>12}  {'lower':>12}  {'upper':>12}",
         ]
@@ -207,8 +217,10 @@ def _one_line(result: dict) -> str:
     )
     refined = result.get("refined")
     if refined is not None:
-        line += f"; refined class {refined['class_index']}" + (
-            ", MISFIT" if refined["misfit"] else ""
+        line += (
+            f"; refined class {refined['class_index']}"
+            + (", MISFIT" if refined["misfit"] else "")
+            + ("" if refined.get("converged", True) else ", NOT CONVERGED")
         )
     return line
 

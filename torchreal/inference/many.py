@@ -181,7 +181,7 @@ def realize_records(
     refine: bool = False,
     noise: str = "white",
     level: float = 0.9,
-    max_simulations: int = 60,
+    max_simulations: int | None = None,
     source_dt: float | None = None,
     jobs: int = 1,
     scheduler: str | None = None,
@@ -195,7 +195,8 @@ def realize_records(
         refine: also fit each curve with the simulator in the loop (``refined``).
         noise: the records' noise model for refine, ``"white"`` or ``"proportional"``.
         level: the probability of refine's band.
-        max_simulations: the most simulations refine may use per record.
+        max_simulations: the most simulations refine may use per record (default: refine's,
+            which follows the number of knots).
         source_dt: the sampling interval of one-column records.
         jobs: local worker processes (1: this process).
         scheduler: a Dask scheduler's address (or ``"local[:N]"``); default

@@ -45,7 +45,7 @@ from torchreal.model import TrainedModel, as_model
 from torchreal.patterns import Partition, piecewise_linear
 from torchreal.sim import Structure
 
-__all__ = ["Refinement", "refine"]
+__all__ = ["Refinement", "default_budget", "refine"]
 
 NoiseModel = Literal["white", "proportional"]
 # Forward-difference step in the unit box: far above the simulator's rounding (its responses
@@ -75,8 +75,11 @@ class Refinement:
             unit (white noise) or the fraction of the local rms (proportional noise).
         simulations: the simulations the fit used.
         seconds: its wall time.
-        misfit: the residual is far above the record's noise level: the model does not
-            explain this record, and its class and band should not be trusted.
+        converged: the fit stopped because its steps became small (``tolerance``), not because
+            it spent its simulation budget; a fit that did not converge is no verdict on the
+            model (``misfit`` is then False): give it a larger ``max_simulations``.
+        misfit: the fit converged with a residual far above the record's noise level: the
+            model does not explain this record, and its class and band should not be trusted.
         misfit_ratio: rms of the residual over the independent noise estimate (about 1 for a
             record the model explains, up to ``misfit_threshold`` accepted).
         initial: the classifier's answer the fit started from.
@@ -92,6 +95,7 @@ class Refinement:
     noise_std: float
     simulations: int
     seconds: float
+    converged: bool
     misfit: bool
     misfit_ratio: float
     initial: Realization
@@ -136,6 +140,7 @@ class Refinement:
             "noise_std": self.noise_std,
             "simulations": self.simulations,
             "seconds": self.seconds,
+            "converged": self.converged,
             "misfit": self.misfit,
             "misfit_ratio": self.misfit_ratio,
         }
@@ -203,12 +208,17 @@ class _Problem:
         return jac
 
 
+def default_budget(num_knots: int) -> int:
+    """The default simulation budget of a fit of ``num_knots`` knot values: 12 (K + 1)."""
+    return 12 * (int(num_knots) + 1)
+
+
 def refine(
     response: ArrayLike | torch.Tensor | str | os.PathLike[str],
     model_dir_or_model: str | os.PathLike[str] | TrainedModel,
     *,
     noise: NoiseModel = "white",
-    max_simulations: int = 60,
+    max_simulations: int | None = None,
     structure: Structure | None = None,
     knots: ArrayLike | None = None,
     misfit_threshold: float = 3.0,
@@ -226,7 +236,8 @@ def refine(
         noise: the noise model of the record, ``"white"`` (a fixed std) or
             ``"proportional"`` (a std following the signal's envelope, as in Table 2).
         max_simulations: the most simulations the fit may use (the budget's end returns the
-            best point found).
+            best point found, with ``converged`` False); default ``12 (K + 1)`` for K fitted
+            knots (60 for the station's 4: a fit takes about 5 K, ``results/curves.json``).
         structure: the model's structure, if already built (``model.build_structure()``, or
             ``model.structure.build(knots=knots)`` with ``knots``); default rebuilt from the
             directory.
@@ -254,7 +265,11 @@ def refine(
     """
     if noise not in ("white", "proportional"):
         raise ValueError(f"noise must be 'white' or 'proportional', received {noise!r}")
-    if int(max_simulations) != max_simulations or max_simulations < 2:
+    if max_simulations is not None and (
+        isinstance(max_simulations, bool)
+        or int(max_simulations) != max_simulations
+        or max_simulations < 2
+    ):
         raise ValueError(f"max_simulations must be an integer >= 2, received {max_simulations!r}")
     start = time.perf_counter()
     model = as_model(model_dir_or_model)
@@ -270,6 +285,8 @@ def refine(
     if knots is not None and not np.array_equal(structure.knots, np.asarray(knots, float)):
         raise ValueError(f"structure has knots {structure.knots}, not the knots {knots} asked")
     space = structure.parameter_space
+    if max_simulations is None:
+        max_simulations = default_budget(space.dim)
     weights = _weights(record, noise)
     problem = _Problem(
         structure, record, weights, space.lower, space.upper, int(max_simulations), executor
@@ -277,8 +294,9 @@ def refine(
     centre = model.partition.regions[initial.class_index].centre
     start_values = piecewise_linear(model.partition.space.knots, centre, space.knots)
     z0 = np.clip((start_values - space.lower) / (space.upper - space.lower), 0.0, 1.0)
+    converged = False
     with contextlib.suppress(_Budget):  # at the budget's end the best point so far stands
-        minimize.least_squares(
+        _, trace = minimize.least_squares(
             z0,
             problem.residual,
             bounds=[np.zeros_like(z0), np.ones_like(z0)],
@@ -288,6 +306,8 @@ def refine(
             max_iter=int(max_simulations),
             verbose=0,
         )
+        # Returned before its last iteration: a small step or gradient stopped it.
+        converged = len(trace) < int(max_simulations)
     assert problem.best is not None  # the first residual is always evaluated
     _, z, residual = problem.best
     if problem.jacobian is None:
@@ -319,7 +339,8 @@ def refine(
         noise_std=math.sqrt(variance) * scale,
         simulations=problem.simulations,
         seconds=time.perf_counter() - start,
-        misfit=bool(ratio > misfit_threshold),
+        converged=converged,
+        misfit=bool(converged and ratio > misfit_threshold),
         misfit_ratio=ratio,
         initial=initial,
         posterior=posterior,
