@@ -19,6 +19,7 @@ __all__ = [
     "bayes_check_markdown",
     "costs_markdown",
     "curves_markdown",
+    "headline_markdown",
     "knots_markdown",
     "markdown_tables",
     "protocols_markdown",
@@ -182,6 +183,39 @@ def accuracy_markdown(results: Mapping[str, Any], *, matched: str | None = None)
             lines.append(_line([method, *(_cell(values.get(key)) for key in settings)]))
         blocks.append("\n".join(lines))
     return "\n\n".join(blocks)
+
+
+HEADLINE_METHODS = (
+    "torchreal-noise-aware",
+    "torchreal-refine",
+    "lda-nearest-centroid",
+    "knn",
+    "mlp",
+    "sbi-npe",
+    "bayes-estimate",
+)
+
+
+def headline_markdown(
+    results: Mapping[str, Any], methods: tuple[str, ...] = HEADLINE_METHODS
+) -> str:
+    """The README's table: the paper's Table 1 beside ``methods`` on the uniform test patterns.
+
+    Args:
+        results: ``benchmarks/accuracy.py``'s JSON; its Table 1 settings (the SNRs) are the
+            columns, and every method is scored on every uniform record it saw.
+        methods: the rows after the paper's, in order.
+    """
+    snrs = [key for key in results["settings"] if "/" not in key]  # Table 2's are "level/floor"
+    header = ["uniform test patterns", *(f"SNR {s}" for s in snrs), "records, all settings"]
+    lines = [_line(header), _line(["---"] * len(header))]
+    paper = [f"{v:.2f}" for v in [*PAPER_TABLE1.values()][: len(snrs)]]
+    lines.append(_line(["paper, Table 1", *paper, "64 cases"]))
+    for method in methods:
+        values = results["uniform"][method]
+        records = results.get("records", {}).get(method, {}).get("uniform", "-")
+        lines.append(_line([method, *(_cell(values.get(key)) for key in snrs), str(records)]))
+    return "\n".join(lines)
 
 
 def costs_markdown(results: Mapping[str, Any]) -> str:

@@ -1,10 +1,11 @@
 """Write the generated result tables of README.md and docs/, or check that they agree.
 
 ``python scripts/readme_tables.py`` rewrites every generated block (``<!-- generated: NAME -->``
-... ``<!-- end generated -->``) of README.md and docs/reproduction.md from ``results/*.json``;
+... ``<!-- end generated -->``) of README.md and the docs pages (:data:`BLOCKS`) from
+``results/*.json``;
 ``--check`` exits with status 1 when a file differs from them. Refresh a results file by
-copying a run's ``results.json`` (``outputs/paper/results.json`` after ``python
-scripts/train.py``) or a benchmark's ``--json`` output over it.
+copying a run's ``results.json`` (``outputs/paper/results.json`` after ``torchreal train``)
+or a benchmark's ``--json`` output over it.
 """
 
 import argparse
@@ -25,6 +26,7 @@ from benchmarks._tables import (  # noqa: E402
     bayes_check_markdown,
     costs_markdown,
     curves_markdown,
+    headline_markdown,
     knots_markdown,
     markdown_tables,
     protocols_markdown,
@@ -54,8 +56,25 @@ def _load(path: str) -> Any:
 # document -> {block name: (results file or files, how to render it)}
 BLOCKS = {
     "README.md": {
+        "headline": ("results/accuracy.json", headline_markdown),
+    },
+    "docs/reproduction.md": {
         "paper": ("results/paper.json", lambda r: markdown_tables(r, paper=True)),
+        "protocols": (
+            tuple(PROTOCOLS.values()),
+            lambda *runs: protocols_markdown(dict(zip(PROTOCOLS, runs, strict=True))),
+        ),
+        "reproduction": ("results/reproduction.json", reproduction_markdown),
+        "bayes-check": ("results/bayes_check.json", bayes_check_markdown),
+        "knots": (
+            ("results/knots.json", *KNOTS.values()),
+            lambda knots, *runs: knots_markdown(knots, dict(zip(KNOTS, runs, strict=True))),
+        ),
+    },
+    "docs/own-structure.md": {
         "appendage": ("results/appendage.json", lambda r: markdown_tables(r, paper=False)),
+    },
+    "docs/benchmarks.md": {
         "accuracy-matched": (
             "results/accuracy.json",
             lambda r: accuracy_markdown(r, matched="torchreal-refine"),
@@ -64,19 +83,9 @@ BLOCKS = {
         "accuracy-costs": ("results/accuracy.json", costs_markdown),
         "curves": ("results/curves.json", curves_markdown),
         "refinement": ("results/refinement.json", refinement_markdown),
-        "scaling": ("results/scaling.json", scaling_markdown),
-        "protocols": (
-            tuple(PROTOCOLS.values()),
-            lambda *runs: protocols_markdown(dict(zip(PROTOCOLS, runs, strict=True))),
-        ),
     },
-    "docs/reproduction.md": {
-        "reproduction": ("results/reproduction.json", reproduction_markdown),
-        "bayes-check": ("results/bayes_check.json", bayes_check_markdown),
-        "knots": (
-            ("results/knots.json", *KNOTS.values()),
-            lambda knots, *runs: knots_markdown(knots, dict(zip(KNOTS, runs, strict=True))),
-        ),
+    "docs/scale-out.md": {
+        "scaling": ("results/scaling.json", scaling_markdown),
     },
 }
 

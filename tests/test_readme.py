@@ -1,4 +1,7 @@
-"""The README's result tables are the committed results, rendered; its commands are real."""
+"""The result tables of the README and the docs pages are the committed results, rendered.
+
+Their code blocks run in tests/test_docs.py.
+"""
 
 import json
 import re
@@ -12,6 +15,8 @@ from benchmarks._tables import markdown_tables, replace_block
 
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text()
+REPRODUCTION = (ROOT / "docs" / "reproduction.md").read_text()
+GENERATED = re.compile(r"^<!-- generated: ([\w-]+) -->$", re.MULTILINE)
 
 
 def test_readme_tables_agree_with_the_committed_results():
@@ -27,7 +32,7 @@ def test_readme_tables_agree_with_the_committed_results():
 def test_a_changed_number_is_caught():
     results = json.loads((ROOT / "results" / "paper.json").read_text())
     results["noise_aware"]["uniform"]["fixed_noise"][2]["accuracy"] += 0.01
-    assert replace_block(README, "paper", markdown_tables(results)) != README
+    assert replace_block(REPRODUCTION, "paper", markdown_tables(results)) != REPRODUCTION
     with pytest.raises(ValueError, match="no block"):
         replace_block(README, "absent", "")
 
@@ -43,11 +48,41 @@ def test_the_rendered_rows_are_the_results():
 
 
 def test_the_quick_start_has_the_two_commands_ci_runs():
+    assert README.startswith("# torchreal\n\n## Quick start\n\n```bash\n")
     block = README.split("## Quick start", 1)[1].split("```")[1]
     lines = [line for line in block.splitlines()[1:] if line.strip()]
-    assert lines[0].startswith("pip install torch==2.13.0") and "scripts/train.py" in lines[0]
+    assert lines[0] == "pip install torch==2.13.0 && pip install . && torchreal train"
     assert lines[1].startswith("pip install torch==2.13.0") and "pytest" in lines[1]
     assert "lint-imports" in (ROOT / ".ci" / "run").read_text()
+
+
+def test_the_readme_is_a_front_page():
+    assert len(README.splitlines()) <= 150
+    for page in re.findall(r"\]\((docs/[\w.-]+\.md)", README):
+        assert (ROOT / page).is_file(), page
+
+
+def test_every_generated_block_is_rendered_from_its_results():
+    from scripts.readme_tables import BLOCKS
+
+    pages = ["README.md", *(f"docs/{p.name}" for p in (ROOT / "docs").glob("*.md"))]
+    for page in pages:
+        found = GENERATED.findall((ROOT / page).read_text())
+        assert len(found) == len(set(found)), f"{page}: a block twice"
+        assert set(found) == set(BLOCKS.get(page, {})), f"{page}: {found} against the script"
+
+
+def test_the_headline_rows_are_the_accuracy_results():
+    from benchmarks._tables import headline_markdown
+
+    results = json.loads((ROOT / "results" / "accuracy.json").read_text())
+    table = headline_markdown(results)
+    for method in ("torchreal-refine", "sbi-npe", "bayes-estimate"):
+        row = next(line for line in table.splitlines() if line.startswith(f"| {method} |"))
+        expected = [f"{100 * results['uniform'][method][s]:.1f}" for s in ("inf", "30", "15")]
+        assert re.findall(r"\d+\.\d", row)[:3] == expected
+    assert "5%/5e-05" not in table  # Table 1's settings only
+    assert table.splitlines()[2].startswith("| paper, Table 1 | 100.00 |")
 
 
 def test_accuracy_tables_render_every_method_and_skip_rows_short_of_the_subset():
