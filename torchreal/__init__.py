@@ -31,7 +31,7 @@ from torchreal._version import __version__
 
 if TYPE_CHECKING:
     from torchreal.inference import Realization, Refinement, realize, refine
-    from torchreal.lightning.job import train
+    from torchreal.lightning import train
     from torchreal.model import TrainedModel, load_model, save_model
     from torchreal.patterns import dichotomy
     from torchreal.sim import SpaceStation, Structure, StructureDescription
@@ -49,7 +49,7 @@ _API = {
     "realize": "torchreal.inference",
     "refine": "torchreal.inference",
     "save_model": "torchreal.model",
-    "train": "torchreal.lightning.job",
+    "train": "torchreal.lightning",
 }
 
 # The building blocks torchreal 0.2 exported here; they still resolve, with a warning, until 0.4.
