@@ -1,7 +1,8 @@
 """Building a structure: its MJCF loaded, checked and compiled with the unknown's elements.
 
-Also the experiment's starting point: the initial state, the response's sensor weights and the
-inertia at the unknown's joints.
+Also the experiment's starting point: the initial state, the axis a 3-D sensor is projected on
+and the inertia at the unknown's joints (the release itself is :mod:`torchreal.sim._release`'s,
+the response's entries :mod:`torchreal.sim._response`'s).
 
 Each function raises ``ValueError`` (``TypeError`` for a wrong type) naming the constructor's
 argument at fault, so :class:`~torchreal.sim.Structure` reports what it was given.
@@ -159,38 +160,22 @@ def spring_references(model: mujoco.MjModel, joints: Sequence[str]) -> NDArray[n
 
 
 def initial_quantities(
-    model: mujoco.MjModel, joints: Sequence[str], sensors: Sequence[str], keyframe: str | None
+    model: mujoco.MjModel, data: mujoco.MjData, joints: Sequence[str]
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-    """The experiment's start: ``(state, sensor_weights, inverse_inertia)``.
+    """The experiment's start, from ``data`` at the release: ``(state, axis, inverse_inertia)``.
 
     Returns:
-        (nstate,) the full physics state at the model's reference configuration or at
-        ``keyframe``; (nsensordata,) the weights that make the response the mean of the
-        ``sensors``, a 3-D one projected on the first joint's axis in the world frame there;
-        (J,) the diagonal of the inverse joint-space inertia at each joint's degree of freedom.
-
-    Raises:
-        ValueError: the model has no keyframe ``keyframe``.
+        (nstate,) the full physics state; (3,) the first joint's axis in the world frame, on
+        which a 3-D sensor of the response is projected; (J,) the diagonal of the inverse
+        joint-space inertia at each joint's degree of freedom.
     """
-    data = mujoco.MjData(model)
-    if keyframe is not None:
-        key = object_id(model, mujoco.mjtObj.mjOBJ_KEY, keyframe)
-        if key < 0:
-            raise ValueError(f"keyframe: the model has no keyframe named {keyframe!r}")
-        mujoco.mj_resetDataKeyframe(model, data, key)
-    mujoco.mj_forward(model, data)
     spec = mujoco.mjtState.mjSTATE_FULLPHYSICS.value
     state = np.empty(mujoco.mj_stateSize(model, spec))
     mujoco.mj_getState(model, data, state, spec)
     axis = data.xaxis[object_id(model, mujoco.mjtObj.mjOBJ_JOINT, joints[0])].copy()
-    weights = np.zeros(model.nsensordata)
-    for name in sensors:
-        sensor = object_id(model, mujoco.mjtObj.mjOBJ_SENSOR, name)
-        adr, dim = model.sensor_adr[sensor], model.sensor_dim[sensor]
-        weights[adr : adr + dim] += (axis if dim == 3 else 1.0) / len(sensors)
     inverse = np.linalg.inv(full_inertia(model, data))
     dofs = [model.jnt_dofadr[object_id(model, mujoco.mjtObj.mjOBJ_JOINT, j)] for j in joints]
-    return state, weights, np.diag(inverse)[dofs]
+    return state, axis, np.diag(inverse)[dofs]
 
 
 def check_prelude(prelude: ArrayLike | None, nu: int) -> NDArray[np.float64]:

@@ -4,6 +4,16 @@ Each simulation gets its own copy of the plan's model (MuJoCo's rollout takes on
 trajectory), and the copies are reused from chunk to chunk, so a batch costs one model copy per
 slot, not per simulation. All stepping happens inside MuJoCo's threads.
 
+Joint accelerations: MuJoCo's rollout records the state and the sensor data, and MuJoCo has no
+sensor of ``qacc``. Where the plan's response needs it, ``qacc`` is computed after the rollout
+by ``mj_forward`` at each recorded step's starting state (the state the rollout recorded after
+the step before), with that step's controls: the forward pass the step itself began with. The
+rollout's state leaves out the constraint solver's warm start, so with constraints active
+(joint limits, contacts) this ``qacc`` is the simulated one to the solver's tolerance; without,
+it is the same. It costs one forward pass per sample, on the calling thread, and Python's overhead
+with it: on Gymnasium's double pendulum (nv = 3, one thread) a ``qacc`` response takes twice as
+long to simulate as a ``qvel`` one.
+
 Divergence: MuJoCo resets a simulation whose ``qpos``, ``qvel`` or ``qacc`` is NaN or exceeds
 ``mjMAXVAL`` in magnitude, and goes on; its clock then jumps back, which is how a reset is told
 here, besides a response that is not finite.
@@ -74,6 +84,7 @@ class RolloutEngine:
         self._datas = [mujoco.MjData(model) for _ in range(max(nthread, 1))]
         self._pool: _Pool | None = _Pool(nthread)
         self._t0 = float(plan.initial_state[0])
+        self._forward_data = mujoco.MjData(model) if plan.records_qacc else None
 
     def simulate(self, torques: NDArray[np.float64], offset: int = 0) -> NDArray[np.float64]:
         """Responses (n, num_samples) of ``n <= chunk_size`` patterns (n, K), already validated.
@@ -89,6 +100,9 @@ class RolloutEngine:
         diverged = ~np.all(np.abs(time - self._expected_time()) < 0.5 * self.plan.timestep, 1)
         responses = sensordata @ self.plan.sensor_weights
         diverged |= ~np.all(np.isfinite(responses), axis=1)
+        if self.plan.records_qacc and not diverged.any():
+            responses = responses + self._weighted_qacc(torques.shape[0])
+            diverged |= ~np.all(np.isfinite(responses), axis=1)
         if diverged.any():
             i = int(np.argmax(diverged))
             raise SimulationError(
@@ -122,6 +136,26 @@ class RolloutEngine:
             chunk_size=1,
         )
         return sensordata[:, self.plan.rows, :], state[:, :, 0].copy()
+
+    def _weighted_qacc(self, n: int) -> NDArray[np.float64]:
+        """(n, num_samples) ``qacc @ qacc_weights`` at the recorded steps of the last rollout.
+
+        Each sample's ``qacc`` comes from ``mj_forward`` at the state its step started from,
+        with the pattern's model and the step's controls (see the module's note).
+        """
+        plan, data = self.plan, self._forward_data
+        if data is None:
+            raise RuntimeError("this engine's plan records no qacc")
+        spec = mujoco.mjtState.mjSTATE_FULLPHYSICS.value
+        out = np.empty((n, plan.num_samples))
+        for i, model in enumerate(self._models[:n]):
+            for k, row in enumerate(plan.rows):
+                start = plan.initial_state if row == 0 else self._state[i, row - 1]
+                mujoco.mj_setState(model, data, start, spec)
+                data.ctrl[:] = plan.control[row]
+                mujoco.mj_forward(model, data)
+                out[i, k] = data.qacc @ plan.qacc_weights
+        return out
 
     def _expected_time(self) -> NDArray[np.float64]:
         """(nstep,) simulation time after each step of a healthy rollout."""

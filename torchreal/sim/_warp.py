@@ -247,10 +247,16 @@ def simulate_warp(
     Raises:
         ImportError: warp-lang or mujoco-warp is missing (``pip install torchreal[warp]``).
         RuntimeError: ``device`` names CUDA and there is none, or warp cannot use it.
-        NotImplementedError: the model uses a feature MuJoCo Warp lacks, or the patterns
-            change a model field that it cannot hold per world.
+        NotImplementedError: the model uses a feature MuJoCo Warp lacks, the patterns
+            change a model field that it cannot hold per world, or the response names
+            ``qacc:JOINT``.
         SimulationError: a simulation diverged; the message names the pattern.
     """
+    if plan.records_qacc:
+        raise NotImplementedError(
+            "the warp backend records sensors (qpos:JOINT and qvel:JOINT among them) but not "
+            "qacc:JOINT, which no MuJoCo sensor reads; simulate it with backend='mujoco'"
+        )
     wp, mjw = _import_warp()
     nworld = torques.shape[0]
     warp_device = _resolve_device(wp, device)

@@ -10,8 +10,9 @@ The simulation of one pattern :math:`\theta` (K values of the unknown at the kno
    (:meth:`SimulationPlan.configure`);
 2. start from ``initial_state`` and step ``nstep`` times, row k of ``control`` applied during
    step k;
-3. sample k of the response is ``sensordata @ sensor_weights`` as step ``rows[k]`` computes it,
-   at the state that step starts from.
+3. sample k of the response is ``sensordata @ sensor_weights + qacc @ qacc_weights`` as step
+   ``rows[k]`` computes them, at the state that step starts from (MuJoCo has no sensor of the
+   joint accelerations; ``qacc_weights`` is zero unless the response names ``qacc:JOINT``).
 """
 
 from __future__ import annotations
@@ -55,6 +56,8 @@ class SimulationPlan:
         unknown: ``"damping"`` or ``"stiffness"``.
         element_ids: (J, K) actuator ids of the clamp elements, one row per joint.
         references: (J,) each joint's spring reference position, where its deflection is zero.
+        qacc_weights: (nv,) weights whose dot product with ``qacc`` is added to a sample; all
+            zero when the response names no joint acceleration.
     """
 
     model: mujoco.MjModel
@@ -66,6 +69,7 @@ class SimulationPlan:
     unknown: UnknownKind
     element_ids: NDArray[np.int64]
     references: NDArray[np.float64]
+    qacc_weights: NDArray[np.float64]
 
     def __post_init__(self) -> None:
         for field in dataclasses.fields(self):
@@ -88,6 +92,7 @@ class SimulationPlan:
         unknown: UnknownKind,
         element_ids: NDArray[np.int64],
         references: NDArray[np.float64],
+        qacc_weights: NDArray[np.float64] | None = None,
     ) -> SimulationPlan:
         """The plan of an experiment: ``prelude``, then ``num_samples`` recorded samples.
 
@@ -103,6 +108,7 @@ class SimulationPlan:
             unknown: ``"damping"`` or ``"stiffness"``.
             element_ids: (J, K) the clamp actuators' ids.
             references: (J,) the joints' spring references.
+            qacc_weights: (nv,) the response's weights on ``qacc``; default none.
         """
         prelude_samples = prelude.shape[0]
         nstep = (prelude_samples + num_samples) * substeps
@@ -119,6 +125,7 @@ class SimulationPlan:
             unknown=unknown,
             element_ids=element_ids,
             references=references,
+            qacc_weights=np.zeros(model.nv) if qacc_weights is None else qacc_weights,
         )
 
     @property
@@ -130,6 +137,11 @@ class SimulationPlan:
     def num_samples(self) -> int:
         """T, samples of one response."""
         return int(self.rows.shape[0])
+
+    @property
+    def records_qacc(self) -> bool:
+        """Whether the response needs ``qacc``, which no sensor records."""
+        return bool(np.any(self.qacc_weights))
 
     @property
     def timestep(self) -> float:

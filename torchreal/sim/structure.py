@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import Executor
 from pathlib import Path
 from typing import Any
@@ -13,7 +13,7 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from torchreal.sim import _build
+from torchreal.sim import _build, _release, _response
 from torchreal.sim._backends import simulate_plan
 from torchreal.sim._build import INTEGRATORS, Bound
 from torchreal.sim._engine import RolloutEngine
@@ -39,11 +39,16 @@ class Structure:
     RK4 stage sees the exact torque and no Python runs per step. The same function acts at every
     joint in ``joints`` (the station's two alpha gimbals share one).
 
-    The experiment: start from the model's initial state (or ``keyframe``), apply the open-loop
-    ``prelude`` controls (an excitation, a slew), then record ``num_samples`` samples of the
-    response every ``dt`` seconds with all the model's own actuators off. The response is the
-    mean over ``sensors`` of each sensor's reading; a 3-D sensor (``frameangacc``,
-    ``framelinacc``, ...) is projected on the first joint's axis in the world frame at the start.
+    The experiment: start from the model's reference configuration at rest (or ``keyframe``, or
+    the joint values of ``initial``), apply the open-loop ``prelude`` controls (an excitation, a
+    slew), then record ``num_samples`` samples of the response every ``dt`` seconds with all the
+    model's own actuators off. The response is the mean over ``sensors`` of each entry's
+    reading: a sensor of the model, a 3-D one (``frameangacc``, ``framelinacc``, ...) projected on
+    the first joint's axis in the world frame at the start, or a joint quantity ``"qpos:JOINT"``,
+    ``"qvel:JOINT"`` or ``"qacc:JOINT"`` read from MuJoCo's state, so that a model without
+    sensors or keyframes is used as it is (:mod:`torchreal.sim._response`,
+    :mod:`torchreal.sim._release`). :meth:`check_release` refuses a structure that does not
+    move once released.
 
     The structure builds its experiment once, as :attr:`plan` (a frozen
     :class:`~torchreal.sim.plan.SimulationPlan`: the compiled model, initial state, controls,
@@ -53,7 +58,9 @@ class Structure:
     Args:
         spec: the MJCF as an ``mujoco.MjSpec``, an XML string, or a path to an XML file.
         joints: name or names of the hinge or slide joints that carry the unknown.
-        sensors: names of the sensors that make the response.
+        sensors: the entries whose mean is the response: names of the model's sensors, or
+            joint quantities ``"qpos:JOINT"`` (rad or m), ``"qvel:JOINT"`` (rad/s or m/s),
+            ``"qacc:JOINT"`` (rad/s^2 or m/s^2) of hinge or slide joints.
         knots: (K,) positive, strictly increasing knot rates (rad/s or m/s) or deflections.
         lower: lower bound of the unknown, a function of the knot abscissa or a (K,) array;
             default 0 (a passive element).
@@ -67,6 +74,10 @@ class Structure:
         integrator: ``"RK4"`` (the default; see the convergence test), ``"Euler"``,
             ``"implicit"`` or ``"implicitfast"``.
         keyframe: name of a keyframe to start from instead of the model's reference state.
+        initial: the start by joint name instead, ``{"qpos": {JOINT: value}, "qvel": {JOINT:
+            value}}`` in MuJoCo's joint coordinates (rad or m; rad/s or m/s); the joints it
+            does not name keep their reference position ``qpos0``, at rest. Hinge and slide
+            joints only; not with ``keyframe``.
         structural_damping: keep the model's own joint damping; ``False`` zeroes it.
         nthread: MuJoCo threads for batches; default all CPUs this process may use.
         max_step_ratio: the largest allowed product of a segment's slope, the joint's inverse
@@ -75,8 +86,10 @@ class Structure:
 
     Raises:
         ValueError: a missing joint, sensor or keyframe, a joint that is not a hinge or slide,
-            or an option out of range (``dt``, ``duration`` and ``max_step_ratio`` positive and
-            finite, ``substeps`` and ``nthread`` positive integers, ...), naming the option.
+            ``keyframe`` and ``initial`` both given, an ``initial`` value that is not finite or
+            lies outside its joint's range, or an option out of range (``dt``, ``duration``
+            and ``max_step_ratio`` positive and finite, ``substeps`` and ``nthread`` positive
+            integers, ...), naming the option.
         TypeError: an option of the wrong type, naming it.
     """
 
@@ -96,6 +109,7 @@ class Structure:
         substeps: int = 1,
         integrator: str = "RK4",
         keyframe: str | None = None,
+        initial: Mapping[str, Mapping[str, float]] | None = None,
         structural_damping: bool = True,
         nthread: int | None = None,
         max_step_ratio: float = 1.0,
@@ -107,6 +121,7 @@ class Structure:
             raise ValueError("joints must name at least one joint")
         if not self.sensors:
             raise ValueError("sensors must name at least one sensor")
+        entries = _response.parse_response(self.sensors)
         if unknown not in ("damping", "stiffness"):
             raise ValueError(f"unknown must be 'damping' or 'stiffness', got {unknown!r}")
         if integrator not in INTEGRATORS:
@@ -147,20 +162,25 @@ class Structure:
         self.knots = self.parameter_space.knots
         for joint in self.joints:
             add_clamped_elements(spec, joint, self.num_knots, unknown)
+        _response.add_joint_sensors(spec, entries)
+        sensor_names = [entry.sensor for entry in entries if entry.sensor is not None]
         self.mj_model = _build.compile_model(
             spec,
             joints=self.joints,
-            sensors=self.sensors,
+            sensors=sensor_names,
             integrator=integrator,
             timestep=self.dt / self.substeps,
             structural_damping=structural_damping,
         )
-        _build.check_joints_and_sensors(self.mj_model, self.joints, self.sensors)
+        _build.check_joints_and_sensors(self.mj_model, self.joints, sensor_names)
         ids = _build.element_ids(self.mj_model, self.joints, self.num_knots, unknown)
         references = _build.spring_references(self.mj_model, self.joints)
-        initial_state, sensor_weights, self._inverse_inertia = _build.initial_quantities(
-            self.mj_model, self.joints, self.sensors, keyframe
+        release = _release.release_data(self.mj_model, keyframe=keyframe, initial=initial)
+        initial_state, axis, self._inverse_inertia = _build.initial_quantities(
+            self.mj_model, release, self.joints
         )
+        sensor_weights, qacc_weights = _response.response_weights(self.mj_model, entries, axis)
+        self._quantities = tuple(e.spelling for e in entries if e.quantity is not None)
         self._prelude = _build.check_prelude(prelude, own_actuators)
         self.plan = SimulationPlan.build(
             self.mj_model,
@@ -173,6 +193,7 @@ class Structure:
             unknown=unknown,
             element_ids=ids,
             references=references,
+            qacc_weights=qacc_weights,
         )
         self._engine: RolloutEngine | None = None
 
@@ -218,6 +239,11 @@ class Structure:
         plan = self.plan
         for array in (self.knots, self._prelude, plan.sensor_weights, plan.initial_state):
             digest.update(np.ascontiguousarray(array).tobytes())
+        # "qpos:J" and "qvel:J" add a sensor at the same place with the same weight: their
+        # spellings tell the two apart. Without joint quantities the digest is as before.
+        if self._quantities:
+            digest.update(repr(self._quantities).encode())
+            digest.update(np.ascontiguousarray(plan.qacc_weights).tobytes())
         digest.update(
             repr(
                 (
@@ -248,6 +274,52 @@ class Structure:
         return f"{name} deflection ({length})", 1.0, f"stiffness {load}"
 
     # -- validation -----------------------------------------------------------------------------
+
+    def check_release(self) -> float:
+        """Refuse a structure that does not move, or barely moves, once released.
+
+        One short simulation at the centre of the bounds, the prelude and the first tenth of
+        the record: the unknown's abscissa at its joints (the rate for damping, the deflection
+        for stiffness) must reach 1 % of the first knot (the rule and its reasons:
+        :mod:`torchreal.sim._release`).
+
+        Returns:
+            The abscissa's peak over the probe, rad/s or m/s (rad or m for stiffness).
+
+        Raises:
+            ValueError: the structure does not move or barely moves, or the probe diverged; the
+                message says which and how to start it moving.
+        """
+        space = self.parameter_space
+        ids = [self._joint_id(j) for j in self.joints]
+        peak, seconds = _release.release_peak(
+            self.plan,
+            _release.probe_pattern(space.lower, space.upper),
+            qpos_adr=np.asarray(self.mj_model.jnt_qposadr[ids], dtype=np.int64),
+            dof_adr=np.asarray(self.mj_model.jnt_dofadr[ids], dtype=np.int64),
+            substeps=self.substeps,
+        )
+        if not np.isfinite(peak):
+            raise ValueError(
+                "the probe simulation at the centre of the bounds diverged; check the model "
+                "and the bounds"
+            )
+        slide = self.mj_model.jnt_type[ids[0]] == mujoco.mjtJoint.mjJNT_SLIDE
+        unit = ("m" if slide else "rad") + ("/s" if self.unknown == "damping" else "")
+        limit = _release.RELEASE_FRACTION * float(self.knots[0])
+        if peak < limit:
+            verb = "does not move" if peak == 0 else "barely moves"
+            joints = ", ".join(repr(j) for j in self.joints)
+            abscissa = "rate" if self.unknown == "damping" else "deflection"
+            raise ValueError(
+                f"the structure {verb} at the release: at the centre of the bounds, over the "
+                f"first {seconds:g} s of the record, the {abscissa} of {joints} peaks at "
+                f"{peak:.3g} {unit}, under {_release.RELEASE_FRACTION:.0%} of the "
+                f"first knot ({self.knots[0]:g} {unit}), so the unknown would never act; "
+                "release it away from equilibrium (initial: {qpos: ...} or {qvel: ...}, a "
+                "keyframe, a prelude) or place the knots where its joints move"
+            )
+        return peak
 
     def step_ratio(self, torques: ArrayLike) -> NDArray[np.float64]:
         r"""How hard each pattern drives the explicit integrator, (N,).
