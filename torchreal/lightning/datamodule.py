@@ -60,8 +60,13 @@ class ResponseDataModule(L.LightningDataModule):
     default), or any MJCF model, ``{"mjcf": "model.xml", "joints": ["root"], "sensors":
     ["tip_angacc"], "knots": [...], "lower": 0.2, "upper": 3.0, "keyframe": "released",
     "duration": 20.0, "dt": 0.01, "unknown": "damping"}``, ``mjcf`` relative to ``config_dir``
-    (the training job sets it to the config file's directory). Every key, type and value is
-    checked here, before anything is simulated.
+    (the training job sets it to the config file's directory). A published MJCF without
+    sensors or keyframes is used as it ships: ``sensors`` may name joint quantities,
+    ``["qvel:JOINT"]`` (also ``qpos:`` and ``qacc:``), and ``initial: {qpos: {JOINT: value},
+    qvel: {JOINT: value}}`` sets the release by joint name instead of ``keyframe``. Every key,
+    type and value is checked here, before anything is simulated, and so is the release (a
+    structure that does not move is refused) and the MJCF's files (only the MJCF and its
+    includes can be carried); see :class:`~torchreal.sim.StructureDescription`.
 
     The training set is the dichotomy's own samples (p per class); validation is ``num_test``
     uniform draws; the test sets are ``num_test`` uniform draws (the paper's random test

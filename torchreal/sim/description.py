@@ -13,10 +13,39 @@ Three forms, as in the training job's YAML (``data.structure``):
   bound is ``slope * |x|``) or one value per knot (the bound is then the piecewise-linear curve
   through them, so a finer knot grid keeps it).
 
+A published MJCF is used as it ships, without sensors or keyframes of its own:
+
+- ``sensors`` may name joint quantities instead of the model's sensors, ``"qpos:JOINT"``,
+  ``"qvel:JOINT"`` or ``"qacc:JOINT"`` (the coordinate, rate or acceleration of a hinge or
+  slide joint, read from MuJoCo's state), alone or beside sensors; the response is the mean of
+  the entries;
+- ``initial: {qpos: {JOINT: value, ...}, qvel: {JOINT: value, ...}}`` gives the release state
+  by joint name instead of ``keyframe`` (not both), in MuJoCo's joint coordinates (rad or m,
+  rad/s or m/s); the joints it leaves out keep their reference position ``qpos0``, at rest.
+  Hinge and slide joints only: a ball or free joint's start needs a keyframe.
+
+For example, Gymnasium's ``inverted_double_pendulum.xml`` hanging down from its cart::
+
+    data:
+      structure:
+        mjcf: inverted_double_pendulum.xml
+        joints: [hinge]
+        sensors: ["qvel:hinge"]
+        initial: {qpos: {hinge: 2.94}}   # 0.2 rad off hanging straight down
+        knots: [0.25, 0.5, 0.75, 1.0]    # the pole's rate peaks at 0.76 rad/s
+        upper: 2.0
+
 :meth:`StructureDescription.from_config` checks every key, type and value before anything is
-simulated and names the key it refuses. A description holds the MJCF text itself (with its
-includes resolved), so the structure can be rebuilt anywhere from the description alone; an MJCF
-that needs other files (meshes, textures) is refused for that reason.
+simulated and names the key it refuses. It also refuses, with a sentence that says so, a
+structure that does not move or barely moves at the release (one short simulation at the
+centre of the bounds: :meth:`Structure.check_release <torchreal.sim.Structure.check_release>`).
+
+A description holds the MJCF text itself (with its includes inlined), so the structure can be
+rebuilt anywhere from the description alone. Includes must lie in the config's folder or the
+MJCF's own; an MJCF that loads any other file (a mesh, texture, height field, skin, flex mesh
+or attached model, wherever ``meshdir``, ``texturedir`` or ``assetdir`` point) is refused
+before MuJoCo opens it, naming the file, from whatever folder the job runs
+(:mod:`torchreal.sim._carry`).
 """
 
 from __future__ import annotations
@@ -35,6 +64,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from torchreal._io import atomic_write
+from torchreal.sim._carry import check_carried
 from torchreal.sim._space import piecewise_linear
 from torchreal.sim.models import BUILTIN_STRUCTURES
 from torchreal.sim.station import MJCF_PATH, SpaceStation
@@ -70,6 +100,7 @@ _MJCF = {
     "upper": "bound",
     "unknown": "string",
     "keyframe": "string",
+    "initial": "initial",
     "prelude": "matrix",
     **_EXPERIMENT,
 }
@@ -105,6 +136,17 @@ _TYPES: dict[str, tuple[str, Callable[[Any], bool]]] = {
     "bound": (
         "a slope (a number) or a list of one number per knot",
         lambda v: _is_number(v) or (isinstance(v, list | tuple) and all(map(_is_number, v))),
+    ),
+    "initial": (
+        "a mapping {qpos: {JOINT: value, ...}, qvel: {JOINT: value, ...}}",
+        lambda v: (
+            isinstance(v, Mapping)
+            and all(
+                isinstance(part, Mapping)
+                and all(isinstance(n, str) and _is_number(x) for n, x in part.items())
+                for part in v.values()
+            )
+        ),
     ),
     "matrix": (
         "a list of rows of numbers",
@@ -145,6 +187,8 @@ def _builtin(config: Mapping[str, Any], name: str, where: str) -> dict[str, Any]
 
 
 def _jsonable(value: Any) -> Any:
+    if isinstance(value, Mapping):
+        return {str(key): _jsonable(v) for key, v in value.items()}
     if isinstance(value, tuple | list):
         return [_jsonable(v) for v in value]
     if isinstance(value, np.ndarray):
@@ -152,8 +196,13 @@ def _jsonable(value: Any) -> Any:
     return value
 
 
-def _flattened_xml(path: Path, where: str) -> str:
-    """The MJCF at ``path`` as one text, includes resolved, checked to compile on its own."""
+def _flattened_xml(path: Path, config_dir: Path | None, where: str) -> str:
+    """The MJCF at ``path`` as one text, includes resolved, checked to compile on its own.
+
+    Its files are checked first (:func:`~torchreal.sim._carry.check_carried`), before MuJoCo
+    opens any, so that a file the text cannot carry is refused by name from any folder.
+    """
+    check_carried(path, config_dir=config_dir, where=where)
     try:
         spec = mujoco.MjSpec.from_file(str(path))
     except (ValueError, mujoco.FatalError) as error:
@@ -248,13 +297,19 @@ class StructureDescription:
                 path = Path(base_dir or ".") / path
             if not path.is_file():
                 raise ValueError(f"{where}.mjcf: no MJCF file at {str(path)!r}")
-            text, source = _flattened_xml(path, f"{where}.mjcf"), str(path)
+            config_dir = None if base_dir is None else Path(base_dir)
+            text, source = _flattened_xml(path, config_dir, f"{where}.mjcf"), str(path)
             options = {key: value for key, value in config.items() if key != "mjcf"}
             kind = "mjcf"
         kept = {key: _jsonable(value) for key, value in options.items() if key not in _MACHINE}
         description = cls(kind=kind, options=kept, mjcf=text, source=source)
         structure = description.build(nthread=options.get("nthread") or 1, where=where)
-        structure.close()
+        try:
+            structure.check_release()
+        except ValueError as error:
+            raise ValueError(f"{where}: {error}") from None
+        finally:
+            structure.close()
         return description
 
     # -- the structure --------------------------------------------------------------------------
