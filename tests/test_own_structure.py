@@ -145,8 +145,14 @@ def test_the_script_exits_2_without_a_traceback(tmp_path):
 def test_station_shortcuts_and_structure_are_not_both_given():
     from torchreal.lightning import ResponseDataModule
 
+    # A shortcut goes under the station (the paper configuration, read first, names it)...
+    merged = ResponseDataModule(structure={"station": {}}, duration=8.0, progress=False)
+    assert merged.description.options["duration"] == 8.0
+    # ...but not beside the same key under it, nor beside an MJCF structure.
     with pytest.raises(ValueError, match="not both"):
-        ResponseDataModule(structure={"station": {}}, duration=8.0)
+        ResponseDataModule(structure={"station": {"duration": 6.0}}, duration=8.0)
+    with pytest.raises(ValueError, match="not both"):
+        ResponseDataModule(structure={"appendage": {}}, duration=8.0)
     with pytest.raises(ValueError, match="data.features: unknown keys \\['dt'\\]"):
         ResponseDataModule(features={"dt": 0.02})
     with pytest.raises(ValueError, match="records of at least 1505 samples"):

@@ -41,15 +41,25 @@ class _Settings:
 
 
 def _station_config(shortcuts: dict[str, Any], structure: dict[str, Any] | None) -> Any:
+    """``data.structure`` with the station shortcuts (``data.duration``, ...) put under it.
+
+    The shortcuts go into a station's options (the packaged ``paper`` configuration, read
+    first, names the station); a shortcut that the station's options also give, or any
+    shortcut beside an MJCF structure, is an error.
+    """
     given = {key: value for key, value in shortcuts.items() if value is not None}
     if not given:
         return structure
-    if structure is not None:
+    if structure is None:
+        return {"station": given}
+    station = structure.get("station", None) if isinstance(structure, dict) else None
+    both = sorted(set(given) & set(station or {}))
+    if not isinstance(structure, dict) or set(structure) != {"station"} or both:
         raise ValueError(
             f"give data.structure or the station shortcuts {sorted(given)}, not both "
             f"(put them under data.structure.station)"
         )
-    return {"station": given}
+    return {"station": {**(station or {}), **given}}
 
 
 class ResponseDataModule(L.LightningDataModule):
