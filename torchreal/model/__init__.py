@@ -17,11 +17,24 @@ A model directory holds
 ================== ===========================================================================
 
 :func:`load_model` checks all of it before answering: every file's size and SHA-256 against the
-manifest, every JSON file field by field, each program's record length, dtype and class count
-against the manifest, and that the program archives hold nothing that would be unpickled. Any
-mismatch raises :class:`ModelDirectoryError` (a ``ValueError``) naming the file and the field.
-Nothing here depends on the working directory or on a cache, so a directory copied to another
-machine loads the same.
+manifest, every JSON file field by field (each bounded in size and nesting, with no ``NaN`` or
+``Infinity``), each program's record length, dtype, outputs and class count against the manifest,
+that the two programs are one classifier (the same class on probe records), and that the program
+archives hold nothing that would be unpickled. Any mismatch raises :class:`ModelDirectoryError`
+(a ``ValueError``) naming the file and the field. A model directory reads nothing outside itself:
+it holds no symbolic link, and its MJCF text names no file (no ``<include>``, mesh, texture or
+compiler directory). Nothing here depends on the working directory or on a cache, so a directory
+copied to another machine loads the same; :func:`save_model` over an existing directory builds
+the new one beside it and swaps it in by renames, so an interrupted save leaves the old one whole.
+
+What the manifest protects against, and what it does not: its checksums catch accidental damage
+(a truncated copy, a flipped bit, an edited file) and files of different models mixed in one
+directory. They do not stop a writer who changes a file and recomputes the checksums: the
+manifest vouches for the directory's consistency, not for who wrote it. To use one particular
+model and no other, pin it by its digest, the SHA-256 of its ``manifest.json`` (which holds every
+other file's SHA-256): :attr:`TrainedModel.digest` gives it (``torchreal realize`` prints it, and
+``--json`` has it as ``model_digest``), and ``load_model(path, expect_digest=...)`` or
+``torchreal realize ... --expect-digest HEX`` refuses any directory whose digest differs.
 
 The modules: :mod:`~torchreal.model.manifest` (the file names, the format, the manifest and its
 check), :mod:`~torchreal.model.calibration`, :mod:`~torchreal.model.archive` (the programs,

@@ -5,6 +5,12 @@ and projected features as another (``model_scores.pt2``), and TorchScript files.
 is a zip file; :func:`check_archive` refuses one that holds anything ``torch.export.load`` would
 unpickle (a pickled weight or constant, a custom object), so loading a model runs no code of the
 file's.
+
+The programs carry no path of the checkout that wrote them: the exported graph's stack traces
+(``File "/home/.../torchreal/nn/classifier.py", line ...``) are dropped before it is saved, and
+TorchScript's debug records (``*.debug_pkl``: each source range with its file's absolute name)
+are left out of its archive. Two checkouts at one commit then write byte-identical programs.
+A TorchScript error still shows the line of the program's own code that raised it.
 """
 
 from __future__ import annotations
@@ -16,6 +22,7 @@ import re
 import warnings
 import zipfile
 from pathlib import Path
+from typing import IO
 
 import torch
 from torch import Tensor, nn
@@ -30,6 +37,7 @@ __all__ = [
     "export_program",
     "input_spec",
     "load_program",
+    "output_count",
     "save_script",
 ]
 
@@ -58,6 +66,10 @@ def export_program(module: nn.Module, num_samples: int, path: Path) -> None:
     example = torch.zeros(2, num_samples, dtype=torch.float32)
     program = torch.export.export(module, (example,), dynamic_shapes=({0: batch},))
     program.example_inputs = None  # nothing pickled in the archive (see check_archive)
+    for module in program.graph_module.modules():
+        if isinstance(module, torch.fx.GraphModule):
+            for node in module.graph.nodes:
+                node.meta.pop("stack_trace", None)  # absolute source paths of this checkout
     # The serializer warns that it cannot tell the element type of an empty list argument
     # ("Unsure how to serialize the given empty list"); the program round-trips all the same,
     # which save_model checks on every save.
@@ -71,9 +83,19 @@ def export_program(module: nn.Module, num_samples: int, path: Path) -> None:
 
 
 def save_script(module: nn.Module, path: Path) -> None:
-    """Write ``module`` in TorchScript."""
+    """Write ``module`` in TorchScript, without the debug records that name its source files."""
     scripted = torch.jit.script(module)
-    atomic_write(path, lambda file: torch.jit.save(scripted, file))
+    buffer = io.BytesIO()
+    torch.jit.save(scripted, buffer)
+    atomic_write(path, lambda file: _without_debug_records(buffer, file))
+
+
+def _without_debug_records(archive: io.BytesIO, out: IO[bytes]) -> None:
+    """Copy a TorchScript archive to ``out`` less its ``.debug_pkl`` entries, stored, undated."""
+    with zipfile.ZipFile(archive) as source, zipfile.ZipFile(out, "w", zipfile.ZIP_STORED) as copy:
+        for entry in source.infolist():
+            if not entry.filename.endswith(".debug_pkl"):
+                copy.writestr(zipfile.ZipInfo(entry.filename), source.read(entry))
 
 
 # Entries of a torch.export archive: anything else (a pickled weight or constant, a custom
@@ -137,3 +159,8 @@ def input_spec(program: torch.export.ExportedProgram) -> tuple[int, torch.dtype]
             value = node.meta["val"]
             return int(value.shape[-1]), value.dtype
     raise ModelDirectoryError("the program has no input")
+
+
+def output_count(program: torch.export.ExportedProgram) -> int:
+    """How many outputs a program answers with (1: classes; 2: scores and features)."""
+    return len(program.graph_signature.user_outputs)

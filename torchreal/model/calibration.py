@@ -1,7 +1,9 @@
 """The calibration: what a model expects of a record, and when it refuses or rejects one.
 
 It travels as ``calibration.json`` in the model directory (:meth:`Calibration.load` reads and
-checks it); :func:`~torchreal.model.save_model` writes it.
+checks it); :func:`~torchreal.model.save_model` writes it. An infinite ``reject_distance`` or
+``rms_max`` (never reject, no check) is written as ``null``: ``Infinity`` is no JSON number, and
+a model directory refuses files that hold it.
 """
 
 from __future__ import annotations
@@ -66,11 +68,11 @@ class Calibration:
             return cls(
                 dt=float(data["dt"]),
                 num_samples=int(data["num_samples"]),
-                reject_distance=float(data["reject_distance"]),
+                reject_distance=_number(data["reject_distance"]),
                 num_classes=int(data["num_classes"]),
                 temperature=float(data.get("temperature", 1.0)),
                 rms_min=float(data.get("rms_min", 0.0)),
-                rms_max=float(data.get("rms_max", math.inf)),
+                rms_max=_number(data.get("rms_max")),
             )
         except KeyError as error:
             raise ValueError(f"missing field {error.args[0]}") from None
@@ -91,9 +93,19 @@ class Calibration:
         return {
             "dt": self.dt,
             "num_samples": self.num_samples,
-            "reject_distance": self.reject_distance,
+            "reject_distance": _json_number(self.reject_distance),
             "num_classes": self.num_classes,
             "temperature": self.temperature,
             "rms_min": self.rms_min,
-            "rms_max": self.rms_max,
+            "rms_max": _json_number(self.rms_max),
         }
+
+
+def _json_number(value: float) -> float | None:
+    """``value``, or None for +inf (what ``null`` stands for in ``calibration.json``)."""
+    return None if value == math.inf else value
+
+
+def _number(value: Any) -> float:
+    """A field that may be ``null`` for +inf."""
+    return math.inf if value is None else float(value)

@@ -1,15 +1,21 @@
 """Reading a model directory back: every file and field checked before the model is handed out.
 
 :func:`load_model` verifies the files against the manifest
-(:func:`~torchreal.model.manifest.verify_files`), reads the classes, the calibration and the
-structure's description, checks that they and each program agree with the manifest (record
-length, dtype, classes, knots, dt), and loads the programs only from archives that hold nothing
-to unpickle (:func:`~torchreal.model.archive.check_archive`).
+(:func:`~torchreal.model.manifest.verify_files`), and against a pinned digest when given one,
+reads the classes, the calibration and the structure's description (its MJCF naming no file:
+:mod:`torchreal.model.structure`), checks that they and each program agree with the manifest
+(record length, dtype, classes, knots, dt), and loads the programs only from archives that hold
+nothing to unpickle (:func:`~torchreal.model.archive.check_archive`). The two programs must be
+one classifier: the same exemplars and labels, and on probe records made from the calibration
+(:func:`probe_records`) the class of ``model.pt2`` is the best-scoring class of
+``model_scores.pt2``.
 """
 
 from __future__ import annotations
 
+import math
 import os
+import re
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,7 +25,7 @@ import mujoco
 import torch
 from torch import Tensor, nn
 
-from torchreal.model.archive import input_spec, load_program
+from torchreal.model.archive import input_spec, load_program, output_count
 from torchreal.model.calibration import Calibration
 from torchreal.model.manifest import (
     CALIBRATION,
@@ -29,12 +35,16 @@ from torchreal.model.manifest import (
     STRUCTURE,
     ModelDirectoryError,
     agree,
-    verify_files,
+    read_json_bytes,
+    verified_manifest,
 )
+from torchreal.model.structure import read_structure
 from torchreal.patterns import Partition
 from torchreal.sim import Structure, StructureDescription
 
-__all__ = ["TrainedModel", "as_model", "load_model"]
+__all__ = ["TrainedModel", "as_model", "load_model", "probe_records"]
+
+_DIGEST = re.compile(r"[0-9a-f]{64}")
 
 
 @dataclass(frozen=True)
@@ -50,6 +60,9 @@ class TrainedModel:
         structure: the structure's description (:meth:`build_structure` rebuilds it).
         manifest: the manifest's fields.
         directory: where it was loaded from.
+        digest: the SHA-256 of its ``manifest.json`` in hex, which pins every file (the
+            manifest holds their SHA-256): ``load_model(path, expect_digest=digest)`` loads this
+            model and no other.
     """
 
     program: nn.Module
@@ -60,6 +73,7 @@ class TrainedModel:
     structure: StructureDescription
     manifest: dict[str, Any] = field(repr=False)
     directory: Path
+    digest: str = ""
 
     @property
     def num_samples(self) -> int:
@@ -108,34 +122,45 @@ def as_model(model: str | os.PathLike[str] | TrainedModel) -> TrainedModel:
     return model if isinstance(model, TrainedModel) else load_model(model)
 
 
-def load_model(model_dir: str | os.PathLike[str]) -> TrainedModel:
+def load_model(
+    model_dir: str | os.PathLike[str], *, expect_digest: str | None = None
+) -> TrainedModel:
     """Load a model directory, verifying everything (see :mod:`torchreal.model`).
 
     Args:
         model_dir: a directory written by :func:`save_model` (the training job's output).
+        expect_digest: the model's :attr:`TrainedModel.digest` (64 hex digits) when the model
+            is pinned: a directory whose manifest has another digest is refused.
 
     Returns:
         TrainedModel: the programs, the classes, the calibration and the structure.
 
     Raises:
         FileNotFoundError: no directory or no manifest.
-        ModelDirectoryError: any file missing, altered or inconsistent, naming file and field.
+        ValueError: ``expect_digest`` is not 64 hex digits.
+        ModelDirectoryError: any file missing, altered or inconsistent, naming file and field;
+            a digest other than ``expect_digest``.
     """
+    if expect_digest is not None:
+        if not isinstance(expect_digest, str) or not _DIGEST.fullmatch(expect_digest.lower()):
+            raise ValueError(
+                f"expect_digest must be a SHA-256 in hex (64 digits), received {expect_digest!r}"
+            )
+        expect_digest = expect_digest.lower()
     directory = Path(model_dir)
-    manifest = verify_files(directory)
+    manifest, digest = verified_manifest(directory)
+    if expect_digest is not None and digest != expect_digest:
+        raise ModelDirectoryError(
+            f"manifest.json: its SHA-256 is {digest}, not the expected {expect_digest} "
+            "(another model, or this one altered)"
+        )
     try:
-        partition = Partition.load(directory / PARTITION)
+        text = read_json_bytes(directory / PARTITION)[0].decode("utf-8")
+        partition = Partition.from_json(text, source=PARTITION)
     except ValueError as error:
-        raise ModelDirectoryError(
-            str(error).replace(str(directory / PARTITION), PARTITION)
-        ) from None
+        raise ModelDirectoryError(str(error)) from None
     calibration = Calibration.load(directory / CALIBRATION)
-    try:
-        structure = StructureDescription.load(directory / STRUCTURE)
-    except (ValueError, TypeError) as error:
-        raise ModelDirectoryError(
-            str(error).replace(str(directory / STRUCTURE), STRUCTURE)
-        ) from None
+    structure = read_structure(directory / STRUCTURE)
     agree(CALIBRATION, "dt", calibration.dt, manifest["dt"])
     agree(CALIBRATION, "num_samples", calibration.num_samples, manifest["num_samples"])
     agree(CALIBRATION, "num_classes", calibration.num_classes, manifest["num_classes"])
@@ -151,26 +176,73 @@ def load_model(model_dir: str | os.PathLike[str]) -> TrainedModel:
             expected = manifest["dt"] if name == "dt" else manifest["dt"] * manifest["num_samples"]
             agree(STRUCTURE, f"options.{name}", value, expected)
     programs = {}
-    for name in (PROGRAM, SCORES_PROGRAM):
+    weights: dict[str, tuple[Tensor, Tensor]] = {}
+    for name, prefix, outputs in ((PROGRAM, "", 1), (SCORES_PROGRAM, "classifier.", 2)):
         program = load_program(directory / name)
+        if output_count(program) != outputs:
+            raise ModelDirectoryError(
+                f"{name}: a program of {output_count(program)} outputs, expected {outputs} "
+                f"({'classes' if outputs == 1 else 'class scores and projected features'}); "
+                "the programs are swapped or from elsewhere"
+            )
         length, dtype = input_spec(program)
         agree(name, "input length", length, manifest["num_samples"])
         agree(name, "input dtype", str(dtype), manifest.get("dtype", "torch.float32"))
-        labels = program.state_dict.get("similarity.exemplar_labels")
-        if labels is None:
-            labels = program.state_dict.get("classifier.similarity.exemplar_labels")
-        if labels is None:
-            raise ModelDirectoryError(f"{name}: no exemplar labels among its weights")
+        exemplars = program.state_dict.get(f"{prefix}similarity.exemplars")
+        labels = program.state_dict.get(f"{prefix}similarity.exemplar_labels")
+        if exemplars is None or labels is None:
+            raise ModelDirectoryError(f"{name}: no exemplars and labels among its weights")
         agree(name, "number of classes", int(labels.max()) + 1, manifest["num_classes"])
         programs[name] = program
-    exemplars = programs[PROGRAM].state_dict["similarity.exemplars"].detach()
-    return TrainedModel(
+        weights[name] = (exemplars.detach(), labels.detach())
+    model = TrainedModel(
         program=programs[PROGRAM].module(),
         scores_program=programs[SCORES_PROGRAM].module(),
-        exemplars=exemplars,
+        exemplars=weights[PROGRAM][0],
         partition=partition,
         calibration=calibration,
         structure=structure,
         manifest=manifest,
         directory=directory,
+        digest=digest,
     )
+    _check_one_classifier(model, weights)
+    return model
+
+
+def probe_records(calibration: Calibration, count: int = 8) -> Tensor:
+    """Deterministic records ``(count, T)`` float32 at the calibration's scale, for checks.
+
+    Gaussian samples from a fixed seed, scaled to the geometric mean of the calibration's rms
+    range (1 where it is unbounded).
+    """
+    low, high = calibration.rms_min, calibration.rms_max
+    scale = math.sqrt(low * high) if low > 0 and math.isfinite(high) else 1.0
+    generator = torch.Generator().manual_seed(0)
+    return scale * torch.randn(count, calibration.num_samples, generator=generator)
+
+
+def _check_one_classifier(model: TrainedModel, weights: dict[str, tuple[Tensor, Tensor]]) -> None:
+    """Refuse two programs that are not one classifier (see :mod:`torchreal.model.load`)."""
+    (exemplars, labels), (other_exemplars, other_labels) = weights[PROGRAM], weights[SCORES_PROGRAM]
+    if not (torch.equal(exemplars, other_exemplars) and torch.equal(labels, other_labels)):
+        raise ModelDirectoryError(
+            f"{PROGRAM}, {SCORES_PROGRAM}: different exemplars or labels; not one classifier"
+        )
+    x = probe_records(model.calibration).to(model.dtype)
+    try:
+        with torch.no_grad():
+            classes = model.program(x)
+            scores, _ = model.scores_program(x)
+    except Exception as error:  # noqa: BLE001 - a program that cannot run its record is refused
+        raise ModelDirectoryError(
+            f"{PROGRAM}, {SCORES_PROGRAM}: the programs fail on a probe record ({error})"
+        ) from None
+    answered = classes >= 0  # -1: the maxnet did not converge on that row
+    best = scores.max(dim=-1).values
+    chosen = scores.gather(-1, classes.clamp_min(0).unsqueeze(-1)).squeeze(-1)
+    if not bool(torch.all(~answered | torch.isclose(chosen, best, rtol=1e-5, atol=1e-6))):
+        raise ModelDirectoryError(
+            f"{PROGRAM}, {SCORES_PROGRAM}: on probe records the class of {PROGRAM} is not the "
+            f"best-scoring class of {SCORES_PROGRAM}; not one classifier"
+        )

@@ -3,6 +3,11 @@
 The manifest (``manifest.json``) names the format (:data:`FORMAT`) and lists every file with its
 size and SHA-256; :func:`verify_files` checks the files against it. A file that fails, or a
 field that disagrees with the manifest, raises :class:`ModelDirectoryError` naming both.
+
+Every JSON file is read with :func:`read_json`: at most :data:`MAX_JSON_BYTES` bytes, nested at
+most :data:`MAX_JSON_DEPTH` deep (counted before parsing, so a deep file is refused by name
+rather than ending in a ``RecursionError``), and with no ``NaN`` or ``Infinity`` constant. A
+model directory holds no symbolic link: a file it reads is its own.
 """
 
 from __future__ import annotations
@@ -11,6 +16,7 @@ import hashlib
 import json
 import math
 import os
+import re
 from pathlib import Path
 from typing import Any
 
@@ -20,6 +26,8 @@ __all__ = [
     "CALIBRATION",
     "FORMAT",
     "MANIFEST",
+    "MAX_JSON_BYTES",
+    "MAX_JSON_DEPTH",
     "PARTITION",
     "PROGRAM",
     "REQUIRED",
@@ -28,9 +36,13 @@ __all__ = [
     "STRUCTURE",
     "ModelDirectoryError",
     "agree",
+    "manifest_digest",
     "manifest_field",
     "read_json",
+    "read_json_bytes",
+    "refuse_link",
     "sha256",
+    "verified_manifest",
     "verify_files",
     "write_json",
 ]
@@ -44,6 +56,14 @@ PARTITION = "partition.json"
 CALIBRATION = "calibration.json"
 STRUCTURE = "structure.json"
 REQUIRED = (PROGRAM, SCORES_PROGRAM, SCRIPT, PARTITION, CALIBRATION, STRUCTURE)
+
+MAX_JSON_BYTES = 16 << 20
+"""The largest JSON file a model directory may hold, bytes (its MJCF text is the bulk)."""
+MAX_JSON_DEPTH = 64
+"""The deepest nesting of arrays and objects in a model directory's JSON file."""
+
+# A JSON string (skipped when counting the nesting) or one bracket.
+_JSON_TOKEN = re.compile(r'"(?:[^"\\]|\\.)*"|[\[\]{}]')
 
 
 class ModelDirectoryError(ValueError):
@@ -65,12 +85,65 @@ def write_json(path: Path, data: Any) -> Path:
     return atomic_write(path, lambda file: file.write(text.encode()))
 
 
+def _refuse_constant(name: str) -> Any:
+    raise ValueError(f"the constant {name} is not a JSON number")
+
+
+def _depth(text: str) -> int:
+    """The deepest nesting of ``[`` and ``{`` in JSON ``text``, strings skipped."""
+    depth = deepest = 0
+    for token in _JSON_TOKEN.findall(text):
+        if token in "[{":
+            depth += 1
+            deepest = max(deepest, depth)
+        elif token in "]}":
+            depth -= 1
+    return deepest
+
+
 def read_json(path: Path) -> Any:
-    """Read the JSON file at ``path``; a file that is not JSON is a :class:`ModelDirectoryError`."""
+    """Read a model directory's JSON file, bounded in size and depth, with no NaN or Infinity.
+
+    Raises:
+        ModelDirectoryError: a symbolic link, a file over :data:`MAX_JSON_BYTES`, nested deeper
+            than :data:`MAX_JSON_DEPTH`, not UTF-8 JSON, or holding ``NaN``/``Infinity``; the
+            message names the file.
+    """
+    return read_json_bytes(path)[1]
+
+
+def read_json_bytes(path: Path) -> tuple[bytes, Any]:
+    """A model directory's JSON file as bytes and as data, read once (see :func:`read_json`)."""
+    refuse_link(path)
+    with path.open("rb") as file:
+        data = file.read(MAX_JSON_BYTES + 1)
+    if len(data) > MAX_JSON_BYTES:
+        raise ModelDirectoryError(f"{path.name}: larger than {MAX_JSON_BYTES} bytes; not read")
     try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except (json.JSONDecodeError, UnicodeDecodeError) as error:
+        text = data.decode("utf-8")
+        if _depth(text) > MAX_JSON_DEPTH:
+            raise ValueError(f"nested deeper than {MAX_JSON_DEPTH} levels")
+        return data, json.loads(text, parse_constant=_refuse_constant)
+    except (ValueError, UnicodeDecodeError) as error:  # JSONDecodeError is a ValueError
         raise ModelDirectoryError(f"{path.name}: not a JSON file ({error})") from None
+
+
+def refuse_link(path: Path) -> None:
+    """Refuse ``path`` when it is a symbolic link: a model directory reads only its own files."""
+    if path.is_symlink():
+        raise ModelDirectoryError(
+            f"{path.name}: a symbolic link; a model directory holds its own files, not links"
+        )
+
+
+def manifest_digest(directory: str | os.PathLike[str]) -> str:
+    """The SHA-256 of a model directory's ``manifest.json``, in hex: the model's identity.
+
+    The manifest holds every other file's SHA-256, so this one digest pins all of them.
+    """
+    path = Path(directory) / MANIFEST
+    refuse_link(path)
+    return sha256(path)
 
 
 def manifest_field(manifest: dict[str, Any], name: str, kind: type) -> Any:
@@ -101,6 +174,18 @@ def verify_files(directory: str | os.PathLike[str]) -> dict[str, Any]:
 
     Raises:
         FileNotFoundError: no directory, or no manifest in it.
+        ModelDirectoryError: as :func:`verified_manifest`.
+    """
+    return verified_manifest(directory)[0]
+
+
+def verified_manifest(directory: str | os.PathLike[str]) -> tuple[dict[str, Any], str]:
+    """Check a model directory's files against its manifest: the manifest and its digest.
+
+    The digest (:func:`manifest_digest`) is of the very bytes the manifest was read from.
+
+    Raises:
+        FileNotFoundError: no directory, or no manifest in it.
         ModelDirectoryError: another format, a required file not listed, a listed file
             missing, or a file whose size or SHA-256 differs from the manifest's.
     """
@@ -108,12 +193,13 @@ def verify_files(directory: str | os.PathLike[str]) -> dict[str, Any]:
     if not directory.is_dir():
         raise FileNotFoundError(f"no model directory at {str(directory)!r}")
     path = directory / MANIFEST
+    refuse_link(path)
     if not path.is_file():
         raise FileNotFoundError(
             f"model directory {str(directory)!r} has no {MANIFEST}: it is not a model directory "
             "or was written by an older torchreal (run the training job again)"
         )
-    manifest = read_json(path)
+    data, manifest = read_json_bytes(path)
     if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
         found = manifest.get("format") if isinstance(manifest, dict) else None
         raise ModelDirectoryError(f"{MANIFEST}: field format is {found!r}, expected {FORMAT!r}")
@@ -123,8 +209,9 @@ def verify_files(directory: str | os.PathLike[str]) -> dict[str, Any]:
             raise ModelDirectoryError(f"{MANIFEST}: field files does not list {name}")
     for name, entry in files.items():
         file = directory / name
-        if Path(name).name != name or not isinstance(entry, dict):
+        if Path(name).name != name or name in (".", "..") or not isinstance(entry, dict):
             raise ModelDirectoryError(f"{MANIFEST}: malformed entry for {name!r} in files")
+        refuse_link(file)
         if not file.is_file():
             raise ModelDirectoryError(f"{name}: missing (the manifest lists it)")
         if file.stat().st_size != entry.get("bytes"):
@@ -140,4 +227,4 @@ def verify_files(directory: str | os.PathLike[str]) -> dict[str, Any]:
         manifest_field(manifest, name, int)
     manifest_field(manifest, "dt", float)
     manifest_field(manifest, "structure_fingerprint", str)
-    return manifest
+    return manifest, hashlib.sha256(data).hexdigest()

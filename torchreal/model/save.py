@@ -1,15 +1,24 @@
 """Writing a model directory, then reading it back to check that it answers as the classifier.
 
 :func:`save_model` writes the programs (:mod:`torchreal.model.archive`), the classes, the
-calibration and the structure's description, and the manifest last, so a directory interrupted
-while being written has no valid manifest and is refused. It then loads the directory with
+calibration and the structure's description, and the manifest last, into a new directory beside
+the target (same parent, a hidden temporary name). It then loads that directory with
 :func:`~torchreal.model.load_model` and, given probe responses, checks that every written program
-answers as the classifier does.
+answers as the classifier does. Only then does it take the target's place, by renames: the old
+directory is renamed aside, the new one onto its name, and the old one removed. A save
+interrupted or refused at any point before leaves the old directory as it was; the one moment
+with no directory at the name is between the two renames.
+
+Files of the target that are not the model's (the training job's ``results.json``,
+``checkpoint.ckpt`` and figures) are hard-linked into the new directory, so they survive the swap
+and the old directory keeps them until it is gone.
 """
 
 from __future__ import annotations
 
 import os
+import secrets
+import shutil
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Any
@@ -28,6 +37,7 @@ from torchreal.model.manifest import (
     MANIFEST,
     PARTITION,
     PROGRAM,
+    REQUIRED,
     SCORES_PROGRAM,
     SCRIPT,
     STRUCTURE,
@@ -63,11 +73,12 @@ def save_model(
 ) -> Path:
     """Write a model directory, then load it back and check that it answers as ``classifier``.
 
-    Every file is written atomically; the manifest goes last, so a directory interrupted while
-    being written has no valid manifest and is refused rather than half-read.
+    The directory is built and checked beside ``directory``, then renamed into its place (see
+    :mod:`torchreal.model.save`), so an interrupted save leaves an existing model whole.
 
     Args:
-        directory: where to write (created; files of the same names are replaced).
+        directory: where to write: created, or replaced whole when it exists (its files that
+            are not a model's are kept).
         classifier: the fitted classifier; its features must hold the record length.
         partition: the pattern classes it classifies into.
         calibration: its calibration (``dt``, ``num_samples`` as the features').
@@ -82,9 +93,87 @@ def save_model(
 
     Raises:
         ValueError: parts that do not agree (record length, classes, dt).
+        RuntimeError: the written programs do not answer as ``classifier`` on ``probe``.
     """
-    out = Path(directory)
-    out.mkdir(parents=True, exist_ok=True)
+    target = Path(directory)
+    if target.exists() and not target.is_dir():
+        raise ValueError(f"directory: {str(target)!r} exists and is not a directory")
+    target = target.resolve()  # a link to a model directory: replace what it points to
+    target.parent.mkdir(parents=True, exist_ok=True)
+    out = _new_directory_beside(target)
+    try:
+        _write(out, classifier, partition, calibration, structure, fingerprint, others, info)
+        _check_round_trip(out, classifier, probe)
+        if target.is_dir():
+            _keep_others(target, out)
+        _swap(out, target)
+    except BaseException:
+        shutil.rmtree(out, ignore_errors=True)
+        raise
+    return target
+
+
+def _new_directory_beside(target: Path) -> Path:
+    """A new empty directory in ``target``'s parent, with a hidden random name.
+
+    Made with ``os.mkdir``'s mode 0o777 (narrowed by the umask, as a plain ``mkdir``):
+    ``tempfile.mkdtemp`` would make it private (0o700), and the model directory it becomes
+    should read like any other.
+    """
+    for _ in range(100):
+        path = target.with_name(f".{target.name}.{secrets.token_hex(8)}.new")
+        try:
+            path.mkdir()
+        except FileExistsError:
+            continue
+        return path
+    raise FileExistsError(f"no free temporary name beside {target} after 100 tries")
+
+
+def _model_file(name: str) -> bool:
+    """Whether a directory entry's name is one a model directory's writer owns."""
+    return name in (MANIFEST, *REQUIRED) or (name.startswith("model_") and name.endswith(".pt"))
+
+
+def _keep_others(old: Path, new: Path) -> None:
+    """Hard-link ``old``'s entries that are not a model's into ``new`` (folders link by file)."""
+    for entry in old.iterdir():
+        if _model_file(entry.name) or (new / entry.name).exists():
+            continue
+        if entry.is_symlink():
+            os.symlink(os.readlink(entry), new / entry.name)
+        elif entry.is_dir():
+            shutil.copytree(entry, new / entry.name, symlinks=True, copy_function=os.link)
+        else:
+            os.link(entry, new / entry.name)
+
+
+def _swap(new: Path, target: Path) -> None:
+    """Rename ``new`` onto ``target``; an existing ``target`` is renamed aside, then removed."""
+    if not target.exists():
+        new.rename(target)
+        return
+    old = target.with_name(f".{target.name}.{secrets.token_hex(8)}.old")
+    target.rename(old)
+    try:
+        new.rename(target)
+    except BaseException:
+        old.rename(target)  # put the old model back
+        raise
+    shutil.rmtree(old, ignore_errors=True)
+
+
+def _write(
+    out: Path,
+    classifier: RealizationClassifier,
+    partition: Partition,
+    calibration: Calibration,
+    structure: StructureDescription,
+    fingerprint: str,
+    others: dict[str, RealizationClassifier] | None,
+    info: dict[str, Any] | None,
+) -> None:
+    """Write the model directory's files into the empty directory ``out``, the manifest last."""
     classifier = classifier.cpu().eval()
     num_samples = classifier.features.num_samples
     if num_samples is None:
@@ -132,8 +221,6 @@ def save_model(
         },
     }
     write_json(out / MANIFEST, manifest)
-    _check_round_trip(out, classifier, probe)
-    return out
 
 
 def _check_round_trip(out: Path, classifier: RealizationClassifier, probe: Tensor | None) -> None:

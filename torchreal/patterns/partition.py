@@ -131,7 +131,9 @@ class Partition:
             "upper": self.space.upper.tolist(),
             "tree": self.tree.to_dict(),
             "variations": self.variations.tolist(),
-            "threshold": self.threshold,
+            # NaN (no threshold: the dichotomy stopped at its region count) as null: NaN is no
+            # JSON number, and a model directory refuses files that hold it.
+            "threshold": None if math.isnan(self.threshold) else self.threshold,
             "info": self.info,
         }
 
@@ -151,7 +153,7 @@ class Partition:
         space = PiecewiseLinearSpace(
             _float_list(data, "knots"), _float_list(data, "lower"), _float_list(data, "upper")
         )
-        threshold = data["threshold"]
+        threshold = math.nan if data["threshold"] is None else data["threshold"]
         if not isinstance(threshold, int | float) or isinstance(threshold, bool):
             raise ValueError(f"field 'threshold' must be a number, received {threshold!r}")
         info = data.get("info", {})

@@ -1,0 +1,284 @@
+"""A model directory as a trust boundary: it reads nothing outside itself, every JSON file is
+bounded, the two programs are one classifier, a model can be pinned by its digest, and a save
+over an existing directory replaces it whole or not at all."""
+
+import copy as copying
+import dataclasses
+import hashlib
+import json
+import math
+import re
+import shutil
+from pathlib import Path
+
+import pytest
+import torch
+
+from tests._models import write_model_dir
+from tests._torch_threads import _one_thread  # noqa: F401
+from torchreal.model import ModelDirectoryError, load_model
+from torchreal.model import save as saving
+from torchreal.model.archive import ScoresAndFeatures, export_program
+from torchreal.patterns import Partition
+from torchreal.sim import StructureDescription
+
+pytestmark = pytest.mark.filterwarnings("ignore:`torch.jit.:DeprecationWarning")
+
+NUM_SAMPLES = 800
+
+
+@pytest.fixture(scope="module")
+def written(tmp_path_factory):
+    torch.set_num_threads(1)
+    directory = tmp_path_factory.mktemp("model")
+    description = StructureDescription.station(duration=NUM_SAMPLES * 0.01)
+    designed, classifier, structure = write_model_dir(directory, description)
+    return {
+        "dir": directory,
+        "designed": designed,
+        "classifier": classifier,
+        "structure": structure,
+    }
+
+
+@pytest.fixture
+def copy(written, tmp_path):
+    """A fresh copy of the model directory to damage."""
+    return Path(shutil.copytree(written["dir"], tmp_path / "copy"))
+
+
+def reseal(directory: Path, name: str) -> None:
+    """Update the manifest's entry for ``name`` after a deliberate edit, as a forger would."""
+    manifest = json.loads((directory / "manifest.json").read_text())
+    data = (directory / name).read_bytes()
+    manifest["files"][name] = {"sha256": hashlib.sha256(data).hexdigest(), "bytes": len(data)}
+    (directory / "manifest.json").write_text(json.dumps(manifest))
+
+
+def write_resealed(directory: Path, name: str, text: str) -> None:
+    (directory / name).write_text(text)
+    reseal(directory, name)
+
+
+def set_mjcf(directory: Path, text: str) -> None:
+    """Replace structure.json's MJCF text, its own SHA-256 and the manifest's kept consistent."""
+    data = json.loads((directory / "structure.json").read_text())
+    data["mjcf"], data["mjcf_sha256"] = text, hashlib.sha256(text.encode()).hexdigest()
+    write_resealed(directory, "structure.json", json.dumps(data))
+
+
+def with_element(mjcf: str, element: str) -> str:
+    """``mjcf`` with ``element`` as the first child of its <mujoco> root."""
+    return re.sub(r"(<mujoco\b[^>]*>)", lambda m: m.group(1) + element, mjcf, count=1)
+
+
+# -- reads nothing outside itself ----------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("mjcf", "message"),
+    [
+        ("/etc/hostname", "must hold MJCF text, not a file name"),
+        ("model.xml", "must hold MJCF text, not a file name"),
+        ("<robot/>", "must be a <mujoco> document"),
+    ],
+)
+def test_an_mjcf_field_that_is_not_mjcf_text_is_refused(copy, mjcf, message):
+    set_mjcf(copy, mjcf)
+    with pytest.raises(ModelDirectoryError, match=f"structure.json: field mjcf {message}"):
+        load_model(copy)
+
+
+@pytest.mark.parametrize(
+    ("element", "message"),
+    [
+        ('<include file="/etc/passwd"/>', "an <include>"),
+        ('<compiler meshdir="/etc"/>', "<compiler meshdir='/etc'>"),
+        ('<compiler texturedir="textures"/>', "<compiler texturedir="),
+        ('<compiler assetdir="/tmp"/>', "<compiler assetdir="),
+        ('<asset><mesh name="m" file="/abs/part.stl"/></asset>', "<mesh file='/abs/part.stl'>"),
+        ('<asset><texture name="t" type="cube" fileright="r.png"/></asset>', "fileright="),
+        ('<asset><hfield name="h" file="h.png"/></asset>', "<hfield file="),
+    ],
+)
+def test_mjcf_that_names_a_file_is_refused_at_load(copy, element, message):
+    mjcf = json.loads((copy / "structure.json").read_text())["mjcf"]
+    set_mjcf(copy, with_element(mjcf, element))
+    with pytest.raises(ModelDirectoryError, match=re.escape(message)) as raised:
+        load_model(copy)
+    assert str(raised.value).startswith("structure.json: ")
+
+
+def test_a_document_type_declaration_is_refused(copy):
+    mjcf = json.loads((copy / "structure.json").read_text())["mjcf"]
+    set_mjcf(copy, '<!DOCTYPE m [<!ENTITY e "x">]>\n' + mjcf)
+    with pytest.raises(ModelDirectoryError, match="document type declaration"):
+        load_model(copy)
+
+
+@pytest.mark.parametrize("name", ["partition.json", "model.pt2", "manifest.json"])
+def test_a_symbolic_link_in_the_directory_is_refused(copy, tmp_path, name):
+    # The link's target is the very file, so sizes and checksums all still match.
+    outside = tmp_path / "outside"
+    outside.mkdir()
+    shutil.move(copy / name, outside / name)
+    (copy / name).symlink_to(outside / name)
+    with pytest.raises(ModelDirectoryError, match=f"{re.escape(name)}: a symbolic link"):
+        load_model(copy)
+
+
+# -- bounded JSON --------------------------------------------------------------------------------
+
+
+def test_deeply_nested_json_is_refused_by_name(copy):
+    write_resealed(copy, "calibration.json", "[" * 100_000 + "]" * 100_000)
+    with pytest.raises(ModelDirectoryError, match="calibration.json: .*nested deeper than 64"):
+        load_model(copy)
+
+
+def test_json_strings_do_not_count_as_nesting(copy):
+    # Brackets inside a string are text: the partition's info may hold any.
+    data = json.loads((copy / "calibration.json").read_text())
+    write_resealed(copy, "calibration.json", json.dumps(data | {"note": "[[[{{{" * 1000}))
+    assert load_model(copy).calibration == load_model(copy).calibration
+
+
+def test_a_huge_json_file_is_refused_unread(copy):
+    write_resealed(copy, "structure.json", " " * (16 << 20) + "{}")
+    with pytest.raises(ModelDirectoryError, match="structure.json: larger than 16777216 bytes"):
+        load_model(copy)
+
+
+@pytest.mark.parametrize("constant", ["Infinity", "-Infinity", "NaN"])
+@pytest.mark.parametrize("name", ["calibration.json", "manifest.json"])
+def test_nan_and_infinity_are_refused_in_every_json_file(copy, name, constant):
+    data = (copy / name).read_text()
+    edited = re.sub(r'"dt": [0-9.e-]+', f'"dt": {constant}', data, count=1)
+    assert edited != data
+    if name == "manifest.json":
+        (copy / name).write_text(edited)
+    else:
+        write_resealed(copy, name, edited)
+    with pytest.raises(ModelDirectoryError, match=f"{name}: .*constant {constant} is not a JSON"):
+        load_model(copy)
+
+
+def test_partition_json_with_nan_is_refused(copy):
+    text = (copy / "partition.json").read_text()
+    edited = re.sub(r'"threshold": [0-9.e-]+', '"threshold": NaN', text)
+    assert edited != text
+    write_resealed(copy, "partition.json", edited)
+    with pytest.raises(ModelDirectoryError, match="partition.json: .*constant NaN"):
+        load_model(copy)
+
+
+def test_no_written_json_holds_a_non_finite_constant(written):
+    # The writers put null where a value is infinite (never reject) or absent (no threshold).
+    constants: list[str] = []
+    for path in Path(written["dir"]).glob("*.json"):
+        json.loads(path.read_text(), parse_constant=constants.append)
+    assert constants == []
+    partition = dataclasses.replace(load_model(written["dir"]).partition, threshold=math.nan)
+    text = partition.to_json()
+    assert '"threshold": null' in text
+    assert math.isnan(Partition.from_json(text).threshold)
+
+
+# -- the two programs are one classifier ---------------------------------------------------------
+
+
+def test_a_scores_program_in_place_of_the_classifier_is_refused(copy):
+    shutil.copyfile(copy / "model_scores.pt2", copy / "model.pt2")
+    reseal(copy, "model.pt2")
+    with pytest.raises(ModelDirectoryError, match="model.pt2: a program of 2 outputs, expected 1"):
+        load_model(copy)
+
+
+def test_programs_with_other_labels_are_refused(copy, written):
+    other = copying.deepcopy(written["classifier"]).eval()
+    labels = other.similarity.exemplar_labels
+    labels.copy_(labels.roll(1))  # two classes' exemplars swapped
+    with torch.no_grad():
+        export_program(ScoresAndFeatures(other), NUM_SAMPLES, copy / "model_scores.pt2")
+    reseal(copy, "model_scores.pt2")
+    with pytest.raises(ModelDirectoryError, match="different exemplars or labels"):
+        load_model(copy)
+
+
+def test_programs_that_answer_differently_on_the_probes_are_refused(copy, written):
+    other = copying.deepcopy(written["classifier"]).eval()
+    with torch.no_grad():
+        other.projection.weight.neg_()  # the same exemplars and labels, other projected features
+        export_program(ScoresAndFeatures(other), NUM_SAMPLES, copy / "model_scores.pt2")
+    reseal(copy, "model_scores.pt2")
+    with pytest.raises(ModelDirectoryError, match="not the best-scoring class"):
+        load_model(copy)
+
+
+# -- pinned by its digest ------------------------------------------------------------------------
+
+
+def test_the_digest_is_the_manifests_sha256_and_pins_the_model(copy):
+    model = load_model(copy)
+    assert model.digest == hashlib.sha256((copy / "manifest.json").read_bytes()).hexdigest()
+    assert load_model(copy, expect_digest=model.digest.upper()).digest == model.digest
+    other = "0" * 64
+    with pytest.raises(ModelDirectoryError, match=f"its SHA-256 is {model.digest}, not .*{other}"):
+        load_model(copy, expect_digest=other)
+    with pytest.raises(ValueError, match="expect_digest must be a SHA-256 in hex"):
+        load_model(copy, expect_digest=model.digest[:32])
+
+
+def test_a_resealed_forgery_loads_but_not_when_pinned(copy):
+    # What the manifest does not protect against: a writer who recomputes the checksums.
+    digest = load_model(copy).digest
+    data = json.loads((copy / "calibration.json").read_text())
+    write_resealed(copy, "calibration.json", json.dumps(data | {"temperature": 123.0}))
+    assert load_model(copy).calibration.temperature == 123.0
+    with pytest.raises(ModelDirectoryError, match="not the expected"):
+        load_model(copy, expect_digest=digest)
+
+
+# -- an atomic save ------------------------------------------------------------------------------
+
+
+def _save_again(directory: Path, written) -> Path:
+    designed, structure = written["designed"], written["structure"]
+    model = load_model(written["dir"])
+    return saving.save_model(
+        directory,
+        written["classifier"],
+        partition=designed.partition,
+        calibration=model.calibration,
+        structure=model.structure,
+        fingerprint=structure.fingerprint,
+    )
+
+
+def test_an_interrupted_save_leaves_the_old_model_whole(copy, written, monkeypatch):
+    before = {p.name: p.read_bytes() for p in copy.iterdir()}
+    digest = load_model(copy).digest
+
+    def interrupted(*args):
+        raise KeyboardInterrupt  # as if the save were killed after writing every file
+
+    monkeypatch.setattr(saving, "_check_round_trip", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        _save_again(copy, written)
+    assert {p.name: p.read_bytes() for p in copy.iterdir()} == before
+    assert load_model(copy).digest == digest
+    assert sorted(p.name for p in copy.parent.iterdir()) == ["copy"]  # nothing left beside it
+
+
+def test_a_save_over_a_model_replaces_it_and_keeps_the_jobs_files(copy, written):
+    (copy / "results.json").write_text('{"kept": true}')
+    (copy / "figures").mkdir()
+    (copy / "figures" / "curves.png").write_bytes(b"png")
+    (copy / "model_stale.pt").write_bytes(b"an old variant")  # a model file: not carried over
+    (copy / "model.pt2").write_bytes(b"damaged")
+    assert _save_again(copy, written) == copy.resolve()
+    load_model(copy)
+    assert (copy / "results.json").read_text() == '{"kept": true}'
+    assert (copy / "figures" / "curves.png").read_bytes() == b"png"
+    assert not (copy / "model_stale.pt").exists()
+    assert sorted(p.name for p in copy.parent.iterdir()) == ["copy"]
