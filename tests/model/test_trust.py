@@ -7,15 +7,20 @@ import dataclasses
 import hashlib
 import json
 import math
+import os
 import re
 import shutil
+import subprocess
+import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 
 from tests._models import write_model_dir
 from tests._torch_threads import _one_thread  # noqa: F401
+from torchreal.cli import main as cli
 from torchreal.model import ModelDirectoryError, load_model
 from torchreal.model import save as saving
 from torchreal.model.archive import ScoresAndFeatures, export_program
@@ -282,3 +287,67 @@ def test_a_save_over_a_model_replaces_it_and_keeps_the_jobs_files(copy, written)
     assert (copy / "figures" / "curves.png").read_bytes() == b"png"
     assert not (copy / "model_stale.pt").exists()
     assert sorted(p.name for p in copy.parent.iterdir()) == ["copy"]
+
+
+# -- no absolute paths of the checkout -----------------------------------------------------------
+
+_SAVE_FROM_PICKLE = """
+import sys, torch
+from torchreal.model import save_model
+parts = torch.load(sys.argv[1], weights_only=False)  # its classes from this checkout's source
+print(save_model(sys.argv[2], parts.pop("classifier"), **parts))
+"""
+
+
+@pytest.mark.slow
+def test_two_checkouts_write_byte_identical_model_directories(written, tmp_path):
+    # The same classifier, its classes imported from two copies of the source in two places:
+    # torch.export and TorchScript compile each copy's files, whose paths differ.
+    model = load_model(written["dir"])
+    parts = {
+        "classifier": written["classifier"],
+        "partition": model.partition,
+        "calibration": model.calibration,
+        "structure": model.structure,
+        "fingerprint": model.manifest["structure_fingerprint"],
+    }
+    torch.save(parts, tmp_path / "parts.pt")
+    package = Path(__file__).resolve().parents[2] / "torchreal"
+    runs = []
+    for name in ("first", "second-checkout"):
+        checkout = tmp_path / name / "src"
+        shutil.copytree(
+            package, checkout / "torchreal", ignore=shutil.ignore_patterns("__pycache__")
+        )
+        env = {**os.environ, "PYTHONPATH": str(checkout)}
+        command = [sys.executable, "-c", _SAVE_FROM_PICKLE, str(tmp_path / "parts.pt")]
+        command.append(str(tmp_path / name / "model"))
+        runs.append(subprocess.Popen(command, env=env, cwd=tmp_path, stderr=subprocess.PIPE))
+    for run in runs:
+        _, err = run.communicate(timeout=300)
+        assert run.returncode == 0, err.decode()
+    first, second = (load_model(tmp_path / name / "model") for name in ("first", "second-checkout"))
+    for program in ("model.pt2", "model_scores.pt2", "model.pt"):
+        data = (tmp_path / "first" / "model" / program).read_bytes()
+        assert str(tmp_path).encode() not in data, program  # no path of either checkout
+    assert first.digest == second.digest
+
+
+def test_realize_prints_the_digest_and_refuses_another(written, tmp_path, capsys):
+    digest = load_model(written["dir"]).digest
+    record = tmp_path / "record.npy"
+    np.save(record, written["designed"].responses[0])
+    argv = ["realize", str(record), "--model", str(written["dir"])]
+    assert cli([*argv, "--json", "--expect-digest", digest]) == 0
+    assert json.loads(capsys.readouterr().out)["model_digest"] == digest
+    assert cli(argv) == 0
+    assert f"model digest: {digest}" in capsys.readouterr().out
+    np.save(tmp_path / "other.npy", written["designed"].responses[1])
+    many = [str(record), str(tmp_path / "other.npy"), "--model", str(written["dir"]), "--quiet"]
+    assert cli(["realize", *many, "--json", "--expect-digest", digest]) == 0
+    lines = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
+    assert [line["model_digest"] for line in lines] == [digest, digest]
+    for command in (argv, ["realize", *many]):
+        assert cli([*command, "--expect-digest", "f" * 64]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith("error: manifest.json: its SHA-256 is") and "Traceback" not in err

@@ -111,6 +111,13 @@ def _parser() -> argparse.ArgumentParser:
         "default DASK_SCHEDULER_ADDRESS when set",
     )
     realize.add_argument("--quiet", action="store_true", help="no progress bar for many records")
+    realize.add_argument(
+        "--expect-digest",
+        metavar="HEX",
+        default=None,
+        help="use the model only if its manifest's SHA-256 is HEX (the 'model digest' realize "
+        "prints; --json: model_digest): pins one model, refusing any other or altered one",
+    )
     simulate = commands.add_parser(
         "simulate",
         help="simulate the model's structure and write a record (test data for realize)",
@@ -231,6 +238,7 @@ def _realize_many(args: argparse.Namespace) -> int:
         jobs=args.jobs,
         scheduler=args.scheduler,  # None: DASK_SCHEDULER_ADDRESS when set
         progress=not args.quiet,
+        expect_digest=args.expect_digest,
     ):
         failed += "error" in result
         print(json.dumps(result) if args.json else _one_line(result), flush=True)
@@ -266,7 +274,7 @@ def _realize(args: argparse.Namespace) -> int:
     from torchreal.inference import load_response, plot_realization, realize
     from torchreal.model import load_model
 
-    model = load_model(args.model)
+    model = load_model(args.model, expect_digest=args.expect_digest)
     calibration = model.calibration
     response = load_response(  # its length is checked before anything is resampled
         args.response,
@@ -297,13 +305,15 @@ def _realize(args: argparse.Namespace) -> int:
         )
         result["plot"] = str(path)
     if args.json:
-        print(json.dumps({"response": args.response, "model": args.model, **result}, indent=2))
+        head = {"response": args.response, "model": args.model, "model_digest": model.digest}
+        print(json.dumps(head | result, indent=2))
     else:
         reject = result["reject_distance"]
         result["reject_distance"] = float(reject) if isinstance(reject, str) else reject
         print(_summary(result, args.response))
         if args.plot:
             print(f"plot: {result['plot']}")
+        print(f"model digest: {model.digest} (pin it with --expect-digest)")
     return 0
 
 

@@ -3,15 +3,22 @@
 :func:`realize_records` reads each record here (a bad file is that record's error, and the rest
 go on), sends the samples to where the classifier runs, and yields one JSON-ready dict per
 record in the order given. A worker process loads the model once. On a Dask cluster the model
-directory travels as its bytes, scattered once to every worker and checked there against its
-manifest like any model directory, so the workers need torchreal but no shared file system.
+directory travels as its bytes, scattered once to every worker, so the workers need torchreal
+but no shared file system. A worker uses exactly the bytes it was sent: it checks them against
+the SHA-256 the client computed over all of them, writes them to a directory of its own made
+for this load (``tempfile.mkdtemp``: mode 0700, a fresh name), loads the model from there pinned
+to the client's manifest digest, and removes the directory. Nothing found on the worker's disk,
+at any path, is ever used in their place. Local worker processes load the directory itself,
+pinned to the digest of the model loaded here.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import glob
 import hashlib
 import os
+import shutil
 import tempfile
 from collections import deque
 from collections.abc import Iterator, Sequence
@@ -25,18 +32,11 @@ import numpy as np
 import torch
 from numpy.typing import NDArray
 
-from torchreal._io import atomic_write
 from torchreal._progress import progress_bar
 from torchreal.inference.realization import realize
 from torchreal.inference.records import load_response
 from torchreal.inference.refinement import refine
-from torchreal.model import (
-    MANIFEST,
-    ModelDirectoryError,
-    TrainedModel,
-    load_model,
-    verify_files,
-)
+from torchreal.model import MANIFEST, ModelDirectoryError, TrainedModel, load_model
 from torchreal.sim import Structure
 from torchreal.sim.dask import broadcast, close_client, connect_scheduler, executor_slots
 
@@ -82,51 +82,91 @@ def find_records(arguments: Sequence[str]) -> list[str]:
 
 @dataclass
 class _ModelSource:
-    """A model directory, by path (this machine) or by its files' bytes (a cluster's workers)."""
+    """A model, by its directory (this machine) or by its files' bytes (a cluster's workers).
+
+    Attributes:
+        path: the model directory on the client's machine.
+        digest: the model's :attr:`~torchreal.model.TrainedModel.digest` (its manifest's
+            SHA-256); whatever loads it pins it to this.
+        files: the directory's files by name, for workers elsewhere; None to load ``path``.
+        files_digest: the client's SHA-256 over every byte of ``files`` (:func:`_files_digest`).
+    """
 
     path: str
     digest: str
     files: dict[str, bytes] | None = None
+    files_digest: str | None = None
 
     @classmethod
-    def of(cls, path: str, *, carry_files: bool) -> _ModelSource:
-        manifest = verify_files(path)
-        names = [MANIFEST, *manifest["files"]]
-        digest = hashlib.sha256((Path(path) / MANIFEST).read_bytes()).hexdigest()
-        files = {n: (Path(path) / n).read_bytes() for n in names} if carry_files else None
-        return cls(path, digest, files)
+    def of(cls, model: TrainedModel, *, carry_files: bool) -> _ModelSource:
+        """The source of ``model`` (as loaded here); with its files' bytes when ``carry_files``.
 
-    def _directory(self, rewrite: bool = False) -> str:
-        if self.files is None:
-            return self.path
-        # One copy per model on each worker machine, written atomically and verified on load.
-        directory = Path(tempfile.gettempdir()) / "torchreal-models" / self.digest[:32]
-        if rewrite or not (directory / MANIFEST).is_file():
-            directory.mkdir(parents=True, exist_ok=True)
-            for name, data in self.files.items():
-                if name != MANIFEST:
-                    _write_bytes(directory / name, data)
-            _write_bytes(directory / MANIFEST, self.files[MANIFEST])
-        return str(directory)
+        The bytes read must be those of the model loaded: the manifest's digest and every
+        file's SHA-256 are checked again on them, so a directory replaced in between is refused.
+        """
+        if not carry_files:
+            return cls(str(model.directory), model.digest)
+        names = [MANIFEST, *model.manifest["files"]]
+        files = {name: (model.directory / name).read_bytes() for name in names}
+        changed = hashlib.sha256(files[MANIFEST]).hexdigest() != model.digest or any(
+            hashlib.sha256(files[name]).hexdigest() != entry["sha256"]
+            for name, entry in model.manifest["files"].items()
+        )
+        if changed:
+            raise ModelDirectoryError(
+                f"{model.directory}: the model directory changed while it was being read"
+            )
+        return cls(str(model.directory), model.digest, files, _files_digest(files))
+
+    @property
+    def key(self) -> str:
+        """What identifies the loaded model in a process: the digest of what was sent or pinned."""
+        return self.files_digest or self.digest
 
     def load(self, with_structure: bool) -> tuple[TrainedModel, Structure | None]:
         """The model (and its structure, for refine), loaded once per process."""
-        cached = _PROCESS_MODELS.get(self.digest)
+        cached = _PROCESS_MODELS.get(self.key)
         if cached is None or (with_structure and cached[1] is None):
-            try:
-                model = load_model(self._directory())
-            except ModelDirectoryError:  # a copy damaged since it was written: write it again
-                model = load_model(self._directory(rewrite=True))
+            if self.files is None:
+                model = load_model(self.path, expect_digest=self.digest)
+            else:
+                model = self._load_sent(self.files)
             structure = model.build_structure(nthread=1) if with_structure else None
-            cached = _PROCESS_MODELS[self.digest] = (model, structure)
+            cached = _PROCESS_MODELS[self.key] = (model, structure)
         return cached
 
+    def _load_sent(self, files: dict[str, bytes]) -> TrainedModel:
+        """Load the model from the bytes sent, in a private directory made for it and removed."""
+        if _files_digest(files) != self.files_digest:
+            raise ModelDirectoryError(
+                f"{self.path}: the model's files on this worker do not match the SHA-256 the "
+                "client sent (damaged in transit or altered); the model is not used"
+            )
+        directory = Path(tempfile.mkdtemp(prefix="torchreal-model-"))
+        try:
+            for name, data in files.items():
+                if Path(name).name != name or name in (".", ".."):
+                    raise ModelDirectoryError(f"{self.path}: a file name {name!r} not in it")
+                with (directory / name).open("xb") as file:
+                    file.write(data)
+            model = load_model(directory, expect_digest=self.digest)
+        finally:
+            shutil.rmtree(directory, ignore_errors=True)
+        # The programs and files are in memory now; name the directory the client loaded.
+        return dataclasses.replace(model, directory=Path(self.path))
 
-def _write_bytes(path: Path, data: bytes) -> None:
-    atomic_write(path, lambda file: file.write(data))
+
+def _files_digest(files: dict[str, bytes]) -> str:
+    """SHA-256 over every file's name and bytes, in name order, each length-prefixed."""
+    digest = hashlib.sha256()
+    for name in sorted(files):
+        for part in (name.encode(), files[name]):
+            digest.update(len(part).to_bytes(8, "little"))
+            digest.update(part)
+    return digest.hexdigest()
 
 
-# What each process has loaded, by the manifest's SHA-256.
+# What each process has loaded, by the digest of what it was sent or pinned to.
 _PROCESS_MODELS: dict[str, tuple[TrainedModel, Structure | None]] = {}
 
 
@@ -142,7 +182,11 @@ def _realize_one(
         torch.set_num_threads(1)  # the workers are the parallelism
     try:
         model, structure = source.load(options["refine"])
-        result: dict[str, Any] = {"response": name, "model": source.path}
+        result: dict[str, Any] = {
+            "response": name,
+            "model": source.path,
+            "model_digest": source.digest,
+        }
         result |= realize(response, model).to_dict()
         if options["refine"] and structure is not None:
             # Its own rollout buffers: a worker may run several tasks in threads at once.
@@ -186,6 +230,7 @@ def realize_records(
     jobs: int = 1,
     scheduler: str | None = None,
     progress: bool = False,
+    expect_digest: str | None = None,
 ) -> Iterator[dict[str, Any]]:
     """Realize each record with the model in ``model_dir``; one dict per record, in order.
 
@@ -201,9 +246,11 @@ def realize_records(
         scheduler: a Dask scheduler's address (or ``"local[:N]"``); default
             ``DASK_SCHEDULER_ADDRESS`` when set. It takes precedence over ``jobs``.
         progress: show a progress bar with rate and ETA.
+        expect_digest: the model's manifest digest when it is pinned
+            (:func:`~torchreal.model.load_model`'s ``expect_digest``).
 
     Yields:
-        ``{"response": name, "model": model_dir, ...}`` with the fields of
+        ``{"response": name, "model": model_dir, "model_digest": digest, ...}`` with the fields of
         :meth:`~torchreal.inference.realization.Realization.to_dict` (and ``refined``), or
         ``{"response": name, "error": message}`` for a record that could not be realized.
 
@@ -219,15 +266,16 @@ def realize_records(
         "level": level,
         "max_simulations": max_simulations,
     }
-    model = load_model(model_dir)  # a bad model directory stops everything, before any cluster
+    # A bad model directory stops everything, before any cluster.
+    model = load_model(model_dir, expect_digest=expect_digest)
     client: Any = None
     bar = progress_bar(progress, total=len(records), desc="realize", unit="record")
     pool: ProcessPoolExecutor | None = None
     pending: deque[tuple[str, Future[dict[str, Any]]] | dict[str, Any]] = deque()
     try:
         client = connect_scheduler(scheduler)
-        source = _ModelSource.of(model_dir, carry_files=client is not None)
-        _PROCESS_MODELS.setdefault(source.digest, (model, None))  # loaded once here
+        source = _ModelSource.of(model, carry_files=client is not None)
+        _PROCESS_MODELS.setdefault(source.key, (model, None))  # loaded once here
         shared: Any = source
         submit: Any = None
         if client is not None:

@@ -15,6 +15,7 @@ A TorchScript error still shows the line of the program's own code that raised i
 
 from __future__ import annotations
 
+import hashlib
 import io
 import json
 import logging
@@ -91,11 +92,27 @@ def save_script(module: nn.Module, path: Path) -> None:
 
 
 def _without_debug_records(archive: io.BytesIO, out: IO[bytes]) -> None:
-    """Copy a TorchScript archive to ``out`` less its ``.debug_pkl`` entries, stored, undated."""
-    with zipfile.ZipFile(archive) as source, zipfile.ZipFile(out, "w", zipfile.ZIP_STORED) as copy:
-        for entry in source.infolist():
-            if not entry.filename.endswith(".debug_pkl"):
-                copy.writestr(zipfile.ZipInfo(entry.filename), source.read(entry))
+    """Copy a TorchScript archive to ``out`` less its ``.debug_pkl`` entries, stored, undated.
+
+    The archive's ``.data/serialization_id`` is a checksum of every entry written, the debug
+    records included; the copy's is the same kind of number (40 decimal digits) computed from
+    the entries it keeps, so it too is the same for two checkouts.
+    """
+    with zipfile.ZipFile(archive) as source:
+        entries = [
+            (entry.filename, source.read(entry))
+            for entry in source.infolist()
+            if not entry.filename.endswith(".debug_pkl")
+        ]
+    digest = hashlib.sha256()
+    for name, data in entries:
+        if not name.endswith(".data/serialization_id"):
+            digest.update(name.encode() + b"\0" + hashlib.sha256(data).digest())
+    identity = str(int(digest.hexdigest()[:32], 16)).zfill(40).encode()
+    with zipfile.ZipFile(out, "w", zipfile.ZIP_STORED) as copy:
+        for name, data in entries:
+            kept = identity if name.endswith(".data/serialization_id") else data
+            copy.writestr(zipfile.ZipInfo(name), kept)
 
 
 # Entries of a torch.export archive: anything else (a pickled weight or constant, a custom
