@@ -281,7 +281,7 @@ def test_a_save_over_a_model_replaces_it_and_keeps_the_jobs_files(copy, written)
     (copy / "figures" / "curves.png").write_bytes(b"png")
     (copy / "model_stale.pt").write_bytes(b"an old variant")  # a model file: not carried over
     (copy / "model.pt2").write_bytes(b"damaged")
-    assert _save_again(copy, written) == copy.resolve()
+    assert _save_again(copy, written) == copy
     load_model(copy)
     assert (copy / "results.json").read_text() == '{"kept": true}'
     assert (copy / "figures" / "curves.png").read_bytes() == b"png"

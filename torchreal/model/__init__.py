@@ -38,7 +38,8 @@ other file's SHA-256): :attr:`TrainedModel.digest` gives it (``torchreal realize
 
 The modules: :mod:`~torchreal.model.manifest` (the file names, the format, the manifest and its
 check), :mod:`~torchreal.model.calibration`, :mod:`~torchreal.model.archive` (the programs,
-exported and checked), :mod:`~torchreal.model.save` and :mod:`~torchreal.model.load`.
+exported and checked), :mod:`~torchreal.model.structure` (the MJCF text, checked to name no
+file), :mod:`~torchreal.model.save` and :mod:`~torchreal.model.load`.
 """
 
 from torchreal.model.calibration import Calibration

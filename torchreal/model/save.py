@@ -95,10 +95,10 @@ def save_model(
         ValueError: parts that do not agree (record length, classes, dt).
         RuntimeError: the written programs do not answer as ``classifier`` on ``probe``.
     """
-    target = Path(directory)
-    if target.exists() and not target.is_dir():
-        raise ValueError(f"directory: {str(target)!r} exists and is not a directory")
-    target = target.resolve()  # a link to a model directory: replace what it points to
+    given = Path(directory)
+    if given.exists() and not given.is_dir():
+        raise ValueError(f"directory: {str(given)!r} exists and is not a directory")
+    target = given.resolve()  # a link to a model directory: replace what it points to
     target.parent.mkdir(parents=True, exist_ok=True)
     out = _new_directory_beside(target)
     try:
@@ -110,7 +110,7 @@ def save_model(
     except BaseException:
         shutil.rmtree(out, ignore_errors=True)
         raise
-    return target
+    return given
 
 
 def _new_directory_beside(target: Path) -> Path:
