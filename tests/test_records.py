@@ -7,6 +7,7 @@ import tracemalloc
 
 import numpy as np
 import pytest
+import scipy.signal
 
 from torchreal.inference import records
 from torchreal.inference.records import (
@@ -352,3 +353,110 @@ def test_malformed_npy_and_long_lines(tmp_path):
     (tmp_path / "line.csv").write_text("0.5\n" + "1" * 20_000 + "\n")
     with pytest.raises(ValueError, match=r"line 2 is longer than 10000 characters"):
         load_response(tmp_path / "line.csv")
+
+
+# -- bounded resampling: the rate fraction, the filter, the fewest samples ----------------------
+
+
+def _refusal_and_peak(call):
+    """The ValueError ``call()`` raises and the peak memory (bytes) traced while it ran."""
+    tracemalloc.start()
+    try:
+        with pytest.raises(ValueError) as e:
+            call()
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    return str(e.value), peak
+
+
+def test_a_nearly_round_rate_is_refused_before_any_filter(tmp_path):
+    # 14.999995 s / 0.01 s = 1499.9995, whose nearest fraction with q <= 1000 is 1499999/1000: a
+    # 60-million-tap filter, 13-33 s and 3.2 GB for a 26-byte file before the terms were bounded.
+    path = tmp_path / "two.csv"
+    path.write_text("0,1.5e-3\n14.999995,1.0e-3\n")
+    message, peak = _refusal_and_peak(lambda: load_response(path, dt=DT, num_samples=3000))
+    assert message.startswith(f"{path}: cannot resample from 14.999995 s")
+    assert "to 0.01 s" in message and "beyond 1000-fold" in message
+    assert peak < 2**20  # measured: about 20 KiB
+    # One value said to be 29.99999 s long: 6 GB and a wrong "NaN or inf" message before.
+    path = tmp_path / "one.csv"
+    path.write_text("1.5e-3\n")
+    message, peak = _refusal_and_peak(
+        lambda: load_response(path, dt=DT, num_samples=3000, source_dt=29.99999)
+    )
+    assert message.startswith(f"{path}: cannot resample from 29.99999 s")
+    assert peak < 2**20
+
+
+def test_fraction_terms_bound_the_filter(monkeypatch):
+    lengths = []
+    real_firwin = scipy.signal.firwin
+
+    def firwin(numtaps, *args, **kwargs):
+        lengths.append(numtaps)
+        return real_firwin(numtaps, *args, **kwargs)
+
+    monkeypatch.setattr(scipy.signal, "firwin", firwin)
+    x = np.sin(0.01 * np.arange(50_000))
+    # 999/1000 and 1000/999: the largest terms, a 40 001-tap filter.
+    assert resample_response(x, 0.00999, 0.01).size == 49_950
+    assert resample_response(x[:1000], 0.01 * 1000 / 999, 0.01).size == 1002
+    assert resample_response(x[:100], 10.0, 0.01).size == 100_000  # 1000/1
+    assert lengths == [40_001, 40_001, 40_001]
+    # 1001/999: q <= 1000 matches it exactly, but p over 1000 would lengthen the filter.
+    with pytest.raises(ValueError, match=r"from 0\.01002.* s .* not a fraction p/q with p and q"):
+        resample_response(x, 0.01 * 1001 / 999, 0.01)
+    with pytest.raises(ValueError, match=r"ratio 1001 is beyond 1000-fold"):
+        resample_response(x, 10.01, 0.01)
+    with pytest.raises(ValueError, match=r"ratio 0\.000999 is beyond 1000-fold"):
+        resample_response(x, 0.00000999, 0.01)
+    with pytest.raises(ValueError, match=r"beyond 1000-fold"):
+        resample_response(x, 1e300, 1e-300)  # the ratio overflows to inf
+    assert len(lengths) == 3
+
+
+def test_a_record_shorter_than_the_filter_is_refused_with_both_lengths(tmp_path):
+    # One value at 8 s makes 800 samples at 0.01 s, all of them padding: refused, not NaN.
+    path = tmp_path / "one.csv"
+    path.write_text("1.5e-3\n")
+    with pytest.raises(ValueError, match=r"one\.csv: received 1 sample at 8 s, fewer than the 41"):
+        load_response(path, dt=DT, num_samples=NUM_SAMPLES, source_dt=8.0)
+    # Upsampled, 40 source samples span the filter's reach (20 each way) plus one.
+    t = 0.2 * np.arange(40)
+    path = _save_csv(tmp_path / "coarse.csv", [t, np.sin(t)])
+    with pytest.raises(ValueError, match=r"received 40 samples at 0\.2 s, fewer than the 41"):
+        load_response(path, dt=DT, num_samples=NUM_SAMPLES)
+    t = 0.2 * np.arange(41)
+    path = _save_csv(tmp_path / "coarse41.csv", [t, np.sin(t)])
+    assert load_response(path, dt=DT, num_samples=820).size == 820
+    # Downsampled twofold, 20 output samples either way: 81 source samples.
+    with pytest.raises(ValueError, match=r"at least 81 samples .* received 80"):
+        resample_response(np.ones(80), 0.005, 0.01)
+    assert resample_response(np.ones(81), 0.005, 0.01).size == 41
+
+
+def test_time_stamps_that_overflow_are_refused():
+    with pytest.raises(ValueError, match=r"times overflow float64: at row 2"):
+        sampling_interval([-1e308, 0.0, 1e308])
+    with pytest.raises(ValueError, match=r"times overflow float64: at row 1"):
+        sampling_interval([-1.7e308, 1.7e308])
+
+
+def test_file_size_is_bounded_by_the_rows_allowed(tmp_path):
+    # At most 1000 * 11 rows resample to 10 samples: 128 bytes a row and 64 KiB beside.
+    most = 11_000 * 128 + 2**16
+    comments = b"#" * 999 + b"\n"
+    path = tmp_path / "big.csv"
+    path.write_bytes(comments * (most // 1000) + b"#" * (most % 1000 - 1) + b"\n")
+    assert path.stat().st_size == most
+    with pytest.raises(ValueError, match=r"no numeric rows"):  # comments, read whole
+        load_response(path, dt=DT, num_samples=10)
+    path.write_bytes(path.read_bytes() + b"\n")
+    with pytest.raises(ValueError, match=rf"file of {most + 1} bytes, .* from its size"):
+        load_response(path, dt=DT, num_samples=10)
+    # Comments between the rows count too, against the rows the record's rate allows: 109
+    # rows for 100 samples at 0.01 s, 79 488 bytes, reached at the 9th line of 9001 characters.
+    path.write_text("0.5\n" * 16 + ("#" * 9_000 + "\n") * 100)
+    with pytest.raises(ValueError, match=r"file of at least 81073 bytes.*stopped at line 25$"):
+        load_response(path, dt=DT, num_samples=100)

@@ -34,11 +34,15 @@ __all__ = ["load_response", "read_record", "resample_response", "sampling_interv
 _GAP_FACTOR = 1.5
 # Steps may deviate from the median step by this fraction (rounding of printed time stamps).
 _JITTER = 0.01
-# The sampling-rate ratio is approximated by a fraction with a denominator at most this, and
-# must match it to this relative tolerance. Resampling therefore shrinks a record at most this
-# many times, which caps the rows of any record that can come out at a given length.
-_MAX_DENOMINATOR = 1000
+# The sampling-rate ratio is approximated by a fraction p / q with p and q at most this, and must
+# match it to this relative tolerance. Resampling therefore shrinks a record at most this many
+# times, which caps the rows of any record that can come out at a given length, and its filter
+# holds at most 40 * _MAX_TERMS + 1 taps (320 KiB), whatever the record's rate.
+_MAX_TERMS = 1000
 _RATIO_RTOL = 1e-6
+# The resampling filter reaches this many samples of the coarser of the two rates each way: a
+# resampled record must span twice that, or every sample it gives is an end transient.
+_FILTER_REACH = 20
 # The largest response magnitude accepted. The features square the response and sum the squares
 # over a 1.36 s window (136 samples at 0.01 s) in float32, the exported model's dtype, whose
 # largest value is 3.4e38: at 1e18 a square is 1e36 and 340 of them still fit (float64, to
@@ -54,6 +58,11 @@ _READ_SLACK = 0.05
 _READ_EXTRA_ROWS = 2
 # A record's line is a time and a value; a line longer than this is not one.
 _MAX_LINE_CHARS = 10_000
+# A CSV record of at most R rows takes at most this many bytes a row (two numbers at full
+# precision with signs and exponents take 52) and this many for its header and comments: a
+# larger file is refused from its size, and reading stops once it has read that much.
+_MAX_ROW_BYTES = 128
+_MAX_HEAD_BYTES = 2**16
 _SUFFIXES = (".csv", ".npy")
 
 
@@ -90,6 +99,20 @@ class _Limit:
     interval: float | None = None  # seconds per row, to state the duration received
     note: str = ""  # said after the count received
 
+    @property
+    def bytes(self) -> int:
+        """The most bytes (or characters) a CSV file of at most ``rows`` rows takes."""
+        return self.rows * _MAX_ROW_BYTES + _MAX_HEAD_BYTES
+
+    def size_error(self, path: Path, received: int, *, exact: bool, where: str) -> ValueError:
+        """The error for a CSV file of ``received`` bytes (``exact``, or at least), over bytes."""
+        least = "" if exact else "at least "
+        return ValueError(
+            f"{path}: {self.expected}, received a file of {least}{received} bytes, more than a "
+            f"CSV file of {self.rows} rows takes ({_MAX_ROW_BYTES} bytes a row, "
+            f"{_MAX_HEAD_BYTES} for a header and comments); {where}"
+        )
+
     def error(self, path: Path, received: int, *, exact: bool, where: str) -> ValueError:
         """The error for ``received`` rows (``exact``, or at least that many) found at ``where``."""
         least = "" if exact else "at least "
@@ -114,11 +137,11 @@ class _Expected(NamedTuple):
     def cap(self) -> _Limit:
         """More rows than this resample to ``num_samples + 1`` at no interval at all."""
         return _Limit(
-            _MAX_DENOMINATOR * (self.num_samples + 1),
+            _MAX_TERMS * (self.num_samples + 1),
             self._text(),
             note=(
                 f", more than any record that resamples to {self.num_samples} samples holds "
-                f"(resampling shrinks a record at most {_MAX_DENOMINATOR}-fold)"
+                f"(resampling shrinks a record at most {_MAX_TERMS}-fold)"
             ),
         )
 
@@ -183,9 +206,14 @@ def _parse_csv(
     columns = 0
     first = True
     limit = hard
+    consumed = 0  # characters read, header, comments and blank lines included
     with path.open(encoding="utf-8-sig") as file:
         read = iter(partial(file.readline, _MAX_LINE_CHARS + 1), "")
         for number, raw in enumerate(read, start=1):
+            consumed += len(raw)
+            if limit is not None and consumed > limit.bytes:
+                where = f"reading stopped at line {number}"
+                raise limit.size_error(path, consumed, exact=False, where=where)
             if len(raw.rstrip("\n")) > _MAX_LINE_CHARS:
                 raise ValueError(
                     f"{path}: line {number} is longer than {_MAX_LINE_CHARS} characters; "
@@ -306,6 +334,9 @@ def _read_table(
 
     soft = None if expected is None else partial(expected.limit, path)
     if suffix == ".csv":
+        size = path.stat().st_size
+        if hard is not None and size > hard.bytes:
+            raise hard.size_error(path, size, exact=True, where="from its size, before reading it")
         table, lines = _parse_csv(path, hard, soft)
         where = _RowNames(table.shape[0], lines)
     else:
@@ -363,7 +394,17 @@ def sampling_interval(times: ArrayLike, *, where: Sequence[str] | None = None) -
     t = np.asarray(times, dtype=np.float64)
     if t.ndim != 1 or t.size < 2:
         raise ValueError(f"times must be (N,) with N >= 2, received shape {t.shape}")
-    step = np.diff(t)
+    with np.errstate(over="ignore"):  # stamps near the ends of float64's range: refused below
+        step = np.diff(t)
+        span = float(t[-1] - t[0])
+    overflow = np.flatnonzero(~np.isfinite(step))
+    if overflow.size or not math.isfinite(span):
+        i = int(overflow[0]) + 1 if overflow.size else t.size - 1
+        name = f"row {i}" if where is None else where[i]
+        raise ValueError(
+            f"times overflow float64: at {name}, time {t[i]:.9g} s follows {t[i - 1]:.9g} s "
+            f"(the first {t[0]:.9g} s)"
+        )
     median = float(np.median(step))
     checks = (
         (step <= 0, "times must be strictly increasing"),
@@ -378,7 +419,7 @@ def sampling_interval(times: ArrayLike, *, where: Sequence[str] | None = None) -
                 f"{message}: at {name}, time {t[i]:.9g} s follows {t[i - 1]:.9g} s "
                 f"(step {step[i - 1]:.6g} s; median step {median:.6g} s)"
             )
-    return float((t[-1] - t[0]) / (t.size - 1))
+    return span / (t.size - 1)
 
 
 def _stamped_interval(path: Path, times: NDArray[np.float64], where: Sequence[str]) -> float:
@@ -394,33 +435,54 @@ def _check_interval(name: str, value: float) -> None:
 
 
 def _rate_fraction(source_dt: float, dt: float) -> Fraction:
-    """``source_dt / dt`` as the fraction ``p / q`` (q <= 1000) resampling uses; 1 when equal."""
+    """``source_dt / dt`` as the fraction ``p / q`` (p, q <= 1000) resampling uses; 1 when equal.
+
+    The bound keeps the resampling filter at most ``40 * 1000 + 1`` taps: the nearest fraction
+    of a ratio such as 1499.9995 has terms of a million and a filter of 60 million taps.
+    """
     _check_interval("source_dt", source_dt)
     _check_interval("dt", dt)
     ratio = source_dt / dt
     if abs(ratio - 1.0) <= _RATIO_RTOL:
         return Fraction(1)
-    fraction = Fraction(ratio).limit_denominator(_MAX_DENOMINATOR)
-    if abs(float(fraction) / ratio - 1.0) > _RATIO_RTOL:
+    rates = f"cannot resample from {source_dt!r} s ({1 / source_dt:.6g} Hz) to {dt!r} s"
+    if not 1 / _MAX_TERMS / (1 + _RATIO_RTOL) <= ratio <= _MAX_TERMS * (1 + _RATIO_RTOL):
+        raise ValueError(f"{rates}: the ratio {ratio:.6g} is beyond {_MAX_TERMS}-fold")
+    # p = ratio * q <= 1000 bounds the denominator as well as q <= 1000 does.
+    most = min(_MAX_TERMS, math.floor(_MAX_TERMS * (1 + _RATIO_RTOL) / ratio))
+    fraction = Fraction(ratio).limit_denominator(max(most, 1))
+    if fraction.numerator > _MAX_TERMS or abs(float(fraction) / ratio - 1.0) > _RATIO_RTOL:
         raise ValueError(
-            f"cannot resample from {source_dt!r} s to {dt!r} s: the ratio {ratio!r} is not a "
-            f"fraction with a denominator of at most {_MAX_DENOMINATOR}"
+            f"{rates}: the ratio {ratio!r} is not a fraction p/q with p and q at most "
+            f"{_MAX_TERMS} (to a relative {_RATIO_RTOL:g})"
         )
     return fraction
+
+
+def _fewest_samples(fraction: Fraction) -> int:
+    """The fewest samples a record resampled by ``fraction`` must hold: beyond the filter's reach.
+
+    The filter reaches ``_FILTER_REACH`` samples of the coarser rate, ``max(1, q / p)`` source
+    samples each, either way; a record spanning less than twice that is transient end to end.
+    """
+    p, q = fraction.numerator, fraction.denominator
+    return -(-2 * _FILTER_REACH * max(p, q) // p) + 1
 
 
 def resample_response(values: ArrayLike, source_dt: float, dt: float) -> NDArray[np.float64]:
     r"""Resample a uniformly sampled response from interval ``source_dt`` to ``dt``.
 
     The rate ratio :math:`\Delta t_{src} / \Delta t = p / q` is approximated by a fraction with
-    :math:`q \le 1000` (it must match to a relative 1e-6). The record is upsampled by p,
+    :math:`p, q \le 1000` (it must match to a relative 1e-6). The record is upsampled by p,
     low-pass filtered and downsampled by q in one polyphase pass
     (``scipy.signal.resample_poly``). The filter is a linear-phase Kaiser-window FIR
     (:math:`\beta = 8`, :math:`40 \max(p, q) + 1` taps) with its cutoff at 0.9 of the lower of the
     two Nyquist frequencies: content below it passes to about 1e-4 (a 1.47 Hz mode at 0.005 s ->
     0.01 s: 2e-5 of its amplitude), content above the new Nyquist frequency, which would alias,
-    is suppressed to about 1e-5. The record's ends are padded by linear extrapolation; the first
-    and last ~20 output samples carry filter transients of up to about 1 % of the amplitude.
+    is suppressed to about 1e-5. The filter reaches 20 samples of the coarser rate either way, so
+    a record must span at least 40 of them (:math:`40 \max(1, q / p) + 1` samples). The record's
+    ends are padded by linear extrapolation; the first and last ~20 output samples carry filter
+    transients of up to about 1 % of the amplitude.
 
     Args:
         values: ``(N,)`` samples every ``source_dt`` seconds.
@@ -432,7 +494,8 @@ def resample_response(values: ArrayLike, source_dt: float, dt: float) -> NDArray
         sample time; ``values`` itself (as float64) when the intervals agree to 1e-6.
 
     Raises:
-        ValueError: on non-positive intervals or a ratio no fraction with q <= 1000 matches.
+        ValueError: on non-positive intervals, a ratio no fraction with p, q <= 1000 matches,
+            or a record too short for the filter.
 
     Example:
         >>> t = 0.005 * np.arange(400)
@@ -445,11 +508,18 @@ def resample_response(values: ArrayLike, source_dt: float, dt: float) -> NDArray
     fraction = _rate_fraction(source_dt, dt)
     if fraction == 1:
         return x
+    fewest = _fewest_samples(fraction)
+    if x.size < fewest:
+        raise ValueError(
+            f"values must hold at least {fewest} samples to resample from {source_dt!r} s to "
+            f"{dt!r} s (the filter reaches {_FILTER_REACH} samples of the coarser rate either "
+            f"way), received {x.size}"
+        )
     from scipy.signal import firwin, resample_poly
 
     up, down = fraction.numerator, fraction.denominator
     widest = max(up, down)
-    taps = firwin(40 * widest + 1, 0.9 / widest, window=("kaiser", 8.0))
+    taps = firwin(2 * _FILTER_REACH * widest + 1, 0.9 / widest, window=("kaiser", 8.0))
     return np.asarray(resample_poly(x, up, down, window=taps, padtype="line"), dtype=np.float64)
 
 
@@ -526,5 +596,14 @@ def load_response(
             f"{path}: expected a record of {num_samples} samples at {dt:g} s "
             f"({num_samples * dt:g} s), received {values.size} samples at {interval:.6g} s "
             f"({values.size * interval:g} s), which would make {size} samples at {dt:g} s"
+        )
+    fewest = _fewest_samples(fraction)
+    if fraction != 1 and values.size < fewest:
+        raise ValueError(
+            f"{path}: received {values.size} sample{'s' * (values.size != 1)} at "
+            f"{interval:.6g} s, fewer than the "
+            f"{fewest} that resampling to the model's {num_samples} samples at {dt:g} s needs: "
+            f"the filter reaches {_FILTER_REACH} samples of the coarser rate either way, so "
+            f"every sample of a shorter record would be an end transient"
         )
     return resample_response(values, interval, dt)[:num_samples]
