@@ -460,3 +460,72 @@ def test_file_size_is_bounded_by_the_rows_allowed(tmp_path):
     path.write_text("0.5\n" * 16 + ("#" * 9_000 + "\n") * 100)
     with pytest.raises(ValueError, match=r"file of at least 81073 bytes.*stopped at line 25$"):
         load_response(path, dt=DT, num_samples=100)
+
+
+# -- a CSV file's errors name the file, the line and what is wrong ------------------------------
+
+
+def _lines(values, pattern):
+    return "".join(pattern.format(DT * i, v) for i, v in enumerate(values))
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        # Semicolon fields with decimal commas, as some locales write them.
+        (
+            _lines(np.full(NUM_SAMPLES, 1.5), "{:.2f};{:.1f}\n").replace(".", ","),
+            r"line 1 is not numeric: its fields are separated by ';' and decimals with a comma",
+        ),
+        # Quoted fields holding decimal commas.
+        (
+            _lines(np.full(NUM_SAMPLES, 1.5), '"{:.2f}","{:.1f}"\n').replace(".", ","),
+            r"line 1 is not numeric: '0,00' holds a decimal comma.* \('0\.00'\)",
+        ),
+        # One column of decimal commas reads as time 0, value 1: its leading zero shows it.
+        (
+            "t,a\n" + _lines(np.full(NUM_SAMPLES, 0.01), "{1:.2f}\n").replace(".", ","),
+            r"line 2 reads '0,01' as the two numbers 0 and 1: a decimal comma\?",
+        ),
+        # Python's float reads 1_0 as 10; a record never means that.
+        ("0.5\n1_0\n", r"line 2 is read as \[10\.0\] only by Python's rules"),
+        ("0.5\n\u0661\u0660\n", r"line 2 is read as \[10\.0\] only by Python's rules"),
+        ("0.5\n0.5\n0\x00.5\n", r"line 3 holds a NUL byte at character 2: a binary file"),
+        ("t,a\n0,1\n0.01,2\nt,a\n0,1\n", r"line 4 is not numeric, received 't,a': a header after"),
+    ],
+)
+def test_csv_errors_name_the_file_and_the_line(tmp_path, content, message):
+    path = tmp_path / "record.csv"
+    path.write_text(content, encoding="utf-8")
+    with pytest.raises(ValueError, match=rf"^{re.escape(str(path))}: {message}"):
+        load_response(path, dt=DT, num_samples=NUM_SAMPLES)
+
+
+def test_csv_in_another_encoding_or_binary(tmp_path):
+    values = "".join(f"{v}\n" for v in np.full(NUM_SAMPLES, 0.25))
+    cases = {
+        "utf16.csv": (("t,a\n" + values).encode("utf-16"), r"the file is UTF-16 text"),
+        "utf16le.csv": (values.encode("utf-16-le"), r"line 1 holds a NUL byte at character 2"),
+        "latin1.csv": (b"0.5\n0.5\n1.5\xb2\n", r"line 3 is not UTF-8 text \(byte 0xb2 at char"),
+        "binary.csv": (bytes(range(256)) * 4, r"line 1 holds a NUL byte at character 1"),
+    }
+    for name, (data, message) in cases.items():
+        (tmp_path / name).write_bytes(data)
+        with pytest.raises(ValueError, match=rf"^{re.escape(str(tmp_path / name))}: {message}"):
+            load_response(tmp_path / name, dt=DT, num_samples=NUM_SAMPLES)
+    # A Latin-1 header is skipped as any header is; the record is read.
+    (tmp_path / "header.csv").write_bytes(b"Zeit,Beschl. m/s\xb2\n" + values.encode())
+    assert load_response(tmp_path / "header.csv", dt=DT, num_samples=NUM_SAMPLES)[0] == 0.25
+
+
+def test_whole_number_pairs_hint_at_decimal_commas(tmp_path):
+    # 1,5 / 1,6 / ...: time 1, value 5, then time 1 again: decimals written with a comma?
+    path = tmp_path / "pairs.csv"
+    path.write_text("".join(f"1,{d}\n" for d in range(5, 10)) * 200)
+    with pytest.raises(ValueError, match=r"strictly increasing.*every line reads as two whole"):
+        load_response(path, dt=DT, num_samples=NUM_SAMPLES)
+    # Whole-number stamps that fail with a value holding a point get no hint.
+    path.write_text("".join(f"1,{d}.5\n" for d in range(5, 10)) * 200)
+    with pytest.raises(ValueError, match=r"strictly increasing") as e:
+        load_response(path, dt=DT, num_samples=NUM_SAMPLES)
+    assert "whole numbers" not in str(e.value)

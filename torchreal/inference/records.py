@@ -28,6 +28,14 @@ from typing import Any, Literal, NamedTuple, overload
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from torchreal.inference._record_lines import (
+    COMMA_HINT,
+    LineError,
+    check_text,
+    is_integer_pair,
+    read_fields,
+)
+
 __all__ = ["load_response", "read_record", "resample_response", "sampling_interval"]
 
 # A step longer than this many median steps is a gap (missing samples) in the record.
@@ -69,9 +77,10 @@ _SUFFIXES = (".csv", ".npy")
 class _RowNames(Sequence[str]):
     """Where each row of a record is: ``line n`` of a CSV file, ``row i`` of an NPY array."""
 
-    def __init__(self, size: int, lines: NDArray[np.int64] | None = None) -> None:
+    def __init__(self, size: int, lines: NDArray[np.int64] | None = None, hint: str = "") -> None:
         self._size = size
         self._lines = lines
+        self.hint = hint  # said after an error about the rows as a whole: what they may be
 
     def __len__(self) -> int:
         return self._size
@@ -193,62 +202,67 @@ def _check_values(path: Path, table: NDArray[np.float64], where: Sequence[str]) 
 
 def _parse_csv(
     path: Path, hard: _Limit | None, soft: _SoftLimit | None
-) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
-    """Rows ``(N, 1 or 2)`` of a CSV file and the line number (1-based) of each row.
+) -> tuple[NDArray[np.float64], _RowNames]:
+    """Rows ``(N, 1 or 2)`` of a CSV file and where each is (its line, 1-based).
 
-    Blank lines and lines starting with ``#`` are skipped; the first remaining line may be a
-    header (it is skipped when it does not parse as numbers). Fields are separated by commas,
-    or by whitespace when a line holds no comma. Reading stops at the first row past ``hard``,
-    or past ``soft(first rows)`` once ``_HEAD_ROWS`` rows are read.
+    The file must be UTF-8 text (see :mod:`torchreal.inference._record_lines`). Blank lines and
+    lines starting with ``#`` are skipped; the first remaining line may be a header (it is
+    skipped when it does not parse as numbers and holds a character no number does). Fields are
+    separated by commas, or by whitespace when a line holds no comma. Reading stops at the
+    first row past ``hard``, or past ``soft(first rows)`` once ``_HEAD_ROWS`` rows are read, and
+    once it has read more characters than that many rows take.
     """
     values = array("d")  # 8 bytes a value, where a list of lists takes about 100
     lines = array("q")
     columns = 0
     first = True
+    integer_pairs = True  # every row so far two whole numbers 'a,b': decimal commas, maybe
     limit = hard
     consumed = 0  # characters read, header, comments and blank lines included
-    with path.open(encoding="utf-8-sig") as file:
+    with path.open(encoding="utf-8-sig", errors="surrogateescape") as file:
         read = iter(partial(file.readline, _MAX_LINE_CHARS + 1), "")
         for number, raw in enumerate(read, start=1):
             consumed += len(raw)
             if limit is not None and consumed > limit.bytes:
-                where = f"reading stopped at line {number}"
-                raise limit.size_error(path, consumed, exact=False, where=where)
-            if len(raw.rstrip("\n")) > _MAX_LINE_CHARS:
-                raise ValueError(
-                    f"{path}: line {number} is longer than {_MAX_LINE_CHARS} characters; "
-                    f"expected 'value' or 'time,value'"
-                )
-            text = raw.strip()
-            if not text or text.startswith("#"):
-                continue
-            fields = [f.strip() for f in text.split(",")] if "," in text else text.split()
+                stop = f"reading stopped at line {number}"
+                raise limit.size_error(path, consumed, exact=False, where=stop)
             try:
-                row = [float(f) for f in fields]
-            except ValueError:
-                if first:  # a header
+                check_text(number, raw)
+                if len(raw.rstrip("\n")) > _MAX_LINE_CHARS:
+                    raise LineError(
+                        f"line {number} is longer than {_MAX_LINE_CHARS} characters; "
+                        f"expected 'value' or 'time,value'"
+                    )
+                text = raw.strip()
+                if not text or text.startswith("#"):
+                    continue
+                row = read_fields(number, text, first=first)
+                if row is None:  # the header
                     first = False
                     continue
-                raise ValueError(
-                    f"{path}: line {number} is not numeric (expected 'value' or 'time,value'), "
-                    f"received {text!r}"
-                ) from None
-            if len(row) not in (1, 2):
-                raise ValueError(
-                    f"{path}: line {number} has {len(row)} columns; expected 1 (value) or "
-                    f"2 (time, value), received {text!r}"
-                )
-            if lines and len(row) != columns:
-                raise ValueError(
-                    f"{path}: line {number} has {len(row)} columns, the lines before it {columns}"
-                )
+                if len(row) not in (1, 2):
+                    raise LineError(
+                        f"line {number} has {len(row)} columns; expected 1 (value) or "
+                        f"2 (time, value), received {text!r}"
+                    )
+                if lines and len(row) != columns:
+                    raise LineError(
+                        f"line {number} has {len(row)} columns, the lines before it {columns}"
+                    )
+            except LineError as error:
+                raise ValueError(f"{path}: {error}") from None
+            integer_pairs = integer_pairs and len(row) == 2 and is_integer_pair(text.split(","))
             first = False
             columns = len(row)
             values.extend(row)
             lines.append(number)
             if soft is not None and len(lines) == _HEAD_ROWS:
                 head = np.array(values, dtype=np.float64).reshape(-1, columns)
-                limit = soft(head, _RowNames(len(lines), np.array(lines, dtype=np.int64)))
+                rows = _RowNames(len(lines), np.array(lines, dtype=np.int64))
+                try:
+                    limit = soft(head, rows)
+                except ValueError as error:
+                    raise ValueError(f"{error}{COMMA_HINT * integer_pairs}") from None
             if limit is not None and len(lines) > limit.rows:
                 raise limit.error(
                     path, len(lines), exact=False, where=f"reading stopped at line {number}"
@@ -256,7 +270,8 @@ def _parse_csv(
     if not lines:
         raise ValueError(f"{path}: no numeric rows")
     table = np.array(values, dtype=np.float64).reshape(-1, columns)
-    return table, np.array(lines, dtype=np.int64)
+    hint = COMMA_HINT if integer_pairs else ""
+    return table, _RowNames(table.shape[0], np.array(lines, dtype=np.int64), hint)
 
 
 def _npy_shape(path: Path) -> tuple[int, int]:
@@ -337,8 +352,7 @@ def _read_table(
         size = path.stat().st_size
         if hard is not None and size > hard.bytes:
             raise hard.size_error(path, size, exact=True, where="from its size, before reading it")
-        table, lines = _parse_csv(path, hard, soft)
-        where = _RowNames(table.shape[0], lines)
+        table, where = _parse_csv(path, hard, soft)
     else:
         table = _load_npy(path, hard, soft)
         where = _RowNames(table.shape[0])
@@ -575,11 +589,26 @@ def load_response(
         _check_interval("source_dt", source_dt)
     expected = _Expected(num_samples, dt, dt if source_dt is None else float(source_dt))
     table, where = _read_table(path, hard=expected.cap(), expected=expected)
+    try:
+        return _to_model_rate(Path(path), table, where, expected, source_dt)
+    except ValueError as error:  # a CSV of whole-number pairs: say it may hold decimal commas
+        raise ValueError(f"{error}{where.hint}") from None
+
+
+def _to_model_rate(
+    path: Path,
+    table: NDArray[np.float64],
+    where: _RowNames,
+    expected: _Expected,
+    source_dt: float | None,
+) -> NDArray[np.float64]:
+    """The record's values resampled to ``expected``, after every check of its rate and length."""
+    num_samples, dt = expected.num_samples, expected.dt
     values = table[:, -1]
     if table.shape[1] == 1:
         interval = expected.interval
     else:
-        interval = _stamped_interval(Path(path), table[:, 0], where)
+        interval = _stamped_interval(path, table[:, 0], where)
         if source_dt is not None and abs(source_dt / interval - 1.0) > _JITTER:
             raise ValueError(
                 f"{path}: source_dt={source_dt!r} s disagrees with the record's time stamps, "
