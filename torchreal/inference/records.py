@@ -160,11 +160,12 @@ class _Expected(NamedTuple):
         if head.shape[1] == 1:
             interval, how, note = self.interval, f"{self.interval:.6g} s", ""
         else:
-            steps = np.diff(head[:, 0])
+            _check_values(path, head, where)  # refused whatever follows: say so now
+            with np.errstate(over="ignore"):  # stamps near float64's ends: refused below
+                steps = np.diff(head[:, 0])
             interval = float(np.median(steps)) if steps.size else math.nan
             if not (math.isfinite(interval) and interval > 0):
                 # Stamps refused whatever follows: say why now, as a full read would.
-                _check_values(path, head, where)
                 _stamped_interval(path, head[:, 0], where)
                 return cap
             how = f"about {interval:.6g} s"
@@ -285,7 +286,7 @@ def _npy_shape(path: Path) -> tuple[int, int]:
                 shape, _, dtype = np.lib.format.read_array_header_2_0(file)
             else:  # 3.0 is for structured arrays with unicode field names
                 raise ValueError(f"format version {version[0]}.{version[1]}")
-        except ValueError as error:
+        except Exception as error:  # noqa: BLE001 - the header parser raises ast's and tokenize's
             raise ValueError(f"{path}: not a plain numeric .npy array ({error})") from None
     if dtype.kind not in "iuf":
         raise ValueError(
