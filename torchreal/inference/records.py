@@ -11,6 +11,27 @@ A record's length is checked before it costs anything. :func:`load_response` kno
 wants, ``num_samples`` every ``dt``, so it stops reading a CSV file at the first row past what
 that duration allows (for time stamps, at the interval of the first rows) and refuses an NPY
 array from its header; it counts the samples resampling would make before resampling.
+
+Every read has a bounded cost, set by the model's record length N (samples every ``dt``) and
+checked before the step it bounds allocates anything:
+
+- rows: at most ``1000 (N + 1)``, the most that resample to N (resampling shrinks at most
+  1000-fold), fewer at the rate the record states or its first 16 time stamps show;
+- file size: a CSV file of at most 128 bytes a row and 64 KiB beside (header, comments), from
+  its size before it is opened and from the characters read while it is read;
+- rate: the ratio of the record's interval to ``dt`` is a fraction p/q with p, q <= 1000, so
+  the resampling filter holds at most 40 001 taps (a ratio such as 1499.9995, whose nearest
+  fraction with q <= 1000 has p near 1.5 million, once asked for 60 million taps and 3.2 GB);
+  a ratio beyond that is refused naming the file and both intervals;
+- length: a resampled record spans the filter's reach, at least ``40 max(1, q/p) + 1`` samples
+  (41 when upsampling), or is refused giving both lengths.
+
+The worst case for the paper's model (N = 5000 at 0.01 s) is a record 1000-fold finer, 5 000 000
+rows at 1e-5 s. Measured on 2 shared cores with ``/usr/bin/time -v python -c "from
+torchreal.inference import load_response; load_response('worst.csv', num_samples=5000)"``,
+``worst.csv`` a header and rows ``f"{1e-5 * i:.5f},{v:.9e}"`` (126 MB): 29 s, peak RSS 511 MB;
+the same as an ``(N, 2)`` float64 ``.npy`` (80 MB): 2.3 s, 472 MB; importing the package alone
+(torch) takes 315 MB of that.
 """
 
 from __future__ import annotations
@@ -270,9 +291,10 @@ def _parse_csv(
                 )
     if not lines:
         raise ValueError(f"{path}: no numeric rows")
-    table = np.array(values, dtype=np.float64).reshape(-1, columns)
+    # Views of the arrays' buffers, not copies: a record of 5 million rows takes 120 MB less.
+    table = np.frombuffer(values, dtype=np.float64).reshape(-1, columns)
     hint = COMMA_HINT if integer_pairs else ""
-    return table, _RowNames(table.shape[0], np.array(lines, dtype=np.int64), hint)
+    return table, _RowNames(table.shape[0], np.frombuffer(lines, dtype=np.int64), hint)
 
 
 def _npy_shape(path: Path) -> tuple[int, int]:
@@ -463,7 +485,7 @@ def _rate_fraction(source_dt: float, dt: float) -> Fraction:
     rates = f"cannot resample from {source_dt!r} s ({1 / source_dt:.6g} Hz) to {dt!r} s"
     if not 1 / _MAX_TERMS / (1 + _RATIO_RTOL) <= ratio <= _MAX_TERMS * (1 + _RATIO_RTOL):
         raise ValueError(f"{rates}: the ratio {ratio:.6g} is beyond {_MAX_TERMS}-fold")
-    # p = ratio * q <= 1000 bounds the denominator as well as q <= 1000 does.
+    # A numerator p = ratio * q of at most 1000 caps the denominator at 1000 / ratio too.
     most = min(_MAX_TERMS, math.floor(_MAX_TERMS * (1 + _RATIO_RTOL) / ratio))
     fraction = Fraction(ratio).limit_denominator(max(most, 1))
     if fraction.numerator > _MAX_TERMS or abs(float(fraction) / ratio - 1.0) > _RATIO_RTOL:
@@ -570,9 +592,11 @@ def load_response(
     Raises:
         FileNotFoundError: if there is no file at ``path``.
         ValueError: on a bad file (see :func:`read_record`), bad time stamps (see
-            :func:`sampling_interval`), or a record of the wrong duration: the message gives the
-            expected and the received number of samples and duration (and, for a file too long
-            to read whole, the line where reading stopped).
+            :func:`sampling_interval`), a file larger than the rows it may hold take, a rate
+            no fraction p/q with p, q <= 1000 matches (naming both intervals), a resampled
+            record shorter than the filter's reach, or a record of the wrong duration: the
+            message gives the expected and the received number of samples and duration (and,
+            for a file too long to read whole, the line where reading stopped).
 
     Example:
         >>> import tempfile
