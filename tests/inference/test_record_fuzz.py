@@ -2,10 +2,12 @@
 
 Every record, however malformed, gets an answer (exit 0 and the JSON result) or one line
 ``error: ...`` naming the file (exit 2): never a traceback, a hang, or unbounded memory. Each
-example must finish within the hypothesis deadline (5 s; measured: 5-60 ms, 0.2 s at most) and
-allocate at most 64 MiB traced by tracemalloc (measured: under 2 MiB), and the whole run may
-raise the process's peak RSS by at most 512 MiB (measured: under 20 MiB). Well-formed records
-at the model's rate or a resampled one must be answered.
+example must finish within the hypothesis deadline (5 s) and allocate at most 64 MiB traced by
+tracemalloc, and the whole run may raise the process's peak RSS by at most 512 MiB. Measured on
+2 shared cores over 375 examples (``_fuzz(..., examples=300)`` with ``_realize`` timed): a
+median of 15 ms and 0.1 s at most an example, 1.9 MiB traced at most, peak RSS up 41 MiB. The
+bounds are that generous so that a loaded machine passes; the costs they catch were seconds and
+gigabytes. Well-formed records at the model's rate or a resampled one must be answered.
 """
 
 import contextlib
