@@ -11,6 +11,27 @@ A record's length is checked before it costs anything. :func:`load_response` kno
 wants, ``num_samples`` every ``dt``, so it stops reading a CSV file at the first row past what
 that duration allows (for time stamps, at the interval of the first rows) and refuses an NPY
 array from its header; it counts the samples resampling would make before resampling.
+
+Every read has a bounded cost, set by the model's record length N (samples every ``dt``) and
+checked before the step it bounds allocates anything:
+
+- rows: at most ``1000 (N + 1)``, the most that resample to N (resampling shrinks at most
+  1000-fold), fewer at the rate the record states or its first 16 time stamps show;
+- file size: a CSV file of at most 128 bytes a row and 64 KiB beside (header, comments), from
+  its size before it is opened and from the characters read while it is read;
+- rate: the ratio of the record's interval to ``dt`` is a fraction p/q with p, q <= 1000, so
+  the resampling filter holds at most 40 001 taps (a ratio such as 1499.9995, whose nearest
+  fraction with q <= 1000 has p near 1.5 million, once asked for 60 million taps and 3.2 GB);
+  a ratio beyond that is refused naming the file and both intervals;
+- length: a resampled record spans the filter's reach, at least ``40 max(1, q/p) + 1`` samples
+  (41 when upsampling), or is refused giving both lengths.
+
+The worst case for the paper's model (N = 5000 at 0.01 s) is a record 1000-fold finer, 5 000 000
+rows at 1e-5 s. Measured on 2 shared cores with ``/usr/bin/time -v python -c "from
+torchreal.inference import load_response; load_response('worst.csv', num_samples=5000)"``,
+``worst.csv`` a header and rows ``f"{1e-5 * i:.5f},{v:.9e}"`` (126 MB): 29 s, peak RSS 511 MB;
+the same as an ``(N, 2)`` float64 ``.npy`` (80 MB): 2.3 s, 472 MB; importing the package alone
+(torch) takes 315 MB of that.
 """
 
 from __future__ import annotations
@@ -28,17 +49,29 @@ from typing import Any, Literal, NamedTuple, overload
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from torchreal.inference._record_lines import (
+    COMMA_HINT,
+    LineError,
+    check_text,
+    is_integer_pair,
+    read_fields,
+)
+
 __all__ = ["load_response", "read_record", "resample_response", "sampling_interval"]
 
 # A step longer than this many median steps is a gap (missing samples) in the record.
 _GAP_FACTOR = 1.5
 # Steps may deviate from the median step by this fraction (rounding of printed time stamps).
 _JITTER = 0.01
-# The sampling-rate ratio is approximated by a fraction with a denominator at most this, and
-# must match it to this relative tolerance. Resampling therefore shrinks a record at most this
-# many times, which caps the rows of any record that can come out at a given length.
-_MAX_DENOMINATOR = 1000
+# The sampling-rate ratio is approximated by a fraction p / q with p and q at most this, and must
+# match it to this relative tolerance. Resampling therefore shrinks a record at most this many
+# times, which caps the rows of any record that can come out at a given length, and its filter
+# holds at most 40 * _MAX_TERMS + 1 taps (320 KiB), whatever the record's rate.
+_MAX_TERMS = 1000
 _RATIO_RTOL = 1e-6
+# The resampling filter reaches this many samples of the coarser of the two rates each way: a
+# resampled record must span twice that, or every sample it gives is an end transient.
+_FILTER_REACH = 20
 # The largest response magnitude accepted. The features square the response and sum the squares
 # over a 1.36 s window (136 samples at 0.01 s) in float32, the exported model's dtype, whose
 # largest value is 3.4e38: at 1e18 a square is 1e36 and 340 of them still fit (float64, to
@@ -54,15 +87,21 @@ _READ_SLACK = 0.05
 _READ_EXTRA_ROWS = 2
 # A record's line is a time and a value; a line longer than this is not one.
 _MAX_LINE_CHARS = 10_000
+# A CSV record of at most R rows takes at most this many bytes a row (two numbers at full
+# precision with signs and exponents take 52) and this many for its header and comments: a
+# larger file is refused from its size, and reading stops once it has read that much.
+_MAX_ROW_BYTES = 128
+_MAX_HEAD_BYTES = 2**16
 _SUFFIXES = (".csv", ".npy")
 
 
 class _RowNames(Sequence[str]):
     """Where each row of a record is: ``line n`` of a CSV file, ``row i`` of an NPY array."""
 
-    def __init__(self, size: int, lines: NDArray[np.int64] | None = None) -> None:
+    def __init__(self, size: int, lines: NDArray[np.int64] | None = None, hint: str = "") -> None:
         self._size = size
         self._lines = lines
+        self.hint = hint  # said after an error about the rows as a whole: what they may be
 
     def __len__(self) -> int:
         return self._size
@@ -90,6 +129,20 @@ class _Limit:
     interval: float | None = None  # seconds per row, to state the duration received
     note: str = ""  # said after the count received
 
+    @property
+    def bytes(self) -> int:
+        """The most bytes (or characters) a CSV file of at most ``rows`` rows takes."""
+        return self.rows * _MAX_ROW_BYTES + _MAX_HEAD_BYTES
+
+    def size_error(self, path: Path, received: int, *, exact: bool, where: str) -> ValueError:
+        """The error for a CSV file of ``received`` bytes (``exact``, or at least), over bytes."""
+        least = "" if exact else "at least "
+        return ValueError(
+            f"{path}: {self.expected}, received a file of {least}{received} bytes, more than a "
+            f"CSV file of {self.rows} rows takes ({_MAX_ROW_BYTES} bytes a row, "
+            f"{_MAX_HEAD_BYTES} for a header and comments); {where}"
+        )
+
     def error(self, path: Path, received: int, *, exact: bool, where: str) -> ValueError:
         """The error for ``received`` rows (``exact``, or at least that many) found at ``where``."""
         least = "" if exact else "at least "
@@ -114,11 +167,11 @@ class _Expected(NamedTuple):
     def cap(self) -> _Limit:
         """More rows than this resample to ``num_samples + 1`` at no interval at all."""
         return _Limit(
-            _MAX_DENOMINATOR * (self.num_samples + 1),
+            _MAX_TERMS * (self.num_samples + 1),
             self._text(),
             note=(
                 f", more than any record that resamples to {self.num_samples} samples holds "
-                f"(resampling shrinks a record at most {_MAX_DENOMINATOR}-fold)"
+                f"(resampling shrinks a record at most {_MAX_TERMS}-fold)"
             ),
         )
 
@@ -128,11 +181,12 @@ class _Expected(NamedTuple):
         if head.shape[1] == 1:
             interval, how, note = self.interval, f"{self.interval:.6g} s", ""
         else:
-            steps = np.diff(head[:, 0])
+            _check_values(path, head, where)  # refused whatever follows: say so now
+            with np.errstate(over="ignore"):  # stamps near float64's ends: refused below
+                steps = np.diff(head[:, 0])
             interval = float(np.median(steps)) if steps.size else math.nan
             if not (math.isfinite(interval) and interval > 0):
                 # Stamps refused whatever follows: say why now, as a full read would.
-                _check_values(path, head, where)
                 _stamped_interval(path, head[:, 0], where)
                 return cap
             how = f"about {interval:.6g} s"
@@ -170,65 +224,77 @@ def _check_values(path: Path, table: NDArray[np.float64], where: Sequence[str]) 
 
 def _parse_csv(
     path: Path, hard: _Limit | None, soft: _SoftLimit | None
-) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
-    """Rows ``(N, 1 or 2)`` of a CSV file and the line number (1-based) of each row.
+) -> tuple[NDArray[np.float64], _RowNames]:
+    """Rows ``(N, 1 or 2)`` of a CSV file and where each is (its line, 1-based).
 
-    Blank lines and lines starting with ``#`` are skipped; the first remaining line may be a
-    header (it is skipped when it does not parse as numbers). Fields are separated by commas,
-    or by whitespace when a line holds no comma. Reading stops at the first row past ``hard``,
-    or past ``soft(first rows)`` once ``_HEAD_ROWS`` rows are read.
+    The file must be UTF-8 text (see :mod:`torchreal.inference._record_lines`). Blank lines and
+    lines starting with ``#`` are skipped; the first remaining line may be a header (it is
+    skipped when it does not parse as numbers and holds a character no number does). Fields are
+    separated by commas, or by whitespace when a line holds no comma. Reading stops at the
+    first row past ``hard``, or past ``soft(first rows)`` once ``_HEAD_ROWS`` rows are read, and
+    once it has read more characters than that many rows take.
     """
     values = array("d")  # 8 bytes a value, where a list of lists takes about 100
     lines = array("q")
     columns = 0
     first = True
+    integer_pairs = True  # every row so far two whole numbers 'a,b': decimal commas, maybe
     limit = hard
-    with path.open(encoding="utf-8-sig") as file:
+    consumed = 0  # characters read, header, comments and blank lines included
+    with path.open(encoding="utf-8-sig", errors="surrogateescape") as file:
         read = iter(partial(file.readline, _MAX_LINE_CHARS + 1), "")
         for number, raw in enumerate(read, start=1):
-            if len(raw.rstrip("\n")) > _MAX_LINE_CHARS:
-                raise ValueError(
-                    f"{path}: line {number} is longer than {_MAX_LINE_CHARS} characters; "
-                    f"expected 'value' or 'time,value'"
-                )
-            text = raw.strip()
-            if not text or text.startswith("#"):
-                continue
-            fields = [f.strip() for f in text.split(",")] if "," in text else text.split()
+            consumed += len(raw)
+            if limit is not None and consumed > limit.bytes:
+                stop = f"reading stopped at line {number}"
+                raise limit.size_error(path, consumed, exact=False, where=stop)
             try:
-                row = [float(f) for f in fields]
-            except ValueError:
-                if first:  # a header
+                check_text(number, raw)
+                if len(raw.rstrip("\n")) > _MAX_LINE_CHARS:
+                    raise LineError(
+                        f"line {number} is longer than {_MAX_LINE_CHARS} characters; "
+                        f"expected 'value' or 'time,value'"
+                    )
+                text = raw.strip()
+                if not text or text.startswith("#"):
+                    continue
+                row = read_fields(number, text, first=first)
+                if row is None:  # the header
                     first = False
                     continue
-                raise ValueError(
-                    f"{path}: line {number} is not numeric (expected 'value' or 'time,value'), "
-                    f"received {text!r}"
-                ) from None
-            if len(row) not in (1, 2):
-                raise ValueError(
-                    f"{path}: line {number} has {len(row)} columns; expected 1 (value) or "
-                    f"2 (time, value), received {text!r}"
-                )
-            if lines and len(row) != columns:
-                raise ValueError(
-                    f"{path}: line {number} has {len(row)} columns, the lines before it {columns}"
-                )
+                if len(row) not in (1, 2):
+                    raise LineError(
+                        f"line {number} has {len(row)} columns; expected 1 (value) or "
+                        f"2 (time, value), received {text!r}"
+                    )
+                if lines and len(row) != columns:
+                    raise LineError(
+                        f"line {number} has {len(row)} columns, the lines before it {columns}"
+                    )
+            except LineError as error:
+                raise ValueError(f"{path}: {error}") from None
+            integer_pairs = integer_pairs and len(row) == 2 and is_integer_pair(text.split(","))
             first = False
             columns = len(row)
             values.extend(row)
             lines.append(number)
             if soft is not None and len(lines) == _HEAD_ROWS:
                 head = np.array(values, dtype=np.float64).reshape(-1, columns)
-                limit = soft(head, _RowNames(len(lines), np.array(lines, dtype=np.int64)))
+                rows = _RowNames(len(lines), np.array(lines, dtype=np.int64))
+                try:
+                    limit = soft(head, rows)
+                except ValueError as error:
+                    raise ValueError(f"{error}{COMMA_HINT * integer_pairs}") from None
             if limit is not None and len(lines) > limit.rows:
                 raise limit.error(
                     path, len(lines), exact=False, where=f"reading stopped at line {number}"
                 )
     if not lines:
         raise ValueError(f"{path}: no numeric rows")
-    table = np.array(values, dtype=np.float64).reshape(-1, columns)
-    return table, np.array(lines, dtype=np.int64)
+    # Views of the arrays' buffers, not copies: a record of 5 million rows takes 120 MB less.
+    table = np.frombuffer(values, dtype=np.float64).reshape(-1, columns)
+    hint = COMMA_HINT if integer_pairs else ""
+    return table, _RowNames(table.shape[0], np.frombuffer(lines, dtype=np.int64), hint)
 
 
 def _npy_shape(path: Path) -> tuple[int, int]:
@@ -242,7 +308,7 @@ def _npy_shape(path: Path) -> tuple[int, int]:
                 shape, _, dtype = np.lib.format.read_array_header_2_0(file)
             else:  # 3.0 is for structured arrays with unicode field names
                 raise ValueError(f"format version {version[0]}.{version[1]}")
-        except ValueError as error:
+        except Exception as error:  # noqa: BLE001 - the header parser raises ast's and tokenize's
             raise ValueError(f"{path}: not a plain numeric .npy array ({error})") from None
     if dtype.kind not in "iuf":
         raise ValueError(
@@ -306,8 +372,10 @@ def _read_table(
 
     soft = None if expected is None else partial(expected.limit, path)
     if suffix == ".csv":
-        table, lines = _parse_csv(path, hard, soft)
-        where = _RowNames(table.shape[0], lines)
+        size = path.stat().st_size
+        if hard is not None and size > hard.bytes:
+            raise hard.size_error(path, size, exact=True, where="from its size, before reading it")
+        table, where = _parse_csv(path, hard, soft)
     else:
         table = _load_npy(path, hard, soft)
         where = _RowNames(table.shape[0])
@@ -363,7 +431,17 @@ def sampling_interval(times: ArrayLike, *, where: Sequence[str] | None = None) -
     t = np.asarray(times, dtype=np.float64)
     if t.ndim != 1 or t.size < 2:
         raise ValueError(f"times must be (N,) with N >= 2, received shape {t.shape}")
-    step = np.diff(t)
+    with np.errstate(over="ignore"):  # stamps near the ends of float64's range: refused below
+        step = np.diff(t)
+        span = float(t[-1] - t[0])
+    overflow = np.flatnonzero(~np.isfinite(step))
+    if overflow.size or not math.isfinite(span):
+        i = int(overflow[0]) + 1 if overflow.size else t.size - 1
+        name = f"row {i}" if where is None else where[i]
+        raise ValueError(
+            f"times overflow float64: at {name}, time {t[i]:.9g} s follows {t[i - 1]:.9g} s "
+            f"(the first {t[0]:.9g} s)"
+        )
     median = float(np.median(step))
     checks = (
         (step <= 0, "times must be strictly increasing"),
@@ -378,7 +456,7 @@ def sampling_interval(times: ArrayLike, *, where: Sequence[str] | None = None) -
                 f"{message}: at {name}, time {t[i]:.9g} s follows {t[i - 1]:.9g} s "
                 f"(step {step[i - 1]:.6g} s; median step {median:.6g} s)"
             )
-    return float((t[-1] - t[0]) / (t.size - 1))
+    return span / (t.size - 1)
 
 
 def _stamped_interval(path: Path, times: NDArray[np.float64], where: Sequence[str]) -> float:
@@ -394,33 +472,54 @@ def _check_interval(name: str, value: float) -> None:
 
 
 def _rate_fraction(source_dt: float, dt: float) -> Fraction:
-    """``source_dt / dt`` as the fraction ``p / q`` (q <= 1000) resampling uses; 1 when equal."""
+    """``source_dt / dt`` as the fraction ``p / q`` (p, q <= 1000) resampling uses; 1 when equal.
+
+    The bound keeps the resampling filter at most ``40 * 1000 + 1`` taps: the nearest fraction
+    of a ratio such as 1499.9995 has terms of a million and a filter of 60 million taps.
+    """
     _check_interval("source_dt", source_dt)
     _check_interval("dt", dt)
     ratio = source_dt / dt
     if abs(ratio - 1.0) <= _RATIO_RTOL:
         return Fraction(1)
-    fraction = Fraction(ratio).limit_denominator(_MAX_DENOMINATOR)
-    if abs(float(fraction) / ratio - 1.0) > _RATIO_RTOL:
+    rates = f"cannot resample from {source_dt!r} s ({1 / source_dt:.6g} Hz) to {dt!r} s"
+    if not 1 / _MAX_TERMS / (1 + _RATIO_RTOL) <= ratio <= _MAX_TERMS * (1 + _RATIO_RTOL):
+        raise ValueError(f"{rates}: the ratio {ratio:.6g} is beyond {_MAX_TERMS}-fold")
+    # A numerator p = ratio * q of at most 1000 caps the denominator at 1000 / ratio too.
+    most = min(_MAX_TERMS, math.floor(_MAX_TERMS * (1 + _RATIO_RTOL) / ratio))
+    fraction = Fraction(ratio).limit_denominator(max(most, 1))
+    if fraction.numerator > _MAX_TERMS or abs(float(fraction) / ratio - 1.0) > _RATIO_RTOL:
         raise ValueError(
-            f"cannot resample from {source_dt!r} s to {dt!r} s: the ratio {ratio!r} is not a "
-            f"fraction with a denominator of at most {_MAX_DENOMINATOR}"
+            f"{rates}: the ratio {ratio!r} is not a fraction p/q with p and q at most "
+            f"{_MAX_TERMS} (to a relative {_RATIO_RTOL:g})"
         )
     return fraction
+
+
+def _fewest_samples(fraction: Fraction) -> int:
+    """The fewest samples a record resampled by ``fraction`` must hold: beyond the filter's reach.
+
+    The filter reaches ``_FILTER_REACH`` samples of the coarser rate, ``max(1, q / p)`` source
+    samples each, either way; a record spanning less than twice that is transient end to end.
+    """
+    p, q = fraction.numerator, fraction.denominator
+    return -(-2 * _FILTER_REACH * max(p, q) // p) + 1
 
 
 def resample_response(values: ArrayLike, source_dt: float, dt: float) -> NDArray[np.float64]:
     r"""Resample a uniformly sampled response from interval ``source_dt`` to ``dt``.
 
     The rate ratio :math:`\Delta t_{src} / \Delta t = p / q` is approximated by a fraction with
-    :math:`q \le 1000` (it must match to a relative 1e-6). The record is upsampled by p,
+    :math:`p, q \le 1000` (it must match to a relative 1e-6). The record is upsampled by p,
     low-pass filtered and downsampled by q in one polyphase pass
     (``scipy.signal.resample_poly``). The filter is a linear-phase Kaiser-window FIR
     (:math:`\beta = 8`, :math:`40 \max(p, q) + 1` taps) with its cutoff at 0.9 of the lower of the
     two Nyquist frequencies: content below it passes to about 1e-4 (a 1.47 Hz mode at 0.005 s ->
     0.01 s: 2e-5 of its amplitude), content above the new Nyquist frequency, which would alias,
-    is suppressed to about 1e-5. The record's ends are padded by linear extrapolation; the first
-    and last ~20 output samples carry filter transients of up to about 1 % of the amplitude.
+    is suppressed to about 1e-5. The filter reaches 20 samples of the coarser rate either way, so
+    a record must span at least 40 of them (:math:`40 \max(1, q / p) + 1` samples). The record's
+    ends are padded by linear extrapolation; the first and last ~20 output samples carry filter
+    transients of up to about 1 % of the amplitude.
 
     Args:
         values: ``(N,)`` samples every ``source_dt`` seconds.
@@ -432,7 +531,8 @@ def resample_response(values: ArrayLike, source_dt: float, dt: float) -> NDArray
         sample time; ``values`` itself (as float64) when the intervals agree to 1e-6.
 
     Raises:
-        ValueError: on non-positive intervals or a ratio no fraction with q <= 1000 matches.
+        ValueError: on non-positive intervals, a ratio no fraction with p, q <= 1000 matches,
+            or a record too short for the filter.
 
     Example:
         >>> t = 0.005 * np.arange(400)
@@ -445,11 +545,18 @@ def resample_response(values: ArrayLike, source_dt: float, dt: float) -> NDArray
     fraction = _rate_fraction(source_dt, dt)
     if fraction == 1:
         return x
+    fewest = _fewest_samples(fraction)
+    if x.size < fewest:
+        raise ValueError(
+            f"values must hold at least {fewest} samples to resample from {source_dt!r} s to "
+            f"{dt!r} s (the filter reaches {_FILTER_REACH} samples of the coarser rate either "
+            f"way), received {x.size}"
+        )
     from scipy.signal import firwin, resample_poly
 
     up, down = fraction.numerator, fraction.denominator
     widest = max(up, down)
-    taps = firwin(40 * widest + 1, 0.9 / widest, window=("kaiser", 8.0))
+    taps = firwin(2 * _FILTER_REACH * widest + 1, 0.9 / widest, window=("kaiser", 8.0))
     return np.asarray(resample_poly(x, up, down, window=taps, padtype="line"), dtype=np.float64)
 
 
@@ -485,9 +592,11 @@ def load_response(
     Raises:
         FileNotFoundError: if there is no file at ``path``.
         ValueError: on a bad file (see :func:`read_record`), bad time stamps (see
-            :func:`sampling_interval`), or a record of the wrong duration: the message gives the
-            expected and the received number of samples and duration (and, for a file too long
-            to read whole, the line where reading stopped).
+            :func:`sampling_interval`), a file larger than the rows it may hold take, a rate
+            no fraction p/q with p, q <= 1000 matches (naming both intervals), a resampled
+            record shorter than the filter's reach, or a record of the wrong duration: the
+            message gives the expected and the received number of samples and duration (and,
+            for a file too long to read whole, the line where reading stopped).
 
     Example:
         >>> import tempfile
@@ -505,11 +614,26 @@ def load_response(
         _check_interval("source_dt", source_dt)
     expected = _Expected(num_samples, dt, dt if source_dt is None else float(source_dt))
     table, where = _read_table(path, hard=expected.cap(), expected=expected)
+    try:
+        return _to_model_rate(Path(path), table, where, expected, source_dt)
+    except ValueError as error:  # a CSV of whole-number pairs: say it may hold decimal commas
+        raise ValueError(f"{error}{where.hint}") from None
+
+
+def _to_model_rate(
+    path: Path,
+    table: NDArray[np.float64],
+    where: _RowNames,
+    expected: _Expected,
+    source_dt: float | None,
+) -> NDArray[np.float64]:
+    """The record's values resampled to ``expected``, after every check of its rate and length."""
+    num_samples, dt = expected.num_samples, expected.dt
     values = table[:, -1]
     if table.shape[1] == 1:
         interval = expected.interval
     else:
-        interval = _stamped_interval(Path(path), table[:, 0], where)
+        interval = _stamped_interval(path, table[:, 0], where)
         if source_dt is not None and abs(source_dt / interval - 1.0) > _JITTER:
             raise ValueError(
                 f"{path}: source_dt={source_dt!r} s disagrees with the record's time stamps, "
@@ -526,5 +650,14 @@ def load_response(
             f"{path}: expected a record of {num_samples} samples at {dt:g} s "
             f"({num_samples * dt:g} s), received {values.size} samples at {interval:.6g} s "
             f"({values.size * interval:g} s), which would make {size} samples at {dt:g} s"
+        )
+    fewest = _fewest_samples(fraction)
+    if fraction != 1 and values.size < fewest:
+        raise ValueError(
+            f"{path}: received {values.size} sample{'s' * (values.size != 1)} at "
+            f"{interval:.6g} s, fewer than the "
+            f"{fewest} that resampling to the model's {num_samples} samples at {dt:g} s needs: "
+            f"the filter reaches {_FILTER_REACH} samples of the coarser rate either way, so "
+            f"every sample of a shorter record would be an end transient"
         )
     return resample_response(values, interval, dt)[:num_samples]
