@@ -32,6 +32,10 @@ def test_a_name_is_a_packaged_file_and_a_file_stays_the_users(tmp_path, monkeypa
     monkeypatch.chdir(tmp_path)
     Path("quick").write_text("repeats: 1\n")
     assert resolve_configs(["--config", "quick"]) == ["--config", "quick"]
+    # A directory of that name (an earlier --output-dir quick) is no configuration.
+    Path("quick").unlink()
+    Path("quick").mkdir()
+    assert resolve_configs(["--config", "quick"]) == ["--config", str(config_path("quick"))]
     # 0.2's checkout paths still find the packaged file, with a warning.
     assert resolve_configs(["--config", "configs/paper.yaml"])[1] == str(config_path("paper"))
     assert "give --config paper" in capsys.readouterr().err

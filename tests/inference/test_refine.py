@@ -11,7 +11,7 @@ from tests._models import write_model_dir
 from tests._torch_threads import _one_thread  # noqa: F401
 from torchreal.cli import main as cli
 from torchreal.inference import TruncatedGaussian, laplace_covariance, refine, refine_rounds
-from torchreal.inference.refinement import default_budget
+from torchreal.inference.refinement import _settled, default_budget
 from torchreal.model import load_model
 from torchreal.patterns import Partition, PiecewiseLinearSpace, SplitTree
 from torchreal.sim import SpaceStation, StructureDescription
@@ -144,6 +144,16 @@ def test_the_budget_is_kept(model, patterns):
     assert not strict.converged and not strict.misfit
     assert result.to_dict()["converged"] is False
     assert default_budget(4) == 60 and default_budget(7) == 96  # 12 (K + 1)
+    # Settled only when a small step or gradient stopped the solver, not when it gave up.
+    for reason, settled in [
+        ("norm(dx) < tol.", True),
+        ("norm(gradient) < tol.", True),
+        ("insufficient reduction.", False),
+        ("factorization failed.", False),
+        ("maximum iterations reached.", False),
+    ]:
+        assert _settled(f"Terminated after 3 iterations: {reason} y: 0.1") is settled
+    assert not _settled("")  # the budget ran out: no report
     with pytest.raises(ValueError, match="max_simulations must be an integer >= 2"):
         refine(record, model["loaded"], max_simulations=1)
     with pytest.raises(ValueError, match="noise must be 'white' or 'proportional'"):

@@ -389,7 +389,10 @@ def _train(options: list[str]) -> int:
     try:
         job(options)
     except SystemExit as done:
-        return done.code if isinstance(done.code, int) else (0 if done.code is None else 2)
+        if done.code is None or isinstance(done.code, int):
+            return 0 if done.code is None else done.code
+        print(f"error: {done.code}", file=sys.stderr)  # an exit with a message
+        return 2
     return 0
 
 

@@ -154,6 +154,11 @@ class ProportionalNoise(NoiseTransform):
     @property
     def window(self) -> int:
         """0.2's name of :attr:`window_samples` (deprecated)."""
+        warnings.warn(
+            "ProportionalNoise.window is deprecated and goes in torchreal 0.4: use window_samples",
+            DeprecationWarning,
+            stacklevel=2,
+        )
         return self.window_samples
 
     def std(self, x: Tensor) -> Tensor:  # noqa: D102

@@ -46,6 +46,7 @@ from numpy.typing import ArrayLike, NDArray
 from torchreal._plotting import save_figure, subplots
 from torchreal.inference.records import load_response
 from torchreal.model import Calibration, TrainedModel, as_model
+from torchreal.model import load_model as load_model  # 0.2's torchreal.realize.load_model
 from torchreal.patterns import Partition, PiecewiseLinearSpace
 
 __all__ = ["Realization", "plot_realization", "realize"]

@@ -26,6 +26,7 @@ and a residual more than ``misfit_threshold`` times that estimate is flagged as 
 from __future__ import annotations
 
 import contextlib
+import io
 import math
 import os
 import time
@@ -208,6 +209,21 @@ class _Problem:
         return jac
 
 
+def _settled(report: str) -> bool:
+    """Whether the solver's final report says a small step or gradient stopped it.
+
+    ``mujoco.minimize.least_squares`` returns no status; its final line names it. A fit that
+    ran out of iterations or of budget (no report), found no reduction or could not factorise
+    has not settled.
+    """
+    messages = getattr(minimize, "_STATUS_MESSAGE", {})
+    settled = [
+        messages.get(minimize.Status.DX_TOL, "norm(dx) < tol."),
+        messages.get(minimize.Status.G_TOL, "norm(gradient) < tol."),
+    ]
+    return any(f": {message}" in report for message in settled)
+
+
 def default_budget(num_knots: int) -> int:
     """The default simulation budget of a fit of ``num_knots`` knot values: 12 (K + 1)."""
     return 12 * (int(num_knots) + 1)
@@ -294,9 +310,9 @@ def refine(
     centre = model.partition.regions[initial.class_index].centre
     start_values = piecewise_linear(model.partition.space.knots, centre, space.knots)
     z0 = np.clip((start_values - space.lower) / (space.upper - space.lower), 0.0, 1.0)
-    converged = False
+    report = io.StringIO()
     with contextlib.suppress(_Budget):  # at the budget's end the best point so far stands
-        _, trace = minimize.least_squares(
+        minimize.least_squares(
             z0,
             problem.residual,
             bounds=[np.zeros_like(z0), np.ones_like(z0)],
@@ -304,10 +320,10 @@ def refine(
             xtol=tolerance,
             gtol=1e-10,
             max_iter=int(max_simulations),
-            verbose=0,
+            verbose=minimize.Verbosity.FINAL,
+            output=report,
         )
-        # Returned before its last iteration: a small step or gradient stopped it.
-        converged = len(trace) < int(max_simulations)
+    converged = _settled(report.getvalue())
     assert problem.best is not None  # the first residual is always evaluated
     _, z, residual = problem.best
     if problem.jacobian is None:

@@ -32,10 +32,12 @@ __all__ = ["main", "resolve_configs", "train"]
 def _builtin_name(value: str) -> str | None:
     """The built-in configuration ``value`` names; None for an existing file.
 
+    A directory of a built-in's name (an earlier ``--output-dir quick``) is no configuration.
+
     Raises:
         ValueError: ``value`` is neither a file nor a built-in configuration's name.
     """
-    if os.path.exists(value):
+    if os.path.isfile(value):
         return None
     if value in TRAINING_CONFIGS:
         return value

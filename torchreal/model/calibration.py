@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from torchreal._config import integer, number
 from torchreal.model.manifest import ModelDirectoryError, read_json
 
 __all__ = ["Calibration"]
@@ -65,13 +66,14 @@ class Calibration:
         if not isinstance(data, dict):
             raise ValueError("a calibration must be a JSON object")
         try:
+            # JSON numbers only, counts as integers: "0.01" or 5000.7 is a damaged file.
             return cls(
-                dt=float(data["dt"]),
-                num_samples=int(data["num_samples"]),
+                dt=number("dt", data["dt"]),
+                num_samples=integer("num_samples", data["num_samples"]),
                 reject_distance=_number(data["reject_distance"]),
-                num_classes=int(data["num_classes"]),
-                temperature=float(data.get("temperature", 1.0)),
-                rms_min=float(data.get("rms_min", 0.0)),
+                num_classes=integer("num_classes", data["num_classes"]),
+                temperature=number("temperature", data.get("temperature", 1.0)),
+                rms_min=number("rms_min", data.get("rms_min", 0.0), positive=False),
                 rms_max=_number(data.get("rms_max")),
             )
         except KeyError as error:
@@ -107,5 +109,5 @@ def _json_number(value: float) -> float | None:
 
 
 def _number(value: Any) -> float:
-    """A field that may be ``null`` for +inf."""
-    return math.inf if value is None else float(value)
+    """A field that may be ``null`` for +inf; otherwise a JSON number at least 0."""
+    return math.inf if value is None else number("a bound", value, positive=False)
