@@ -160,6 +160,8 @@ def test_the_manifest_is_checked(copy, tmp_path):
         ("calibration.json", lambda c: c.__setitem__("dt", 0.02), "calibration.json: field dt"),
         ("calibration.json", lambda c: c.pop("reject_distance"), "missing field reject_dist"),
         ("calibration.json", lambda c: c.__setitem__("temperature", -1), "field temperature"),
+        ("calibration.json", lambda c: c.__setitem__("num_samples", 800.7), "must be an integer"),
+        ("calibration.json", lambda c: c.__setitem__("dt", "0.01"), "field dt must be a number"),
         ("structure.json", lambda s: s["options"].__setitem__("duration", 5.0), "duration"),
         ("structure.json", lambda s: s.__setitem__("mjcf", "<mujoco/>"), "MJCF text does not"),
         ("structure.json", lambda s: s["options"].__setitem__("bogus", 1), "unknown key 'bog"),

@@ -68,18 +68,18 @@ class Calibration:
         try:
             # JSON numbers only, counts as integers: "0.01" or 5000.7 is a damaged file.
             return cls(
-                dt=number("dt", data["dt"]),
-                num_samples=integer("num_samples", data["num_samples"]),
+                dt=number("field dt", data["dt"]),
+                num_samples=integer("field num_samples", data["num_samples"]),
                 reject_distance=_number(data["reject_distance"]),
-                num_classes=integer("num_classes", data["num_classes"]),
-                temperature=number("temperature", data.get("temperature", 1.0)),
-                rms_min=number("rms_min", data.get("rms_min", 0.0), positive=False),
+                num_classes=integer("field num_classes", data["num_classes"]),
+                temperature=number("field temperature", data.get("temperature", 1.0)),
+                rms_min=number("field rms_min", data.get("rms_min", 0.0), positive=False),
                 rms_max=_number(data.get("rms_max")),
             )
         except KeyError as error:
             raise ValueError(f"missing field {error.args[0]}") from None
-        except (TypeError, ValueError) as error:
-            raise ValueError(f"malformed field: {error}") from None
+        except (TypeError, ValueError) as error:  # the checks name the field
+            raise ValueError(str(error)) from None
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> Calibration:
@@ -110,4 +110,6 @@ def _json_number(value: float) -> float | None:
 
 def _number(value: Any) -> float:
     """A field that may be ``null`` for +inf; otherwise a JSON number at least 0."""
-    return math.inf if value is None else number("a bound", value, positive=False)
+    if value is None:
+        return math.inf
+    return number("field reject_distance or rms_max", value, positive=False)
