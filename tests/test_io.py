@@ -54,7 +54,8 @@ def test_threads_writing_at_once_get_the_umask_mode_and_never_set_it(tmp_path, u
     modes = {stat.S_IMODE(path.stat().st_mode) for path in written}
     assert modes == {0o666 & ~umask}
     assert (tmp_path / "3-7.txt").read_bytes() == b"3:7"
-    np.testing.assert_array_equal(np.load(tmp_path / "5.npz")["x"], np.arange(5))
+    written = np.load(tmp_path / "5.npz", allow_pickle=False)
+    np.testing.assert_array_equal(written["x"], np.arange(5))
     assert not [p.name for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temporaries
 
 
