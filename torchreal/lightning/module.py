@@ -27,7 +27,7 @@ from torchreal.data import GaussianNoise, RandomNoise
 from torchreal.features import LogPowerDecay
 from torchreal.nn import FisherProjection, HammingSimilarity, MaxNet, RealizationClassifier
 from torchreal.training import DEFAULT_SHRINKAGE, VARIANTS, fit_variants
-from torchreal.training.fit import TrainingOptions
+from torchreal.training.fitting import TrainingOptions
 from torchreal.training.schedule import (
     LVQ_MODES,
     LVQSchedule,

@@ -9,12 +9,12 @@
   classifier (the reject distance, the temperature, the scale);
 - :mod:`~torchreal.training.report`: evaluate, calibrate and write the model directory with
   ``results.json`` and the figures;
-- :mod:`~torchreal.training.fit`: all of it in plain torch, without Lightning (the training job,
+- :mod:`~torchreal.training.fitting`: all of it in plain torch, without Lightning (the training job,
   :func:`torchreal.train`, runs the same steps in a Lightning loop).
 """
 
 from torchreal.training.calibration import calibrate, ship_classifier
-from torchreal.training.fit import Fitted, TrainingOptions, fit, train_exemplars, train_model
+from torchreal.training.fitting import Fitted, TrainingOptions, fit, train_exemplars, train_model
 from torchreal.training.protocol import DATASETS, design_classes, experiment_datasets, fine_grid
 from torchreal.training.report import write_report
 from torchreal.training.schedule import LVQSchedule, batch_generator, lvq_step, variant_batch

@@ -3,7 +3,7 @@
 :func:`calibrate` measures the reject distance, the temperature and the amplitude range on
 labelled responses; :func:`ship_classifier` calibrates a fitted classifier and writes its model
 directory: the one way a model directory is made (the training job, the plain loop of
-:mod:`torchreal.training.fit`, the tests and the notebooks all call it).
+:mod:`torchreal.training.fitting`, the tests and the notebooks all call it).
 """
 
 from __future__ import annotations

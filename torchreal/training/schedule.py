@@ -2,7 +2,7 @@ r"""The LVQ schedule: the rate, the attracting epochs, each batch's noise stream
 
 Every training loop takes the same steps from here, the Lightning module's
 (:class:`~torchreal.lightning.RealizationModule`) and the plain one of
-:func:`~torchreal.training.fit.train_exemplars`:
+:func:`~torchreal.training.fitting.train_exemplars`:
 
 - one :class:`~torchreal.optim.LVQ` optimiser per variant, its rate falling linearly from
   ``lr`` to zero over the epochs, :math:`\eta_e = \eta (1 - e / E)`, correct answers
