@@ -23,6 +23,34 @@ def _halves(dim=1):
 A = np.linspace(1.0, 2.0, 8)
 
 
+def _quarters():
+    """The unit square cut at 0.5 on the first knot, each half at 0.5 on the second: 4 classes."""
+    space = PiecewiseLinearSpace([1, 2], [0.0, 0.0], [1.0, 1.0])
+    tree = SplitTree()
+    tree.split(0, 0, 0.5)
+    tree.split(0, 1, 0.5)
+    tree.split(1, 1, 0.5)
+    return Partition(space, tree, np.zeros(4), 1.0)
+
+
+TIME = np.linspace(0.0, 4.0, 160)
+
+
+def _weak_decay(theta):
+    """A 1 Hz oscillation decaying at 0.5 + theta_0 + 1e-5 theta_1 1/s: the second knot is one the
+    decay barely reaches, its posterior some 10^4 times wider than the box."""
+    theta = np.atleast_2d(theta)
+    rate = 0.5 + theta[:, :1] + 1e-5 * theta[:, 1:2]
+    return np.exp(-rate * TIME) * np.sin(2 * np.pi * TIME)
+
+
+def _weak_std(posterior_std=0.1):
+    """The noise std that gives the first knot a posterior std ``posterior_std`` near (0.5, 0.5)."""
+    centre = np.array([[0.5, 0.5]])
+    slope = (_weak_decay(centre + [[1e-6, 0.0]]) - _weak_decay(centre)) / 1e-6
+    return posterior_std * float(np.linalg.norm(slope))
+
+
 def _grid_mass_above_cut(record, response, std, cut=0.5):
     """Exact posterior mass of theta > cut by quadrature on a dense grid (uniform prior)."""
     grid = np.linspace(0.0, 1.0, 200_001)
@@ -115,3 +143,82 @@ def test_sampled_check_refuses_bad_arguments():
         sampled_bayes_check(simulate, partition, np.array([1.5]), 0.1)
     with pytest.raises(ValueError, match=r"records must be \(D, 8\)"):
         sampled_bayes_check(simulate, partition, np.array([0.4]), 0.1, records=np.zeros((2, 7)))
+
+
+def test_linearized_masses_are_the_posterior_truncated_to_the_box():
+    """x = a theta, one cut at 0.5: the linearised class masses are those of the Gaussian
+    N(theta_hat, s^2) truncated to [0, 1] and renormalised, by the normal CDF: near the edge,
+    where a third of the posterior lies outside, and well inside, where truncation is nothing."""
+    partition = _halves()
+    simulate = lambda theta: np.atleast_2d(theta)[:, :1] * A  # noqa: E731
+    rng = np.random.default_rng(5)
+    for pattern, posterior_std in ((0.95, 0.25), (0.3, 0.03)):
+        std = posterior_std * np.linalg.norm(A)
+        base = simulate(np.array([[pattern]]))[0]
+        records = base + std * rng.standard_normal((6, base.shape[0]))
+        check = sampled_bayes_check(
+            simulate,
+            partition,
+            np.array([pattern]),
+            std,
+            records=records,
+            samples=256,
+            linearized_samples=20_000,
+            rng=rng,
+        )
+        centre = records @ A / (A @ A)  # the least-squares estimate of each record
+        cdf = stats.norm.cdf((np.array([[0.0, 0.5, 1.0]]) - centre[:, None]) / posterior_std)
+        above = (cdf[:, 2] - cdf[:, 1]) / (cdf[:, 2] - cdf[:, 0])
+        assert np.allclose(check.linearized_mass[:, 1], above, atol=0.01), (
+            check.linearized_mass[:, 1],
+            above,
+        )
+    untruncated = 1.0 - stats.norm.cdf((0.5 - centre) / posterior_std)
+    assert np.allclose(above, untruncated, atol=1e-6)  # well inside: the box changes nothing
+
+
+def test_linearized_estimate_of_a_weak_knot_is_its_exact_value_not_below_chance():
+    """The second knot barely moves the response: its posterior is flat over the box, so the
+    Bayes decision is right on the first knot with Phi(d / s) and on the second by the halves'
+    equal mass, a coin: the accuracy is 0.5 Phi(d / s), never below chance (1/4). Counting
+    clouds that leave the box as wrong gave 0."""
+    partition = _quarters()
+    std = _weak_std(0.1)
+    patterns = np.array([[0.05, 0.2], [0.35, 0.9], [0.5 + 1e-3, 0.6], [0.8, 0.3]])
+    draws = 400
+    correct = linearized_bayes_correct(
+        _weak_decay, partition, patterns, [std], draws=draws, samples=2000, seed=7
+    )
+    rate = correct[0].mean(axis=1)
+    exact = 0.5 * stats.norm.cdf(np.abs(patterns[:, 0] - 0.5) / 0.1)
+    binomial = np.sqrt(exact * (1 - exact) / draws)
+    assert np.all(np.abs(rate - exact) <= 4 * binomial + 0.02), (rate, exact)
+    uniform = np.random.default_rng(8).uniform(0.0, 1.0, (16, 2))
+    accuracy = linearized_bayes_accuracy(
+        _weak_decay, partition, uniform, [std], draws=25, samples=2000, seed=9
+    )
+    expected = float(np.mean(0.5 * stats.norm.cdf(np.abs(uniform[:, 0] - 0.5) / 0.1)))
+    assert accuracy[0] > 0.25 + 0.1, accuracy  # chance is 1/4
+    assert accuracy[0] == pytest.approx(expected, abs=0.07)
+
+
+def test_linearized_masses_of_a_weak_knot_agree_with_the_sampled_reference():
+    """On the weakly identified decay, the same records decided by the truncated linearised
+    posterior and by importance sampling with the response itself (a posterior narrow enough on
+    the first knot for the linearisation to hold, near the cut and at the box's corner): per
+    record the class masses differ by less than 0.08 in total variation, 0.04 on average, what
+    the two samples' errors allow (a reference of at least 300 effective samples: 0.03 per
+    class; 4000 linearised draws). The second knot's halves hold equal mass under both."""
+    partition = _quarters()
+    std = _weak_std(0.03)
+    rng = np.random.default_rng(10)
+    for pattern in ([0.48, 0.1], [0.53, 0.55], [0.97, 0.9]):
+        check = sampled_bayes_check(
+            _weak_decay, partition, np.array(pattern), std, draws=12, samples=4000, rng=rng
+        )
+        assert check.nonlinearity < 0.01 and np.all(check.effective_samples > 300)
+        variation = 0.5 * np.abs(check.linearized_mass - check.sampled_mass).sum(axis=1)
+        assert variation.max() < 0.08 and variation.mean() < 0.04, (pattern, variation)
+        for mass in (check.sampled_mass, check.linearized_mass):
+            lower_half = mass[:, [0, 1]].sum(axis=1)  # classes 0 and 1: theta_1 < 0.5
+            assert np.allclose(lower_half, 0.5, atol=0.06), (pattern, lower_half)

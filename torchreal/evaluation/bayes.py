@@ -10,8 +10,9 @@ knot values given a record :math:`y` is
 
 and the Bayes decision is the class holding most of its mass: no classifier of the raw record
 is right more often. :func:`linearized_bayes_accuracy` estimates how often that decision is
-right with the response linearised about each test pattern (the posterior then is a truncated
-Gaussian, cheap to sample); :func:`sampled_bayes_check` takes the posterior above as it is,
+right with the response linearised about each test pattern (the posterior then is a Gaussian
+truncated to the space, cheap to sample; its class masses are those of its part inside the
+space, renormalised); :func:`sampled_bayes_check` takes the posterior above as it is,
 by self-normalised importance sampling with the simulator itself, on the same records as the
 linearised decision, so the two can be compared record by record.
 """
@@ -20,10 +21,12 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import TypedDict, Unpack
 
 import numpy as np
 from numpy.typing import NDArray
 
+from torchreal.patterns import PiecewiseLinearSpace
 from torchreal.patterns.design import Dichotomy
 from torchreal.patterns.partition import Partition
 
@@ -35,6 +38,12 @@ __all__ = [
 ]
 
 Simulate = Callable[[NDArray[np.float64]], NDArray[np.float64]]
+
+# The truncated posterior's proposal: Gaussians at these multiples of its width, and this share
+# of uniform draws in the box, which bounds every weight by the box's volume over the share.
+_PROPOSAL_WIDTHS = (1.0, 2.0)
+_UNIFORM_SHARE = 0.1
+_CLOUD_POINTS = 1 << 18  # posterior draws held at once, a few megabytes
 
 
 def _jacobian(
@@ -52,20 +61,88 @@ def _jacobian(
     return jacobian
 
 
-def _linearized_votes(
+def _box_precision(space: PiecewiseLinearSpace) -> NDArray[np.float64]:
+    """(K, K) precision of the Gaussian with the box's uniform variance, width^2 / 12, per knot."""
+    width = space.upper - space.lower
+    return np.diag(12.0 / np.where(width > 0, width, 1.0) ** 2)
+
+
+def _truncated_class_masses(
     partition: Partition | Dichotomy,
-    centre: NDArray,
-    root: NDArray,
+    anchor: NDArray,
+    precision: NDArray,
+    scores: NDArray,
     samples: int,
     rng: np.random.Generator,
-) -> NDArray[np.int64] | None:
-    """Class votes of ``samples`` draws of N(centre, root root^T) that fall inside the space."""
+) -> NDArray[np.float64]:
+    r"""(D, C) class masses of D Gaussian posteriors truncated to the space, by importance sampling.
+
+    Posterior d is :math:`p_d(\theta) \propto \exp(-\tfrac12 \delta^T P \delta + \delta^T
+    b_d) \, \mathbb{1}[\theta \in \Theta]`, :math:`\delta = \theta - \theta^*` (``anchor``
+    (K,), ``precision`` (K, K), ``scores`` (D, K)); P may be singular (a knot the response does
+    not see). The proposal is the same Gaussian with the box's uniform prior replaced by the
+    Gaussian of its mean and variance, :math:`P' = P + \mathrm{diag}(12 / w^2)`, at each of
+    ``_PROPOSAL_WIDTHS``, with ``_UNIFORM_SHARE`` of uniform draws in the box: the posterior
+    itself where that lies well inside the box, never much wider than the box where it does
+    not. Draws outside the box weigh nothing and those inside are self-normalised, so the
+    masses are those of the posterior renormalised by its mass in the box.
+    """
     space = partition.space
-    cloud = centre + rng.standard_normal((samples, space.dim)) @ root.T
-    cloud = cloud[space.contains(cloud)]
-    if cloud.shape[0] == 0:
-        return None
-    return np.bincount(partition.classify(cloud), minlength=partition.num_classes)
+    dim, num_classes = space.dim, partition.num_classes
+    num = scores.shape[0]
+    box = _box_precision(space)
+    proposal = precision + box
+    factor = np.linalg.cholesky(proposal)  # P' = L L^T, so L^-T z ~ N(0, P'^-1)
+    pull = box @ (0.5 * (space.lower + space.upper) - anchor)
+    centres = anchor + np.linalg.solve(proposal, (scores + pull).T).T  # (D, K)
+    widths = np.array(_PROPOSAL_WIDTHS)
+    gaussian = rng.random((num, samples)) >= _UNIFORM_SHARE
+    pick = widths[rng.integers(len(widths), size=(num, samples))]
+    normal = np.linalg.solve(factor.T, rng.standard_normal((dim, num * samples))).T
+    cloud = np.where(
+        gaussian[..., None],
+        centres[:, None, :] + pick[..., None] * normal.reshape(num, samples, dim),
+        rng.uniform(space.lower, space.upper, size=(num, samples, dim)),
+    )
+    classes = partition.classify(cloud.reshape(-1, dim)).reshape(num, samples)  # -1: outside
+    offset = cloud - anchor
+    log_target = np.sum(offset * (scores[:, None, :] - 0.5 * offset @ precision), axis=-1)
+    away = cloud - centres[:, None, :]
+    distance = np.sum(away * (away @ proposal), axis=-1)
+    log_normal = (
+        -0.5 * distance[..., None] / widths**2
+        - dim * np.log(widths)
+        + np.sum(np.log(np.diag(factor)))
+        - 0.5 * dim * np.log(2.0 * np.pi)
+    )
+    log_q = np.logaddexp(
+        np.log1p(-_UNIFORM_SHARE) + np.logaddexp.reduce(log_normal, axis=-1) - np.log(len(widths)),
+        np.log(_UNIFORM_SHARE) - np.sum(np.log(space.upper - space.lower)),
+    )
+    log_w = np.where(classes >= 0, log_target - log_q, -np.inf)
+    w = np.exp(log_w - log_w.max(axis=1, keepdims=True))
+    rows = np.arange(num)[:, None] * num_classes + np.maximum(classes, 0)
+    masses = np.bincount(rows.ravel(), weights=w.ravel(), minlength=num * num_classes)
+    masses = masses.reshape(num, num_classes)
+    return masses / masses.sum(axis=1, keepdims=True)
+
+
+class LinearizedOptions(TypedDict, total=False):
+    """The keyword options of the linearised Bayes estimate, with their defaults.
+
+    Attributes:
+        draws: noise draws per test pattern (20).
+        samples: posterior samples per draw (4000).
+        step: finite-difference step as a fraction of each knot's range (1e-3).
+        seed: seed (or :class:`numpy.random.SeedSequence`) of the draws (0).
+        responses: (N, T) the patterns' responses if already simulated (None: simulated).
+    """
+
+    draws: int
+    samples: int
+    step: float
+    seed: int | np.random.SeedSequence
+    responses: NDArray[np.float64] | None
 
 
 def linearized_bayes_correct(
@@ -73,37 +150,56 @@ def linearized_bayes_correct(
     partition: Partition | Dichotomy,
     patterns: NDArray[np.float64],
     stds: Sequence[float],
-    *,
-    draws: int = 20,
-    samples: int = 4000,
-    step: float = 1e-3,
-    seed: int | np.random.SeedSequence = 0,
-    responses: NDArray[np.float64] | None = None,
+    **options: Unpack[LinearizedOptions],
 ) -> NDArray[np.bool_]:
-    """(S, N, draws) whether the linearised Bayes decision is right, per std, pattern and draw.
+    r"""(S, N, draws) whether the linearised Bayes decision is right, per std, pattern and draw.
 
     The draws of :func:`linearized_bayes_accuracy`, which is their mean per std; a std of 0
-    gives all True (the response identifies the pattern). A draw whose posterior cloud misses
-    the space counts as wrong.
+    gives all True (the response identifies the pattern). Each draw's decision is the class of
+    most posterior mass in the space, the posterior truncated to the box and renormalised by
+    its mass there, so a posterior that spills out of the box (a knot the response barely
+    sees) still decides, by its part inside.
+
+    Args:
+        simulate: responses (n, T) of patterns (n, K).
+        partition: the pattern classes.
+        patterns: (N, K) test patterns inside the space.
+        stds: white-noise standard deviations.
+        **options: ``draws``, ``samples``, ``step``, ``seed``, ``responses``
+            (:class:`LinearizedOptions`).
+
+    Returns:
+        (S, N, draws) booleans.
     """
-    space = partition.space
+    unknown = sorted(set(options) - LinearizedOptions.__optional_keys__)
+    if unknown:
+        raise TypeError(
+            f"unexpected keyword arguments {unknown}, expected some of "
+            f"{sorted(LinearizedOptions.__optional_keys__)}"
+        )
+    draws = options.get("draws", 20)
+    samples = options.get("samples", 4000)
+    responses = options.get("responses")
     theta = np.atleast_2d(np.asarray(patterns, dtype=np.float64))
     truth = partition.classify(theta)
     base = simulate(theta) if responses is None else np.asarray(responses, dtype=np.float64)
-    jacobian = _jacobian(simulate, partition, theta, base, step)
-    rng = np.random.default_rng(seed)
+    jacobian = _jacobian(simulate, partition, theta, base, options.get("step", 1e-3))
+    rng = np.random.default_rng(options.get("seed", 0))
+    chunk = max(1, _CLOUD_POINTS // samples)
     correct = np.zeros((len(stds), theta.shape[0], draws), dtype=bool)
     for s, std in enumerate(stds):
         if std == 0:
             correct[s] = True
             continue
         for n in range(theta.shape[0]):
-            information = jacobian[n].T @ jacobian[n]
-            root = np.linalg.cholesky(std**2 * np.linalg.inv(information))
-            for d in range(draws):
-                centre = theta[n] + root @ rng.standard_normal(space.dim)
-                votes = _linearized_votes(partition, centre, root, samples, rng)
-                correct[s, n, d] = votes is not None and int(np.argmax(votes)) == truth[n]
+            precision = jacobian[n].T @ jacobian[n] / std**2
+            # The scores J^T (y - x) / std^2 of records y = x + std eps, linearised.
+            scores = rng.standard_normal((draws, base.shape[1])) @ jacobian[n] / std
+            for first in range(0, draws, chunk):
+                masses = _truncated_class_masses(
+                    partition, theta[n], precision, scores[first : first + chunk], samples, rng
+                )
+                correct[s, n, first : first + chunk] = masses.argmax(axis=1) == truth[n]
     return correct
 
 
@@ -112,51 +208,44 @@ def linearized_bayes_accuracy(
     partition: Partition | Dichotomy,
     patterns: NDArray[np.float64],
     stds: Sequence[float],
-    *,
-    draws: int = 20,
-    samples: int = 4000,
-    step: float = 1e-3,
-    seed: int | np.random.SeedSequence = 0,
-    responses: NDArray[np.float64] | None = None,
+    **options: Unpack[LinearizedOptions],
 ) -> list[float]:
     r"""Accuracy of the Bayes classifier of the pattern classes, the response linearised.
 
     For a test pattern :math:`\theta^*` the response is linearised,
     :math:`x(\theta) \approx x(\theta^*) + J (\theta - \theta^*)` (J by one-sided finite
     differences, ``step`` of the space's width), so that under white noise of std
-    :math:`\sigma` and the uniform prior the posterior of the knot values is the Gaussian
-    :math:`N(\hat\theta, \sigma^2 (J^T J)^{-1})` truncated to the space, with
-    :math:`\hat\theta - \theta^* \sim N(0, \sigma^2 (J^T J)^{-1})`. The Bayes decision is
-    the class holding most posterior mass (``samples`` draws); the accuracy is averaged over
-    ``draws`` noise draws per pattern. An estimate of the best any classifier of these
-    responses could do, as far as the response is linear over the posterior's width
-    (:func:`sampled_bayes_check` checks that).
+    :math:`\sigma` and the uniform prior the posterior of the knot values given a record
+    :math:`y = x(\theta^*) + \sigma \varepsilon` is
+
+    .. math::
+
+        p(\theta \mid y) \propto \exp\left(-\tfrac12 \delta^T \frac{J^T J}{\sigma^2} \delta
+        + \delta^T \frac{J^T (y - x(\theta^*))}{\sigma^2}\right)
+        \mathbb{1}[\theta \in \Theta], \qquad \delta = \theta - \theta^*,
+
+    a Gaussian truncated to the space (:math:`J^T J` may be singular). The Bayes decision is
+    the class of most mass of this truncated posterior (``samples`` importance-weighted draws);
+    the accuracy is how often that decision is the pattern's class, over ``draws`` records per
+    pattern: the accuracy of the Bayes classifier itself on these patterns, which no classifier
+    of the records exceeds on average over the uniform prior, as far as the response is linear
+    over the posterior's width (:func:`sampled_bayes_check` checks that). On patterns drawn
+    from the uniform prior it is never below chance (the largest class's share of the box).
 
     Args:
         simulate: responses (n, T) of patterns (n, K).
         partition: the pattern classes.
         patterns: (N, K) test patterns inside the space.
         stds: white-noise standard deviations; 0 gives 1.0 (the response identifies the pattern).
-        draws: noise draws per test pattern.
-        samples: posterior samples per draw.
-        step: finite-difference step as a fraction of each knot's range.
-        seed: seed (or :class:`numpy.random.SeedSequence`) of the draws.
-        responses: (N, T) the patterns' responses if already simulated.
+        **options: ``draws`` (noise draws per test pattern, 20), ``samples`` (posterior samples
+            per draw, 4000), ``step`` (finite-difference step as a fraction of each knot's
+            range, 1e-3), ``seed`` (seed or :class:`numpy.random.SeedSequence` of the draws, 0),
+            ``responses`` ((N, T) the patterns' responses if already simulated).
 
     Returns:
         One accuracy per std.
     """
-    correct = linearized_bayes_correct(
-        simulate,
-        partition,
-        patterns,
-        stds,
-        draws=draws,
-        samples=samples,
-        step=step,
-        seed=seed,
-        responses=responses,
-    )
+    correct = linearized_bayes_correct(simulate, partition, patterns, stds, **options)
     return [float(c.mean()) for c in correct]
 
 
@@ -167,9 +256,9 @@ class BayesCheck:
     Attributes:
         truth: the pattern's class.
         std: the noise std.
-        linearized: (D,) the class of most linearised posterior mass, per record (-1: none).
+        linearized: (D,) the class of most linearised posterior mass in the space, per record.
         sampled: (D,) the class of most importance-sampled posterior mass, per record.
-        linearized_mass: (D, C) the linearised posterior's class masses.
+        linearized_mass: (D, C) the linearised posterior's class masses, truncated to the space.
         sampled_mass: (D, C) the sampled posterior's class masses.
         effective_samples: (D,) Kish's effective sample size of the importance weights.
         nonlinearity: median over the proposal's samples of the response's departure from its
@@ -220,12 +309,14 @@ def sampled_bayes_check(
 
     The records are :math:`y_d = x(\theta^*) + \sigma \varepsilon_d`. The reference posterior
     is the exact one of the module docstring, by self-normalised importance sampling: the
-    proposal is an equal mixture of :math:`N(\theta^*, s^2 \sigma^2 (J^T J)^{-1})` over
-    ``scales``, restricted to the space; its ``samples`` draws are simulated once and weighed
+    proposal is an equal mixture of :math:`N(\theta^*, s^2 \Sigma)` over ``scales``,
+    restricted to the space, with :math:`\Sigma^{-1} = J^T J / \sigma^2 + \mathrm{diag}(12 /
+    w^2)` (the linearised posterior's precision plus that of the box's uniform prior, w the
+    box's widths: as wide as the posterior where it lies inside the box, no wider than the box
+    where a knot is weakly identified); its ``samples`` draws are simulated once and weighed
     for every record by :math:`\exp(-\lVert y_d - x(\theta_i) \rVert^2 / 2\sigma^2) /
-    q(\theta_i)`. The linearised decision on the same record takes
-    :math:`\hat\theta = \theta^* + (J^T J)^{-1} J^T (y_d - x(\theta^*))`, as
-    :func:`linearized_bayes_accuracy` does in distribution.
+    q(\theta_i)`. The linearised decision on the same record is the class of most mass of the
+    linearised posterior truncated to the space, as :func:`linearized_bayes_accuracy` takes it.
 
     Args:
         simulate: responses (n, T) of patterns (n, K).
@@ -235,7 +326,7 @@ def sampled_bayes_check(
         draws: noisy records to draw.
         records: (D, T) the noisy records themselves instead (then ``draws`` is D).
         samples: proposal draws (simulations).
-        scales: the proposal's widths in posterior standard deviations.
+        scales: the proposal's widths in standard deviations of :math:`\Sigma`.
         linearized_samples: draws of each linearised posterior.
         step: finite-difference step as a fraction of each knot's range.
         rng: random generator of the noise and of both posteriors' draws.
@@ -258,7 +349,10 @@ def sampled_bayes_check(
     jacobian = _jacobian(simulate, partition, theta, base, step)[0]  # (T, K)
     base = base[0]
     information = jacobian.T @ jacobian
-    covariance = std**2 * np.linalg.inv(information)
+    precision = information / std**2
+    # The proposal's Gaussian: the linearised posterior about the pattern, the box's uniform prior
+    # taken as the Gaussian of its variance, so that it is never much wider than the box.
+    covariance = np.linalg.inv(precision + _box_precision(space))
     root = np.linalg.cholesky(covariance)
     widths = np.asarray(scales, dtype=np.float64)
 
@@ -284,9 +378,7 @@ def sampled_bayes_check(
     draws = records.shape[0]
     num_classes = partition.num_classes
     sampled_mass = np.zeros((draws, num_classes))
-    linearized_mass = np.zeros((draws, num_classes))
     effective = np.zeros(draws)
-    gain = np.linalg.solve(information, jacobian.T)  # (K, T)
     squares = np.einsum("st,st->s", responses, responses)
     for d, record in enumerate(records):
         log_w = -(squares - 2.0 * responses @ record) / (2.0 * std**2) - log_q
@@ -294,15 +386,14 @@ def sampled_bayes_check(
         w /= w.sum()
         effective[d] = 1.0 / np.sum(w**2)
         sampled_mass[d] = np.bincount(classes, weights=w, minlength=num_classes)
-        centre = theta[0] + gain @ (record - base)
-        votes = _linearized_votes(partition, centre, root, linearized_samples, rng)
-        if votes is not None:
-            linearized_mass[d] = votes / votes.sum()
-    linearized = np.where(linearized_mass.sum(axis=1) > 0, linearized_mass.argmax(axis=1), -1)
+    scores = (records - base) @ jacobian / std**2
+    linearized_mass = _truncated_class_masses(
+        partition, theta[0], precision, scores, linearized_samples, rng
+    )
     return BayesCheck(
         truth=truth,
         std=float(std),
-        linearized=linearized.astype(np.int64),
+        linearized=linearized_mass.argmax(axis=1).astype(np.int64),
         sampled=sampled_mass.argmax(axis=1).astype(np.int64),
         linearized_mass=linearized_mass,
         sampled_mass=sampled_mass,
