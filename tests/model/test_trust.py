@@ -291,27 +291,54 @@ def test_a_save_over_a_model_replaces_it_and_keeps_the_jobs_files(copy, written)
 
 # -- no absolute paths of the checkout -----------------------------------------------------------
 
-_SAVE_FROM_PICKLE = """
-import sys, torch
-from torchreal.model import save_model
-parts = torch.load(sys.argv[1], weights_only=False)  # its classes from this checkout's source
-print(save_model(sys.argv[2], parts.pop("classifier"), **parts))
+_SAVE_FROM_WEIGHTS = """
+import json, sys, torch
+from torchreal.features import LogPowerDecay
+from torchreal.model import load_model, save_model
+from torchreal.nn import FisherProjection, HammingSimilarity, MaxNet, RealizationClassifier
+spec = json.loads(open(sys.argv[1]).read())
+state = torch.load(sys.argv[2], weights_only=True)  # plain tensors: nothing is unpickled
+weight = state["projection.weight"]
+classifier = RealizationClassifier(  # its classes from this checkout's source
+    LogPowerDecay(**spec["features"]),
+    FisherProjection(weight.shape[1], weight.shape[0], dtype=weight.dtype),
+    HammingSimilarity(
+        state["similarity.exemplars"], state["similarity.exemplar_labels"], spec["num_classes"]
+    ),
+    MaxNet(**spec["maxnet"]),
+)
+classifier.load_state_dict(state)
+model = load_model(spec["model"])
+print(save_model(
+    sys.argv[3],
+    classifier.eval(),
+    partition=model.partition,
+    calibration=model.calibration,
+    structure=model.structure,
+    fingerprint=model.manifest["structure_fingerprint"],
+))
 """
 
 
 @pytest.mark.slow
 def test_two_checkouts_write_byte_identical_model_directories(written, tmp_path):
     # The same classifier, its classes imported from two copies of the source in two places:
-    # torch.export and TorchScript compile each copy's files, whose paths differ.
-    model = load_model(written["dir"])
-    parts = {
-        "classifier": written["classifier"],
-        "partition": model.partition,
-        "calibration": model.calibration,
-        "structure": model.structure,
-        "fingerprint": model.manifest["structure_fingerprint"],
+    # torch.export and TorchScript compile each copy's files, whose paths differ. Each rebuilds
+    # it from its weights (a state_dict) and its constructor options, and takes the partition,
+    # calibration and structure from the model directory.
+    classifier = written["classifier"]
+    features, maxnet = classifier.features, classifier.maxnet
+    spec = {
+        "model": str(written["dir"]),
+        "features": {
+            name: getattr(features, name)
+            for name in ("dt", "window", "left", "right", "num_points", "floor", "num_samples")
+        },
+        "maxnet": {name: getattr(maxnet, name) for name in ("epsilon", "max_iter", "strict")},
+        "num_classes": classifier.num_classes,
     }
-    torch.save(parts, tmp_path / "parts.pt")
+    (tmp_path / "spec.json").write_text(json.dumps(spec))
+    torch.save(classifier.state_dict(), tmp_path / "weights.pt")
     package = Path(__file__).resolve().parents[2] / "torchreal"
     runs = []
     for name in ("first", "second-checkout"):
@@ -320,8 +347,8 @@ def test_two_checkouts_write_byte_identical_model_directories(written, tmp_path)
             package, checkout / "torchreal", ignore=shutil.ignore_patterns("__pycache__")
         )
         env = {**os.environ, "PYTHONPATH": str(checkout)}
-        command = [sys.executable, "-c", _SAVE_FROM_PICKLE, str(tmp_path / "parts.pt")]
-        command.append(str(tmp_path / name / "model"))
+        command = [sys.executable, "-c", _SAVE_FROM_WEIGHTS, str(tmp_path / "spec.json")]
+        command += [str(tmp_path / "weights.pt"), str(tmp_path / name / "model")]
         runs.append(subprocess.Popen(command, env=env, cwd=tmp_path, stderr=subprocess.PIPE))
     for run in runs:
         _, err = run.communicate(timeout=300)
