@@ -1,9 +1,11 @@
 """A real model directory, written the way the training job writes one, from a small dichotomy."""
 
+import hashlib
 import json
 import shutil
 import tempfile
 from pathlib import Path
+from typing import Any
 
 import torch
 
@@ -12,6 +14,9 @@ from torchreal.nn import fit_classifier
 from torchreal.patterns import Dichotomy, dichotomy
 from torchreal.sim import Structure, StructureDescription
 from torchreal.training import ship_classifier
+
+STATION_SAMPLES = 800
+"""The record length of the model tests' station: 8 s, enough for the 256-point log-power decay."""
 
 # What this process has written, by its arguments: test modules asking for the same model get a
 # copy of the first one's directory (the build is deterministic) instead of a rebuild.
@@ -59,3 +64,29 @@ def _write(
         labels=labels,
     )
     return designed, classifier, structure
+
+
+def station_model(tmp_path_factory: Any) -> dict[str, Any]:
+    """The model tests' station model directory, written under ``tmp_path_factory``.
+
+    Returns:
+        ``dir`` (the directory), ``designed`` (its dichotomy), ``classifier`` and ``structure``.
+    """
+    torch.set_num_threads(1)
+    directory = tmp_path_factory.mktemp("model")
+    description = StructureDescription.station(duration=STATION_SAMPLES * 0.01)
+    designed, classifier, structure = write_model_dir(directory, description)
+    return {
+        "dir": directory,
+        "designed": designed,
+        "classifier": classifier,
+        "structure": structure,
+    }
+
+
+def reseal(directory: Path, name: str) -> None:
+    """Update the manifest's entry for ``name`` after a deliberate edit, as a forger would."""
+    manifest = json.loads((directory / "manifest.json").read_text())
+    data = (directory / name).read_bytes()
+    manifest["files"][name] = {"sha256": hashlib.sha256(data).hexdigest(), "bytes": len(data)}
+    (directory / "manifest.json").write_text(json.dumps(manifest))

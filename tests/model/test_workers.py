@@ -9,26 +9,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import torch
 
-from tests._models import write_model_dir
+from tests._models import reseal
 from tests._torch_threads import _one_thread  # noqa: F401
 from torchreal.inference import many
 from torchreal.model import ModelDirectoryError, load_model
-from torchreal.sim import StructureDescription
 
 pytestmark = pytest.mark.filterwarnings("ignore:`torch.jit.:DeprecationWarning")
-
-NUM_SAMPLES = 800
-
-
-@pytest.fixture(scope="module")
-def written(tmp_path_factory):
-    torch.set_num_threads(1)
-    directory = tmp_path_factory.mktemp("model")
-    description = StructureDescription.station(duration=NUM_SAMPLES * 0.01)
-    designed, _, _ = write_model_dir(directory, description)
-    return {"dir": directory, "designed": designed}
 
 
 @pytest.fixture
@@ -46,11 +33,7 @@ def plant_forgery(model_dir: Path, tmp: Path) -> Path:
     shutil.copytree(model_dir, old_path)
     calibration = json.loads((old_path / "calibration.json").read_text())
     (old_path / "calibration.json").write_text(json.dumps(calibration | {"temperature": 123.0}))
-    manifest = json.loads((old_path / "manifest.json").read_text())
-    data = (old_path / "calibration.json").read_bytes()
-    entry = {"sha256": hashlib.sha256(data).hexdigest(), "bytes": len(data)}
-    manifest["files"]["calibration.json"] = entry
-    (old_path / "manifest.json").write_text(json.dumps(manifest))
+    reseal(old_path, "calibration.json")
     assert load_model(old_path).calibration.temperature == 123.0  # a loadable forgery
     return old_path
 

@@ -1,6 +1,5 @@
 """The model directory: written whole, verified whole on load, portable, never unpickled."""
 
-import hashlib
 import json
 import os
 import re
@@ -14,7 +13,7 @@ import numpy as np
 import pytest
 import torch
 
-from tests._models import write_model_dir
+from tests._models import STATION_SAMPLES, reseal
 from tests._torch_threads import _one_thread  # noqa: F401
 from torchreal.cli import main as cli
 from torchreal.inference import realize
@@ -23,35 +22,7 @@ from torchreal.sim import StructureDescription
 
 pytestmark = pytest.mark.filterwarnings("ignore:`torch.jit.:DeprecationWarning")
 
-NUM_SAMPLES = 800
-
-
-@pytest.fixture(scope="module")
-def written(tmp_path_factory):
-    torch.set_num_threads(1)
-    directory = tmp_path_factory.mktemp("model")
-    description = StructureDescription.station(duration=NUM_SAMPLES * 0.01)
-    designed, classifier, structure = write_model_dir(directory, description)
-    return {
-        "dir": directory,
-        "designed": designed,
-        "classifier": classifier,
-        "structure": structure,
-    }
-
-
-@pytest.fixture
-def copy(written, tmp_path):
-    """A fresh copy of the model directory to damage."""
-    return Path(shutil.copytree(written["dir"], tmp_path / "copy"))
-
-
-def reseal(directory: Path, name: str) -> None:
-    """Update the manifest's entry for ``name`` after a deliberate edit of that file."""
-    manifest = json.loads((directory / "manifest.json").read_text())
-    data = (directory / name).read_bytes()
-    manifest["files"][name] = {"sha256": hashlib.sha256(data).hexdigest(), "bytes": len(data)}
-    (directory / "manifest.json").write_text(json.dumps(manifest))
+NUM_SAMPLES = STATION_SAMPLES
 
 
 def edit_json(directory: Path, name: str, change) -> None:
