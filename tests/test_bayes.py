@@ -143,6 +143,8 @@ def test_sampled_check_refuses_bad_arguments():
         sampled_bayes_check(simulate, partition, np.array([1.5]), 0.1)
     with pytest.raises(ValueError, match=r"records must be \(D, 8\)"):
         sampled_bayes_check(simulate, partition, np.array([0.4]), 0.1, records=np.zeros((2, 7)))
+    with pytest.raises(TypeError, match=r"unexpected keyword arguments \['sample'\]"):
+        linearized_bayes_accuracy(simulate, partition, np.array([[0.4]]), [0.1], sample=10)
 
 
 def test_linearized_masses_are_the_posterior_truncated_to_the_box():

@@ -43,7 +43,7 @@ Simulate = Callable[[NDArray[np.float64]], NDArray[np.float64]]
 # of uniform draws in the box, which bounds every weight by the box's volume over the share.
 _PROPOSAL_WIDTHS = (1.0, 2.0)
 _UNIFORM_SHARE = 0.1
-_CLOUD_POINTS = 1 << 18  # posterior draws held at once, a few megabytes
+_CLOUD_POINTS = 1 << 18  # posterior draws held at once
 
 
 def _jacobian(
@@ -87,9 +87,17 @@ def _truncated_class_masses(
     not. Draws outside the box weigh nothing and those inside are self-normalised, so the
     masses are those of the posterior renormalised by its mass in the box.
     """
+    num = scores.shape[0]
+    chunk = max(1, _CLOUD_POINTS // samples)
+    if num > chunk:  # a few megabytes of draws at a time
+        return np.concatenate(
+            [
+                _truncated_class_masses(partition, anchor, precision, part, samples, rng)
+                for part in np.split(scores, range(chunk, num, chunk))
+            ]
+        )
     space = partition.space
     dim, num_classes = space.dim, partition.num_classes
-    num = scores.shape[0]
     box = _box_precision(space)
     proposal = precision + box
     factor = np.linalg.cholesky(proposal)  # P' = L L^T, so L^-T z ~ N(0, P'^-1)
@@ -185,7 +193,6 @@ def linearized_bayes_correct(
     base = simulate(theta) if responses is None else np.asarray(responses, dtype=np.float64)
     jacobian = _jacobian(simulate, partition, theta, base, options.get("step", 1e-3))
     rng = np.random.default_rng(options.get("seed", 0))
-    chunk = max(1, _CLOUD_POINTS // samples)
     correct = np.zeros((len(stds), theta.shape[0], draws), dtype=bool)
     for s, std in enumerate(stds):
         if std == 0:
@@ -195,11 +202,8 @@ def linearized_bayes_correct(
             precision = jacobian[n].T @ jacobian[n] / std**2
             # The scores J^T (y - x) / std^2 of records y = x + std eps, linearised.
             scores = rng.standard_normal((draws, base.shape[1])) @ jacobian[n] / std
-            for first in range(0, draws, chunk):
-                masses = _truncated_class_masses(
-                    partition, theta[n], precision, scores[first : first + chunk], samples, rng
-                )
-                correct[s, n, first : first + chunk] = masses.argmax(axis=1) == truth[n]
+            masses = _truncated_class_masses(partition, theta[n], precision, scores, samples, rng)
+            correct[s, n] = masses.argmax(axis=1) == truth[n]
     return correct
 
 
