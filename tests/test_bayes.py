@@ -224,3 +224,37 @@ def test_linearized_masses_of_a_weak_knot_agree_with_the_sampled_reference():
         for mass in (check.sampled_mass, check.linearized_mass):
             lower_half = mass[:, [0, 1]].sum(axis=1)  # classes 0 and 1: theta_1 < 0.5
             assert np.allclose(lower_half, 0.5, atol=0.06), (pattern, lower_half)
+
+
+def test_a_knot_of_zero_width_is_held_at_its_bound():
+    """x = a theta_0 + b theta_1 with theta_1 fixed (lower = upper = 0.25): both estimates are
+    those of the free knot alone, the truncated Gaussian's masses by the normal CDF; the
+    linearised accuracy is a number, not NaN."""
+    space = PiecewiseLinearSpace([1, 2], [0.0, 0.25], [1.0, 0.25])
+    tree = SplitTree()
+    tree.split(0, 0, 0.5)
+    partition = Partition(space, tree, np.zeros(2), 1.0)
+    b = np.cos(A)
+    simulate = lambda theta: np.atleast_2d(theta)[:, :1] * A + np.atleast_2d(theta)[:, 1:] * b  # noqa: E731
+    rng = np.random.default_rng(9)
+    pattern, posterior_std = np.array([0.9, 0.25]), 0.2
+    std = posterior_std * np.linalg.norm(A)
+    base = simulate(pattern[None])[0]
+    records = base + std * rng.standard_normal((6, base.shape[0]))
+    check = sampled_bayes_check(
+        simulate,
+        partition,
+        pattern,
+        std,
+        records=records,
+        samples=4096,
+        linearized_samples=20_000,
+        rng=rng,
+    )
+    centre = (records - 0.25 * b) @ A / (A @ A)
+    cdf = stats.norm.cdf((np.array([[0.0, 0.5, 1.0]]) - centre[:, None]) / posterior_std)
+    above = (cdf[:, 2] - cdf[:, 1]) / (cdf[:, 2] - cdf[:, 0])
+    assert np.allclose(check.linearized_mass[:, 1], above, atol=0.01)
+    assert np.allclose(check.sampled_mass[:, 1], above, atol=0.05)
+    accuracy = linearized_bayes_accuracy(simulate, partition, pattern[None], [std], draws=4)
+    assert np.isfinite(accuracy).all() and 0.5 <= accuracy[0] <= 1.0

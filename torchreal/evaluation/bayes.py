@@ -49,11 +49,16 @@ _CLOUD_POINTS = 1 << 18  # posterior draws held at once
 def _jacobian(
     simulate: Simulate, partition: Partition | Dichotomy, theta: NDArray, base: NDArray, step: float
 ) -> NDArray[np.float64]:
-    """(N, T, K) one-sided finite differences of the response, stepping inward at a bound."""
+    """(N, T, K) one-sided finite differences of the response, stepping inward at a bound.
+
+    A knot of zero width (fixed at its bound) has a zero column: nothing moves it.
+    """
     space = partition.space
-    jacobian = np.empty(base.shape + (space.dim,))
+    jacobian = np.zeros(base.shape + (space.dim,))
     for k in range(space.dim):
         h = step * (space.upper[k] - space.lower[k])
+        if h == 0:
+            continue
         sign = np.where(theta[:, k] + h <= space.upper[k], 1.0, -1.0)
         moved = theta.copy()
         moved[:, k] += sign * h
@@ -97,12 +102,23 @@ def _truncated_class_masses(
             ]
         )
     space = partition.space
-    dim, num_classes = space.dim, partition.num_classes
-    box = _box_precision(space)
+    num_classes = partition.num_classes
+    # A knot of zero width is fixed at its bound: the posterior is conditioned on it there, and
+    # the draws, the proposal and the densities live on the free knots alone.
+    free = space.upper > space.lower
+    if not free.any():
+        pinned = partition.classify(space.lower[None, :])
+        return np.tile(np.eye(num_classes)[pinned], (num, 1))
+    lower, upper = space.lower[free], space.upper[free]
+    pinned_offset = (space.lower - anchor)[~free]
+    scores = scores[:, free] - pinned_offset @ precision[~free][:, free]
+    precision, anchor = precision[free][:, free], anchor[free]
+    dim = int(free.sum())
+    box = np.diag(12.0 / (upper - lower) ** 2)
     proposal = precision + box
     factor = np.linalg.cholesky(proposal)  # P' = L L^T, so L^-T z ~ N(0, P'^-1)
-    pull = box @ (0.5 * (space.lower + space.upper) - anchor)
-    centres = anchor + np.linalg.solve(proposal, (scores + pull).T).T  # (D, K)
+    pull = box @ (0.5 * (lower + upper) - anchor)
+    centres = anchor + np.linalg.solve(proposal, (scores + pull).T).T  # (D, F)
     widths = np.array(_PROPOSAL_WIDTHS)
     gaussian = rng.random((num, samples)) >= _UNIFORM_SHARE
     pick = widths[rng.integers(len(widths), size=(num, samples))]
@@ -110,9 +126,11 @@ def _truncated_class_masses(
     cloud = np.where(
         gaussian[..., None],
         centres[:, None, :] + pick[..., None] * normal.reshape(num, samples, dim),
-        rng.uniform(space.lower, space.upper, size=(num, samples, dim)),
+        rng.uniform(lower, upper, size=(num, samples, dim)),
     )
-    classes = partition.classify(cloud.reshape(-1, dim)).reshape(num, samples)  # -1: outside
+    whole = np.broadcast_to(space.lower, (num * samples, space.dim)).copy()
+    whole[:, free] = cloud.reshape(-1, dim)
+    classes = partition.classify(whole).reshape(num, samples)  # -1: outside
     offset = cloud - anchor
     log_target = np.sum(offset * (scores[:, None, :] - 0.5 * offset @ precision), axis=-1)
     away = cloud - centres[:, None, :]
@@ -125,7 +143,7 @@ def _truncated_class_masses(
     )
     log_q = np.logaddexp(
         np.log1p(-_UNIFORM_SHARE) + np.logaddexp.reduce(log_normal, axis=-1) - np.log(len(widths)),
-        np.log(_UNIFORM_SHARE) - np.sum(np.log(space.upper - space.lower)),
+        np.log(_UNIFORM_SHARE) - np.sum(np.log(upper - lower)),
     )
     log_w = np.where(classes >= 0, log_target - log_q, -np.inf)
     w = np.exp(log_w - log_w.max(axis=1, keepdims=True))
@@ -360,14 +378,18 @@ def sampled_bayes_check(
     root = np.linalg.cholesky(covariance)
     widths = np.asarray(scales, dtype=np.float64)
 
+    # A knot of zero width is pinned at its bound; the proposal's density is that of the free
+    # knots (the covariance has no coupling to a pinned knot: its Jacobian column is zero).
+    free = space.upper > space.lower
     cloud = np.empty((0, space.dim))
     while cloud.shape[0] < samples:  # the mixture restricted to the space, by rejection
         pick = widths[rng.integers(len(widths), size=samples)]
         more = theta + pick[:, None] * (rng.standard_normal((samples, space.dim)) @ root.T)
+        more[:, ~free] = space.lower[~free]
         cloud = np.concatenate([cloud, more[space.contains(more)]])
     cloud = cloud[:samples]
     responses = simulate(cloud)  # (S, T)
-    log_q = _log_proposal(cloud, theta[0], covariance, widths)
+    log_q = _log_proposal(cloud[:, free], theta[0, free], covariance[free][:, free], widths)
     classes = partition.classify(cloud)
     linear = base + (cloud - theta) @ jacobian.T
     nonlinearity = float(np.median(np.sum((responses - linear) ** 2, axis=1)) / (2.0 * std**2))
