@@ -5,6 +5,7 @@ NumPy and MuJoCo only: nothing here imports torch.
 
 from torchreal.sim.dask import close_client, connect_scheduler
 from torchreal.sim.description import StructureDescription
+from torchreal.sim.dominant import default_window, dominant_frequency
 from torchreal.sim.knots import quantile_knots, segment_times
 from torchreal.sim.models import APPENDAGE_MJCF, STATION_MJCF
 from torchreal.sim.modes import ModalAnalysis, modal_analysis
@@ -22,6 +23,8 @@ __all__ = [
     "StructureDescription",
     "close_client",
     "connect_scheduler",
+    "default_window",
+    "dominant_frequency",
     "modal_analysis",
     "quantile_knots",
     "segment_times",
