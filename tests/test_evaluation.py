@@ -14,6 +14,7 @@ from torchreal.evaluation import (
     format_tables,
     linearized_bayes_accuracy,
     noise_tables,
+    print_tables,
 )
 from torchreal.patterns import Partition, PiecewiseLinearSpace, SplitTree
 
@@ -59,8 +60,9 @@ def test_linearized_bayes_accuracy_on_a_linear_model():
 
 def test_noise_tables_and_their_text():
     train, labels, test, test_labels, centres = _data()
+    classify = nearest_centre(centres)
     tables = noise_tables(
-        nearest_centre(centres), test.abs(), test_labels, reference_rms=1.0, repeats=2
+        classify, test.abs(), test_labels, reference_rms=1.0, repeats=2, window_samples=5
     )
     assert [row["snr"] for row in tables["fixed_noise"]] == ["inf", 30.0, 15.0, 10.0, 7.5]
     assert tables["fixed_noise"][1]["std"] == pytest.approx(1 / 30)
@@ -68,6 +70,25 @@ def test_noise_tables_and_their_text():
     text = format_tables(tables, "toy")
     assert f"{PAPER_TABLE1[15.0]:8.2f}" in text and "MNL 1e-04" in text
     assert math.isinf(next(iter(PAPER_TABLE1)))
+    # The paper's columns are the station's: another structure's tables stand alone.
+    alone = format_tables(tables, "toy", paper=False)
+    assert "paper" not in alone and f"{PAPER_TABLE1[15.0]:8.2f}" not in alone
+    assert alone.count("\n") == text.count("\n")
+    with pytest.raises(ValueError, match="need window_samples"):
+        noise_tables(classify, test, test_labels, reference_rms=1.0, repeats=1)
+
+
+def test_the_console_shows_the_papers_columns_for_the_station_only():
+    train, labels, test, test_labels, centres = _data()
+    tables = noise_tables(
+        nearest_centre(centres), test, test_labels, reference_rms=1.0, repeats=1, window_samples=5
+    )
+    results = {"num_classes": 3, "num_test": 6, "repeats": 1, "variant": "noise_aware"}
+    results |= {"noise_aware": {"uniform": tables}, "bayes_estimate": {}}
+    before_0_3 = print_tables(results)  # no structure named: the station's results
+    assert "paper" in before_0_3
+    assert print_tables({**results, "structure": "station"}) == before_0_3
+    assert "paper" not in print_tables({**results, "structure": "mjcf"})
 
 
 def test_every_set_setting_and_draw_has_its_own_noise_and_every_classifier_the_same():
@@ -85,9 +106,8 @@ def test_every_set_setting_and_draw_has_its_own_noise_and_every_classifier_the_s
     x = torch.ones(2, 6, dtype=torch.float64)
     y = torch.zeros(2, dtype=torch.int64)
     sets = {"uniform": (x, y), "centre": (x.clone(), y)}
-    first = evaluate(
-        {"a": recorder("a"), "b": recorder("b")}, sets, reference_rms=1.0, repeats=3, seed=5
-    )
+    options = {"reference_rms": 1.0, "repeats": 3, "window_samples": 3}
+    first = evaluate({"a": recorder("a"), "b": recorder("b")}, sets, **options, seed=5)
     noisy = [r for r in seen["a"] if r != x.numpy().tobytes()]  # SNR inf passes the record
     assert len(noisy) == 2 * (4 + 8 + 4) * 3 and len(set(noisy)) == len(noisy)
     assert seen["a"] == seen["b"]
@@ -96,8 +116,8 @@ def test_every_set_setting_and_draw_has_its_own_noise_and_every_classifier_the_s
     assert all(0 < a < 1 for a in accuracies)  # the tables depend on the noise drawn
     again = list(seen["a"])
     seen["a"].clear()
-    evaluate({"a": recorder("a")}, sets, reference_rms=1.0, repeats=3, seed=5)
+    evaluate({"a": recorder("a")}, sets, **options, seed=5)
     assert seen["a"] == again
     seen["a"].clear()
-    evaluate({"a": recorder("a")}, sets, reference_rms=1.0, repeats=3, seed=6)
+    evaluate({"a": recorder("a")}, sets, **options, seed=6)
     assert not set(seen["a"]) & set(noisy)

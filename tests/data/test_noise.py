@@ -13,6 +13,7 @@ from torchreal.data.noise import local_rms
 
 T = 0.01 * torch.arange(5000, dtype=torch.float64)
 SIGNAL = 0.005 * torch.exp(-0.06 * T) * torch.sin(2 * torch.pi * 1.47 * T)
+W = round(2 / 1.47 / 0.01)  # the window: two periods of the signal's 1.47 Hz, in samples
 
 
 def test_fixed_std_noise_is_gaussian_with_that_std():
@@ -35,19 +36,19 @@ def test_snr_noise_reaches_the_snr(target):
 
 def test_proportional_noise_follows_the_envelope_down_to_the_floor():
     g = torch.Generator().manual_seed(2)
-    transform = ProportionalNoise(level=0.2, floor=1e-4)
+    transform = ProportionalNoise(level=0.2, floor=1e-4, window_samples=W)
     noise = transform(SIGNAL, g) - SIGNAL
     std = transform.std(SIGNAL)
     assert stats.kstest((noise / std).numpy(), "norm").pvalue > 0.01
     assert std.min().item() == pytest.approx(1e-4)
-    envelope = local_rms(SIGNAL, 136)
+    envelope = local_rms(SIGNAL, W)
     early = envelope > 1e-3
     np.testing.assert_allclose(std[early].numpy(), 0.2 * envelope[early].numpy())
     assert (std[-500:] == 1e-4).all()  # the decayed tail sits at the floor
 
 
 def test_local_rms_of_a_sinusoid():
-    rms = local_rms(torch.sin(2 * torch.pi * 1.47 * T), 136)
+    rms = local_rms(torch.sin(2 * torch.pi * 1.47 * T), W)
     assert rms[200:-200].numpy() == pytest.approx(np.full(4600, 0.5**0.5), abs=0.02)
 
 
@@ -66,9 +67,25 @@ def test_bad_noise_arguments():
     with pytest.raises(ValueError, match="snr must be positive"):
         GaussianNoise(snr=0)
     with pytest.raises(ValueError, match="non-negative"):
-        ProportionalNoise(level=-1, floor=0)
+        ProportionalNoise(level=-1, floor=0, window_samples=W)
     with pytest.raises(TypeError, match="floating-point"):
         GaussianNoise(std=1.0)(torch.zeros(3, dtype=torch.int64))
+
+
+def test_the_window_is_the_callers_and_0_2_s_keyword_still_sets_it():
+    with pytest.raises(TypeError, match="needs window_samples.*default_window"):
+        ProportionalNoise(0.1, 1e-4)
+    with pytest.raises(ValueError, match="window_samples must be at least 1, received 0"):
+        ProportionalNoise(0.1, 1e-4, 0)
+    with pytest.raises(ValueError, match="window_samples must be an integer, received 2.5"):
+        ProportionalNoise(0.1, 1e-4, 2.5)
+    assert ProportionalNoise(0.1, 1e-4, 305).window_samples == 305  # the appendage's 3.05 s
+    with pytest.warns(DeprecationWarning, match="spelled window_samples"):
+        assert ProportionalNoise(0.1, 1e-4, window=50).window_samples == 50
+    with pytest.warns(DeprecationWarning, match="spelled window_samples"):
+        assert ProportionalNoise(0.1, 1e-4, window_samples=W, window=50).window_samples == W
+    short, long = ProportionalNoise(0.1, 0.0, 10), ProportionalNoise(0.1, 0.0, 400)
+    assert not torch.allclose(short.std(SIGNAL), long.std(SIGNAL))  # the window matters
 
 
 # A (12, 600) batch of decaying sinusoids of different amplitudes, small enough to hash quickly.
@@ -80,13 +97,17 @@ _BATCH = (0.005 * torch.exp(-0.06 * _T) * torch.sin(2 * torch.pi * 1.47 * _T)) *
 
 def _cases():
     mixture = RandomNoise(
-        GaussianNoise(std=0.0), GaussianNoise(snr=10.0), ProportionalNoise(0.2, floor=5e-5)
+        GaussianNoise(std=0.0),
+        GaussianNoise(snr=10.0),
+        ProportionalNoise(0.2, floor=5e-5, window_samples=W),
     )
-    both = ComposeNoise(GaussianNoise(std=1e-4), ProportionalNoise(0.05, floor=5e-5))
+    both = ComposeNoise(
+        GaussianNoise(std=1e-4), ProportionalNoise(0.05, floor=5e-5, window_samples=W)
+    )
     return {
         "gaussian_std_f64": (GaussianNoise(std=1e-4), _BATCH, 11),
         "gaussian_snr_f32": (GaussianNoise(snr=15.0), _BATCH.float(), 12),
-        "proportional_f64": (ProportionalNoise(0.1, floor=1e-4), _BATCH, 13),
+        "proportional_f64": (ProportionalNoise(0.1, floor=1e-4, window_samples=W), _BATCH, 13),
         "random_f32": (mixture, _BATCH.float().reshape(3, 4, -1), 14),
         "compose_f64": (both, _BATCH, 15),
         "gaussian_small_f32": (GaussianNoise(std=1e-3), _BATCH.float()[:3, :5], 16),
@@ -116,7 +137,7 @@ def test_cpu_draws_are_unchanged(name):
 def test_cpu_draw_is_one_standard_normal_draw_per_value():
     # Reference: the signal plus its standard deviation times randn from the same stream.
     x = _BATCH.float()
-    noise = ProportionalNoise(0.1, floor=1e-4)
+    noise = ProportionalNoise(0.1, floor=1e-4, window_samples=W)
     draw = torch.randn(x.shape, generator=torch.Generator().manual_seed(3), dtype=x.dtype)
     expected = x + noise.std(x) * draw
     torch.testing.assert_close(noise(x, torch.Generator().manual_seed(3)), expected, rtol=0, atol=0)

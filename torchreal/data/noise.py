@@ -118,23 +118,30 @@ class ProportionalNoise(NoiseTransform):
 
     .. math:: \sigma(t) = \max(\text{level} \cdot \operatorname{rms}_w(a)(t),\ \text{floor}),
 
-    with :math:`\operatorname{rms}_w` the centred moving rms over ``window_samples`` samples
-    (136, two periods of the station's 1.47 Hz mode at its 0.01 s): as the signal decays the
-    noise falls with it, down to the floor, the paper's minimum noise level (MNL).
+    with :math:`\operatorname{rms}_w` the centred moving rms over ``window_samples`` samples,
+    the model's feature window in samples, ``round(window / dt)``
+    (:attr:`LogPowerDecay.window_samples <torchreal.features.LogPowerDecay.window_samples>`;
+    two periods of the structure's dominant mode by default, :func:`torchreal.sim.default_window`):
+    as the signal decays the noise falls with it, down to the floor, the paper's minimum noise
+    level (MNL).
 
     Args:
         level: noise rms as a fraction of the signal's local rms (0.1 for 10 %).
         floor: the minimum noise level, in the response's unit.
-        window_samples: samples of the moving rms.
+        window_samples: samples of the moving rms; required (it belongs to the structure).
         window: 0.2's name of ``window_samples`` (a count of samples), deprecated: a
             ``window`` elsewhere in torchreal is in seconds.
+
+    Raises:
+        TypeError: neither ``window_samples`` nor ``window`` given.
+        ValueError: a negative ``level`` or ``floor``, or a window under one sample.
     """
 
     def __init__(
         self,
         level: float,
         floor: float,
-        window_samples: int = 136,
+        window_samples: int | None = None,
         *,
         window: int | None = None,
     ) -> None:
@@ -147,7 +154,18 @@ class ProportionalNoise(NoiseTransform):
                 DeprecationWarning,
                 stacklevel=2,
             )
-            window_samples = window
+            if window_samples is None:
+                window_samples = window
+        if window_samples is None:
+            raise TypeError(
+                "ProportionalNoise needs window_samples, the moving rms's samples: the model's "
+                "feature window over dt (LogPowerDecay.window_samples, or round(window / dt) "
+                "with window = torchreal.sim.default_window(structure))"
+            )
+        if isinstance(window_samples, bool) or int(window_samples) != window_samples:
+            raise ValueError(f"window_samples must be an integer, received {window_samples!r}")
+        if window_samples < 1:
+            raise ValueError(f"window_samples must be at least 1, received {window_samples!r}")
         self.level, self.floor = float(level), float(floor)
         self.window_samples = int(window_samples)
 

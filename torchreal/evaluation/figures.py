@@ -26,17 +26,25 @@ __all__ = ["write_figures"]
 
 
 def _plot_responses(
-    structure: Structure, features: torch.nn.Module, clean: Tensor, rms: float, out: Path
+    structure: Structure,
+    features: torch.nn.Module,
+    clean: Tensor,
+    rms: float,
+    out: Path,
+    *,
+    paper: bool,
 ) -> None:
     generator = torch.Generator().manual_seed(0)
+    window = int(features.window_samples)  # the proportional noise follows the features' window
+    figure = (lambda number: f" (Fig. {number})") if paper else (lambda number: "")
     noisy = {
-        "SNR 15 (Fig. 9)": GaussianNoise(std=rms / 15)(clean, generator),
-        "10 %, MNL 1e-4 (Fig. 10)": ProportionalNoise(0.10, 1e-4)(clean, generator),
-        "20 %, MNL 1e-4 (Fig. 10)": ProportionalNoise(0.20, 1e-4)(clean, generator),
+        f"SNR 15{figure(9)}": GaussianNoise(std=rms / 15)(clean, generator),
+        f"10 %, MNL 1e-4{figure(10)}": ProportionalNoise(0.10, 1e-4, window)(clean, generator),
+        f"20 %, MNL 1e-4{figure(10)}": ProportionalNoise(0.20, 1e-4, window)(clean, generator),
     }
     fig, axes = subplots(len(noisy) + 1, 1, figsize=(10, 8), sharex=True, sharey=True)
     axes[0].plot(structure.time, clean, lw=0.5)
-    axes[0].set_title("clean response (Fig. 5)")
+    axes[0].set_title(f"clean response{figure(5)}")
     for ax, (name, x) in zip(axes[1:], noisy.items(), strict=True):
         ax.plot(structure.time, x, lw=0.5)
         ax.set_title(name)
@@ -54,7 +62,7 @@ def _plot_responses(
     ax.set(
         xlabel=f"sample (of {rows.shape[-1]})",
         ylabel="s(t) = moving average of log q(t)",
-        title="log-power decay (Fig. 6)",
+        title=f"log-power decay{figure(6)}",
     )
     ax.legend(fontsize=8)
     fig.tight_layout()
@@ -86,10 +94,11 @@ def _plot_confusion(
     save_figure(fig, out / "confusion.png")
 
 
-def _plot_accuracy(results: dict[str, Any], out: Path) -> None:
+def _plot_accuracy(results: dict[str, Any], out: Path, *, paper: bool) -> None:
     fig, ax = subplots(figsize=(7, 4.5))
-    finite = [row for row in PAPER_TABLE1 if not math.isinf(row)]
-    ax.plot(finite, [PAPER_TABLE1[s] for s in finite], "ks--", label="paper, Table 1")
+    if paper:  # the paper's Table 1 is the station's
+        finite = [row for row in PAPER_TABLE1 if not math.isinf(row)]
+        ax.plot(finite, [PAPER_TABLE1[s] for s in finite], "ks--", label="paper, Table 1")
     variant = results["variant"]
     for key in (variant, "faithful" if variant != "faithful" else "noise_aware"):
         for name, style in (("uniform", "o-"), ("centre", "^-")):
@@ -140,11 +149,15 @@ def write_figures(
         classes: the pattern classes (a dichotomy also draws its samples).
         classifier: the shipped classifier (the confusion matrix).
         uniform: (clean responses (N, T), labels (N,)) of the uniform test set.
-        results: the job's results (``variant``, the tables, ``reference_rms``).
+        results: the job's results (``variant``, the tables, ``reference_rms``, and
+            ``structure``: the paper's figure numbers and Table 1 are drawn for the station
+            only).
     """
     out = Path(out)
     rms = float(results["reference_rms"])
-    _plot_responses(structure, classifier.features, uniform[0][0], rms, out)
+    # The paper's figures and Table 1 are the station's (results before 0.3 name no structure).
+    paper = results.get("structure", "station") == "station"
+    _plot_responses(structure, classifier.features, uniform[0][0], rms, out, paper=paper)
     x_label, x_scale, y_label = structure.axis_labels()
     plot_class_bands(
         classes, out / "classes.png", x_label=x_label, x_scale=x_scale, y_label=y_label
@@ -152,4 +165,4 @@ def write_figures(
     _plot_confusion(
         classifier.cpu().eval(), uniform, classes.num_classes, rms, results["variant"], out
     )
-    _plot_accuracy(results, out)
+    _plot_accuracy(results, out, paper=paper)

@@ -107,6 +107,7 @@ def noise_tables(
     stds: Sequence[float] = tuple(PAPER_STDS),
     repeats: int = 10,
     seed: Seed = 0,
+    window_samples: int | None = None,
 ) -> dict[str, list[dict[str, Any]]]:
     """Tables 1 and 2 for one test set.
 
@@ -115,13 +116,23 @@ def noise_tables(
     each signal's envelope (:class:`ProportionalNoise`) down to the floor. ``stds`` gives Table
     1 once more at absolute standard deviations (default the paper's column, which is how the
     paper set its noise; its SNRs assume its own signal's rms). Every setting draws from a
-    stream of its own spawned from ``seed``, in the order of the tables.
+    stream of its own spawned from ``seed``, in the order of the tables. ``window_samples``
+    is the proportional noise's moving-rms window, the classifier's feature window in samples
+    (:attr:`~torchreal.features.LogPowerDecay.window_samples`), needed with ``levels``.
+
+    Raises:
+        ValueError: ``levels`` without ``window_samples``.
 
     Returns:
         ``{"fixed_noise": [{"snr": "inf" or x, "std": s, "accuracy": a}, ...],
         "proportional_noise": [{"level": l, "floor": f, "accuracy": a}, ...],
         "absolute_noise": [{"std": s, "snr": rms / s, "accuracy": a}, ...]}``.
     """
+    if levels and floors and window_samples is None:
+        raise ValueError(
+            f"noise_tables: the proportional levels {list(levels)} need window_samples, the "
+            "features' window in samples (LogPowerDecay.window_samples)"
+        )
     count = len(snrs) + len(levels) * len(floors) + len(stds)
     streams = iter(_sequence(seed).spawn(count))
     fixed = []
@@ -145,7 +156,7 @@ def noise_tables(
                 classify,
                 responses,
                 labels,
-                ProportionalNoise(level, floor),
+                ProportionalNoise(level, floor, window_samples),
                 repeats=repeats,
                 seed=next(streams),
             ),
@@ -171,30 +182,38 @@ def noise_tables(
     return {"fixed_noise": fixed, "proportional_noise": proportional, "absolute_noise": absolute}
 
 
-def format_tables(results: dict[str, Any], title: str) -> str:
-    """The two tables of one test set beside the paper's numbers, as text."""
-    lines = [title, f"  Table 1, fixed standard deviation   {'ours':>8} {'paper':>8}"]
+def format_tables(results: dict[str, Any], title: str, *, paper: bool = True) -> str:
+    """The two tables of one test set as text, beside the paper's numbers when ``paper``.
+
+    The paper's columns are the station's: ``paper=False`` for another structure.
+    """
+    table1: dict[float, float] = PAPER_TABLE1 if paper else {}
+    table2: dict[float, dict[float, float]] = PAPER_TABLE2 if paper else {}
+    column = f" {'paper':>8}" if paper else ""
+    lines = [title, f"  Table 1, fixed standard deviation   {'ours':>8}{column}"]
     for row in results["fixed_noise"]:
         snr = math.inf if row["snr"] == "inf" else float(row["snr"])
-        paper = PAPER_TABLE1.get(snr)
+        paper_value = table1.get(snr)
         lines.append(
             f"    SNR {row['snr']!s:>5} (std {row['std']:.2e})     {100 * row['accuracy']:8.2f} "
-            f"{'' if paper is None else f'{paper:8.2f}'}"
+            f"{'' if paper_value is None else f'{paper_value:8.2f}'}"
         )
     if results.get("absolute_noise"):
-        lines.append(f"  Table 1 at the paper's std          {'ours':>8} {'paper':>8}")
+        heading = "Table 1 at the paper's std  " if paper else "Table 1 at absolute std     "
+        lines.append(f"  {heading}        {'ours':>8}{column}")
         for row in results["absolute_noise"]:
-            paper = PAPER_TABLE1.get(PAPER_STDS.get(row["std"], math.nan))
+            paper_value = table1.get(PAPER_STDS.get(row["std"], math.nan))
             lines.append(
                 f"    std {row['std']:.2e} (SNR {row['snr']:5.1f})   {100 * row['accuracy']:8.2f} "
-                f"{'' if paper is None else f'{paper:8.2f}'}"
+                f"{'' if paper_value is None else f'{paper_value:8.2f}'}"
             )
-    lines.append(f"  Table 2, proportional noise         {'ours':>8} {'paper':>8}")
+    lines.append(f"  Table 2, proportional noise         {'ours':>8}{column}")
     for row in results["proportional_noise"]:
-        paper = PAPER_TABLE2.get(row["floor"], {}).get(row["level"])
+        paper_value = table2.get(row["floor"], {}).get(row["level"])
         lines.append(
             f"    {100 * row['level']:4.0f}% of signal, MNL {row['floor']:.0e}  "
-            f"{100 * row['accuracy']:8.2f} {'' if paper is None else f'{paper:8.2f}'}"
+            f"{100 * row['accuracy']:8.2f} "
+            f"{'' if paper_value is None else f'{paper_value:8.2f}'}"
         )
     return "\n".join(lines)
 
@@ -206,6 +225,8 @@ def evaluate(
     reference_rms: float,
     repeats: int = 10,
     seed: Seed = 1,
+    window_samples: int | None = None,
+    stds: Sequence[float] = tuple(PAPER_STDS),
 ) -> dict[str, dict[str, dict[str, list[dict[str, Any]]]]]:
     """Tables 1 and 2 (:func:`noise_tables`) of every classifier on every test set.
 
@@ -216,6 +237,9 @@ def evaluate(
         repeats: noise draws per case.
         seed: root of the noise draws: each test set, setting and draw has a stream of its
             own spawned from it, and every classifier sees the same draws.
+        window_samples: the proportional noise's window, the features' in samples (needed).
+        stds: Table 1's absolute standard deviations; default the paper's (the station's
+            response unit, rad/s^2), none for another structure.
 
     Returns:
         ``{variant: {test set: {"fixed_noise": [...], "proportional_noise": [...]}}}``.
@@ -231,6 +255,8 @@ def evaluate(
                     reference_rms=reference_rms,
                     repeats=repeats,
                     seed=streams[name],  # the same streams for every variant
+                    window_samples=window_samples,
+                    stds=stds,
                 )
                 for name, (x, y) in test_sets.items()
             }
@@ -262,7 +288,12 @@ def paper_tables() -> dict[str, list[dict[str, Any]]]:
 
 
 def print_tables(results: dict[str, Any]) -> str:
-    """The tables of every test set and variant, with the paper's numbers and the Bayes estimate."""
+    """The tables of every test set and variant, with the Bayes estimate.
+
+    The paper's numbers stand beside them for the station only: ``results["structure"]`` is
+    ``"station"`` (results written before torchreal 0.3 name none: they are the station's).
+    """
+    paper = results.get("structure", "station") == "station"
     blocks = [
         f"{results['num_classes']} classes, {results['num_test']} cases per test set, "
         f"noise drawn {results['repeats']} times"
@@ -273,7 +304,8 @@ def print_tables(results: dict[str, Any]) -> str:
     for variant in variants:
         for name in TEST_SETS:
             if name in results[variant]:
-                blocks.append(format_tables(results[variant][name], f"{variant}, {name} test set"))
+                title = f"{variant}, {name} test set"
+                blocks.append(format_tables(results[variant][name], title, paper=paper))
     for name, rows in bayes_estimate(results).items():
         line = ", ".join(f"SNR {r['snr']}: {100 * r['accuracy']:.1f}" for r in rows)
         blocks.append(f"Bayes estimate (linearised response), {name}: {line}")

@@ -126,9 +126,16 @@ class RealizationModule(L.LightningModule):
         optimizers = self.optimizers()
         return list(optimizers) if isinstance(optimizers, list) else [optimizers]
 
-    def training_noise(self) -> RandomNoise:
-        """The noise-aware variant's noise: one setting per copy, clean included."""
-        return self.settings.noise(self.reference_rms)
+    def training_noise(self, features: LogPowerDecay | None = None) -> RandomNoise:
+        """The noise-aware variant's noise: one setting per copy, clean included.
+
+        The proportional levels' window is the features' (``features``, else the fitted
+        classifiers').
+        """
+        if features is None and len(self.classifiers):
+            features = self.classifier(VARIANTS[0]).features
+        window = None if features is None else int(features.window_samples)
+        return self.settings.noise(self.reference_rms, window_samples=window)
 
     def fit_classifiers(
         self,
@@ -145,7 +152,7 @@ class RealizationModule(L.LightningModule):
             responses,
             labels,
             num_classes,
-            noise=self.training_noise(),
+            noise=self.training_noise(features),
             features=features,
             exemplars_per_class=h.exemplars_per_class,
             num_components=h.num_components,

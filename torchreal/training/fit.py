@@ -97,9 +97,19 @@ class TrainingOptions:
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"{name} must be at least 1, received {getattr(self, name)!r}")
 
-    def noise(self, reference_rms: float) -> RandomNoise:
-        """The noise-aware variant's noise at the training set's overall rms."""
-        return training_noise(reference_rms, self.train_snrs, self.train_levels, self.train_floor)
+    def noise(self, reference_rms: float, *, window_samples: int | None = None) -> RandomNoise:
+        """The noise-aware variant's noise at the training set's overall rms.
+
+        ``window_samples``: the proportional levels' moving-rms window, the features' window
+        in samples (needed with ``train_levels``).
+        """
+        return training_noise(
+            reference_rms,
+            self.train_snrs,
+            self.train_levels,
+            self.train_floor,
+            window_samples=window_samples,
+        )
 
     def protocol(self) -> dict[str, Any]:
         """What the noise-aware variant was trained on, as ``results.json`` records it."""
@@ -189,7 +199,8 @@ def fit(
     options = options or TrainingOptions()
     clean = train.clean.to(torch.float32)
     reference_rms = float(clean.pow(2).mean().sqrt())
-    noise = options.noise(reference_rms)
+    window = None if features is None else features.window_samples
+    noise = options.noise(reference_rms, window_samples=window)
     classifiers = fit_variants(
         clean,
         train.labels,

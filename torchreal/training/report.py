@@ -18,7 +18,7 @@ import torch
 
 from torchreal._io import atomic_write
 from torchreal.data import GaussianNoise, SimulatedResponses
-from torchreal.evaluation import evaluate, linearized_bayes_accuracy, paper_tables
+from torchreal.evaluation import PAPER_STDS, evaluate, linearized_bayes_accuracy, paper_tables
 from torchreal.evaluation.figures import write_figures
 from torchreal.nn import RealizationClassifier
 from torchreal.patterns import Dichotomy
@@ -80,11 +80,16 @@ def write_report(
     }
     test_sets["training"] = (train.clean, train.labels)
     order = [recommended] + [v for v in classifiers if v != recommended]
+    station = description.kind == "station"
     tables = evaluate(
         {v: classifiers[v].cpu().eval() for v in order},
         test_sets,
         reference_rms=reference_rms,
         repeats=repeats,
+        # The proportional noise follows the features' window, recorded in the manifest.
+        window_samples=int(classifiers[recommended].features.window_samples),
+        # The paper's absolute stds are in the station's unit; another structure has none.
+        stds=tuple(PAPER_STDS) if station else (),
     )
     rows = tables[recommended]["uniform"]["fixed_noise"]
     bayes = {}
@@ -101,6 +106,7 @@ def write_report(
         bayes[name] = [{"snr": r["snr"], "accuracy": a} for r, a in zip(rows, limits, strict=True)]
     main = tables[recommended]["uniform"]
     results: dict[str, Any] = {
+        "structure": description.kind,
         "num_classes": dichotomy.num_classes,
         "num_test": int(test_sets["uniform"][1].numel()),
         "world_size": int(world_size),
@@ -114,7 +120,7 @@ def write_report(
         "test_sets": tables[recommended],
         **tables,
         "bayes_estimate": bayes,
-        "paper": paper_tables(),
+        **({"paper": paper_tables()} if station else {}),
         "partition": {
             "simulations": dichotomy.info.get("simulations"),
             "seconds": dichotomy.info.get("seconds"),

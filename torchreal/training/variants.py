@@ -40,6 +40,8 @@ def training_noise(
     snrs: Sequence[float] | None = None,
     levels: Sequence[float] = (),
     floor: float = 1e-4,
+    *,
+    window_samples: int | None = None,
 ) -> RandomNoise:
     """The noise-aware variant's noise: one setting per copy, clean (SNR inf) included.
 
@@ -48,12 +50,22 @@ def training_noise(
         snrs: white-noise SNRs; default :data:`DEFAULT_TRAIN_SNRS`.
         levels: proportional noise levels (Table 2), each with ``floor``.
         floor: their minimum noise level, in the response's unit.
+        window_samples: the proportional noise's moving-rms window, samples: the features'
+            (:attr:`~torchreal.features.LogPowerDecay.window_samples`); needed with ``levels``.
+
+    Raises:
+        ValueError: ``levels`` without ``window_samples``.
     """
     snrs = DEFAULT_TRAIN_SNRS if snrs is None else tuple(snrs)
     settings: list[NoiseTransform] = [
         GaussianNoise(std=0.0 if math.isinf(s) else reference_rms / s) for s in snrs
     ]
-    settings += [ProportionalNoise(level, floor) for level in levels]
+    if levels and window_samples is None:
+        raise ValueError(
+            f"training_noise: proportional levels {list(levels)} need window_samples, the "
+            "features' window in samples"
+        )
+    settings += [ProportionalNoise(level, floor, window_samples) for level in levels]
     return RandomNoise(*settings)
 
 
