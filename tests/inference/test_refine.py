@@ -1,5 +1,6 @@
 """refine: the simulator-in-the-loop fit, its Laplace band and class probabilities; the rounds."""
 
+import dataclasses
 import json
 
 import numpy as np
@@ -10,11 +11,12 @@ from scipy import stats
 from tests._models import write_model_dir
 from tests._torch_threads import _one_thread  # noqa: F401
 from torchreal.cli import main as cli
+from torchreal.data import ProportionalNoise
 from torchreal.inference import TruncatedGaussian, laplace_covariance, refine, refine_rounds
-from torchreal.inference.refinement import _settled, default_budget
+from torchreal.inference.refinement import _settled, default_budget, envelope_window
 from torchreal.model import load_model
 from torchreal.patterns import Partition, PiecewiseLinearSpace, SplitTree
-from torchreal.sim import SpaceStation, StructureDescription
+from torchreal.sim import SpaceStation, StructureDescription, default_window
 
 pytestmark = pytest.mark.filterwarnings("ignore:`torch.jit.:DeprecationWarning")
 NUM_SAMPLES = 800
@@ -182,14 +184,35 @@ def test_an_executor_runs_the_fits_batches_with_the_same_result(model, patterns)
 
 
 def test_proportional_noise_estimates_the_level(model, patterns):
-    from torchreal.data import ProportionalNoise
-
+    window = envelope_window(model["loaded"], model["structure"])
     clean = torch.from_numpy(model["structure"].simulate(patterns[2]))
-    noisy = ProportionalNoise(0.1, floor=1e-9)(clean, torch.Generator().manual_seed(0))
+    noisy = ProportionalNoise(0.1, floor=1e-9, window_samples=window)(
+        clean, torch.Generator().manual_seed(0)
+    )
     result = refine(
         noisy.numpy(), model["loaded"], structure=model["structure"], noise="proportional"
     )
     assert result.noise_std == pytest.approx(0.1, rel=0.15)
+
+
+def test_the_envelope_window_is_the_one_the_manifest_records(model, patterns):
+    loaded, structure = model["loaded"], model["structure"]
+    recorded = loaded.feature_options["window"]
+    assert envelope_window(loaded, structure) == round(recorded / loaded.dt) == 136
+    # A directory from before the manifest kept the features: the structure's own window.
+    older = dataclasses.replace(
+        loaded, manifest={k: v for k, v in loaded.manifest.items() if k != "features"}
+    )
+    assert envelope_window(older, structure) == round(default_window(structure) / loaded.dt)
+    # The window the manifest records is the one the fit weighs the record with.
+    shorter = dataclasses.replace(
+        loaded, manifest={**loaded.manifest, "features": {**loaded.feature_options, "window": 0.2}}
+    )
+    assert envelope_window(shorter, structure) == 20
+    clean = torch.from_numpy(structure.simulate(patterns[2]))
+    noisy = ProportionalNoise(0.1, 1e-9, 136)(clean, torch.Generator().manual_seed(0)).numpy()
+    options = {"structure": structure, "noise": "proportional", "max_simulations": 12}
+    assert refine(noisy, loaded, **options).noise_std != refine(noisy, shorter, **options).noise_std
 
 
 def test_laplace_covariance_is_the_exact_posterior_of_a_linear_model():

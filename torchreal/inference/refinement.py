@@ -19,7 +19,8 @@ class probabilities.
 
 A record the model cannot explain (another structure, a clipped record) leaves a residual far
 above the noise. The noise level is estimated independently of the fit, from the record's
-second differences (the station's 1.47 Hz mode sampled at 100 Hz contributes little to them),
+second differences (a structural mode sampled well above its frequency, as the station's
+1.47 Hz at 100 Hz, contributes little to them),
 and a residual more than ``misfit_threshold`` times that estimate is flagged as a misfit.
 """
 
@@ -44,7 +45,7 @@ from torchreal.inference.realization import Realization, realize
 from torchreal.inference.records import load_response
 from torchreal.model import TrainedModel, as_model
 from torchreal.patterns import Partition, piecewise_linear
-from torchreal.sim import Structure
+from torchreal.sim import Structure, default_window
 
 __all__ = ["Refinement", "default_budget", "refine"]
 
@@ -52,8 +53,6 @@ NoiseModel = Literal["white", "proportional"]
 # Forward-difference step in the unit box: far above the simulator's rounding (its responses
 # are deterministic to the last bit) and small beside the curvature of the response.
 _STEP = 1e-5
-# Moving-rms window of the proportional weights, samples (two periods of the station's mode).
-_WINDOW_SAMPLES = 136
 
 
 class _Budget(Exception):
@@ -147,10 +146,27 @@ class Refinement:
         }
 
 
-def _weights(record: NDArray[np.float64], noise: NoiseModel) -> NDArray[np.float64]:
+def envelope_window(model: TrainedModel, structure: Structure) -> int:
+    """The proportional weights' moving-rms window, samples: the model's feature window.
+
+    ``round(window / dt)`` with the ``window`` the manifest records (the features', and so the
+    proportional noise's the model was evaluated with). A directory written before the
+    manifest kept the features' options gets two periods of the structure's dominant mode
+    (:func:`~torchreal.sim.default_window`), the window its features were given (the
+    station's, whose features then had no other).
+    """
+    window = model.feature_options.get("window")
+    if window is None:
+        window = default_window(structure)
+    return max(1, round(float(window) / model.dt))
+
+
+def _weights(
+    record: NDArray[np.float64], noise: NoiseModel, window_samples: int
+) -> NDArray[np.float64]:
     if noise == "white":
         return np.full_like(record, 1.0 / math.sqrt(float(np.mean(record**2))))
-    envelope = local_rms(torch.from_numpy(record), _WINDOW_SAMPLES).numpy()
+    envelope = local_rms(torch.from_numpy(record), window_samples).numpy()
     return 1.0 / np.maximum(envelope, 1e-3 * envelope.max())
 
 
@@ -250,7 +266,8 @@ def refine(
             :func:`~torchreal.inference.realization.realize`.
         model_dir_or_model: a model directory or a loaded one.
         noise: the noise model of the record, ``"white"`` (a fixed std) or
-            ``"proportional"`` (a std following the signal's envelope, as in Table 2).
+            ``"proportional"`` (a std following the signal's envelope, as in Table 2, its
+            moving rms over the model's feature window: :func:`envelope_window`).
         max_simulations: the most simulations the fit may use (the budget's end returns the
             best point found, with ``converged`` False); default ``12 (K + 1)`` for K fitted
             knots (60 for the station's 4: a fit takes about 5 K, ``results/curves.json``).
@@ -303,7 +320,8 @@ def refine(
     space = structure.parameter_space
     if max_simulations is None:
         max_simulations = default_budget(space.dim)
-    weights = _weights(record, noise)
+    window = envelope_window(model, structure) if noise == "proportional" else 1
+    weights = _weights(record, noise, window)
     problem = _Problem(
         structure, record, weights, space.lower, space.upper, int(max_simulations), executor
     )
