@@ -12,7 +12,13 @@ from torchreal._config import integer, number, numbers
 from torchreal.data import SimulatedResponses
 from torchreal.features import LogPowerDecay
 from torchreal.patterns import Dichotomy, Partition
-from torchreal.sim import Structure, StructureDescription, close_client, connect_scheduler
+from torchreal.sim import (
+    Structure,
+    StructureDescription,
+    close_client,
+    connect_scheduler,
+    default_window,
+)
 from torchreal.training.protocol import design_classes, experiment_datasets
 
 __all__ = ["ResponseDataModule"]
@@ -87,8 +93,12 @@ class ResponseDataModule(L.LightningDataModule):
         structure: the structure's description (see above); default the station.
         features: options of the log-power decay features (``window`` in s, ``left``,
             ``right``, ``num_points``, ``floor``; ``dt`` and the record length come from the
-            structure), used by the dichotomy's variation measure and by the classifier. Take
-            ``window`` about two periods of the response's dominant mode (1.36 s on the station).
+            structure), used by the dichotomy's variation measure and by the classifier.
+            Without ``window``, it is two periods of the structure's dominant mode, found in its
+            own response at the centre of the bounds (:func:`~torchreal.sim.default_window`;
+            1.36 s on the station, 3.05 s on the appendage); a structure whose response does
+            not oscillate needs it given. :attr:`feature_options` holds the window used, and
+            the model directory records it (the proportional noise and ``refine`` follow it).
         knots: shortcut for ``structure.station.knots`` (older configs).
         duration: shortcut for ``structure.station.duration``.
         slew_duration: shortcut for ``structure.station.slew_duration``.
@@ -102,7 +112,9 @@ class ResponseDataModule(L.LightningDataModule):
         train_snr: optional SNRs of white noise added to training items (augmentation; the
             module's noise-aware variant adds its own noise either way).
         batch_size: batch size of every loader.
-        cache_dir: where the pattern classes and the simulated test sets are kept between runs.
+        cache_dir: where the pattern classes and the simulated test sets are kept between
+            runs, relative to the working directory (the training job makes a relative
+            ``cache_dir`` written in a config file of the user's relative to that file).
         seed: seed of the dichotomy and of the test draws.
         nthread: MuJoCo threads; default all available.
         progress: show simulation progress bars.
@@ -224,6 +236,12 @@ class ResponseDataModule(L.LightningDataModule):
                 f"data.features: unknown keys {unknown}; the keys are {list(_FEATURE_KEYS)} "
                 "(dt and the record length come from the structure)"
             )
+        options = dict(options)
+        if options.get("window") is None:
+            try:
+                options["window"] = default_window(self.structure)
+            except ValueError as error:
+                raise ValueError(f"data.features: {error}") from None
         try:
             probe = LogPowerDecay(dt=self.structure.dt, **options)
         except (ValueError, TypeError) as error:
@@ -234,7 +252,7 @@ class ResponseDataModule(L.LightningDataModule):
                 f"samples, the structure records {self.structure.num_samples}; shorten "
                 "data.features.window or lengthen the structure's duration"
             )
-        return dict(options)
+        return options
 
     def setup(self, stage: str | None = None) -> None:
         """Design (or load) the pattern classes and build every dataset, once.
