@@ -77,3 +77,43 @@ def test_a_named_structure_is_its_mjcf_form():
 def test_the_appendage_configuration_names_the_packaged_structure():
     config = yaml.safe_load(config_path("appendage").read_text())
     assert config["data"]["structure"] == {"appendage": {}}
+
+
+def _cli(args):
+    from torchreal.lightning import RealizationModule, ResponseDataModule
+    from torchreal.lightning.cli import TrainCLI
+
+    return TrainCLI(
+        RealizationModule,
+        ResponseDataModule,
+        seed_everything_default=0,
+        run=False,
+        args=resolve_configs(args),
+        parser_kwargs={"default_config_files": [str(config_path("paper"))]},
+        trainer_defaults={"logger": False},
+    )
+
+
+def test_paths_in_a_users_config_are_relative_to_that_file(tmp_path, monkeypatch):
+    configs, work = tmp_path / "configs", tmp_path / "work"
+    configs.mkdir()
+    work.mkdir()
+    (configs / "small.yaml").write_text(
+        "output_dir: runs/small\n"
+        "data:\n  structure: {station: {duration: 6.0}}\n  cache_dir: cache\n  progress: false\n"
+    )
+    monkeypatch.chdir(work)  # the job runs elsewhere than its config
+    cli = _cli(["--config", str(configs / "small.yaml")])
+    assert cli.config["output_dir"] == str(configs / "runs" / "small")
+    assert cli.trainer.default_root_dir == str(configs / "runs" / "small")
+    assert cli.datamodule.settings.cache_dir == str(configs / "cache")
+    # The command line's paths stay the working directory's, as do a packaged config's.
+    cli = _cli(
+        ["--config", str(configs / "small.yaml"), "--output-dir", "here", "--data.cache_dir", "c"]
+    )
+    assert cli.config["output_dir"] == "here" and cli.datamodule.settings.cache_dir == "c"
+    cli = _cli(["--config", "quick", "--data.structure", "{station: {duration: 6.0}}"])
+    assert cli.config["output_dir"] == "outputs/quick"
+    assert cli.datamodule.settings.cache_dir == "outputs/cache"
+    # The window was not given: two periods of the station's dominant mode, the paper's.
+    assert cli.datamodule.feature_options["window"] == 1.36
