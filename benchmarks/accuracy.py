@@ -274,6 +274,11 @@ def rounds_method(model: TrainedModel, structure: Any, cases: int, draws: int) -
 # -- peers ------------------------------------------------------------------------------------
 
 
+def window_samples(model: TrainedModel) -> int:
+    """Table 2's moving-rms window: the model's recorded feature window, in samples."""
+    return round(float(model.feature_options["window"]) / model.dt)
+
+
 def features(records: NDArray) -> NDArray[np.float64]:
     """The 256 log-power features of (N, T) records, (N, 256) float64."""
     return log_power_features(np.asarray(records, dtype=np.float64))
@@ -290,6 +295,7 @@ def peer_training_set(problem: Problem) -> tuple[NDArray, NDArray, NDArray, floa
         dichotomy.samples,
         copies=TRAINING_COPIES,
         reference_rms=problem.reference_rms,
+        window_samples=window_samples(problem.model),
     )
     return features(records), labels, patterns, time.perf_counter() - start
 
@@ -663,6 +669,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
                 settings,
                 draws=args.draws,
                 reference_rms=problem.reference_rms,
+                window_samples=window_samples(problem.model),
             )
             for protocol in PROTOCOLS
         }

@@ -76,6 +76,7 @@ def _fit_npe(data, model, reference_rms):
         designed.samples,
         copies=10,
         reference_rms=reference_rms,
+        window_samples=round(float(model.feature_options["window"]) / model.dt),
     )
     return PosteriorClasses(model.partition).fit(log_power_features(records), patterns)
 

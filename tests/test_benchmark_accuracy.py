@@ -82,6 +82,7 @@ def _records(keys, draws, n=3):
         tuple(SETTING[k] for k in keys),
         draws=draws,
         reference_rms=1e-3,
+        window_samples=136,  # two periods of the records' 1.47 Hz
     )
 
 
@@ -116,6 +117,7 @@ def test_noise_levels_follow_the_tables():
         (SETTING["10"],),
         draws=1,
         reference_rms=1e-3,
+        window_samples=136,  # two periods of the records' 1.47 Hz
     )
     assert np.std(white.records["10"][0] - clean) == pytest.approx(1e-4, rel=0.03)
     proportional = draw_records(
@@ -126,6 +128,7 @@ def test_noise_levels_follow_the_tables():
         (SETTING["20%/1e-04"],),
         draws=1,
         reference_rms=1e-3,
+        window_samples=136,  # two periods of the records' 1.47 Hz
     )
     late = (proportional.records["20%/1e-04"][0] - clean)[:, -5000:]
     assert np.std(late) == pytest.approx(1e-4, rel=0.05)  # the floor, once the signal decays
@@ -141,6 +144,7 @@ def test_test_records_refuse_an_unknown_protocol():
             (SETTINGS[0],),
             draws=1,
             reference_rms=1.0,
+            window_samples=136,
         )
 
 

@@ -81,11 +81,14 @@ def noisy(
     setting: Setting,
     reference_rms: float,
     rng: np.random.Generator,
+    *,
+    window_samples: int,
 ) -> NDArray[np.float64]:
     """``clean`` (N, T) plus one draw of the setting's noise, (N, T) float64.
 
     Table 1: white noise of std ``reference_rms / snr``. Table 2: std
-    ``max(level * local rms, floor)`` (:class:`torchreal.data.ProportionalNoise`'s envelope).
+    ``max(level * local rms, floor)`` (:class:`torchreal.data.ProportionalNoise`'s envelope),
+    the local rms over ``window_samples``, the model's feature window in samples.
     """
     if setting.clean:
         return clean.copy()
@@ -93,7 +96,8 @@ def noisy(
         std: NDArray[np.float64] | float = reference_rms / setting.snr
     else:
         assert setting.level is not None and setting.floor is not None
-        envelope = ProportionalNoise(setting.level, setting.floor).std(torch.from_numpy(clean))
+        proportional = ProportionalNoise(setting.level, setting.floor, window_samples)
+        envelope = proportional.std(torch.from_numpy(clean))
         std = envelope.numpy()
     return clean + std * rng.standard_normal(clean.shape)
 
@@ -133,6 +137,7 @@ def draw_records(
     *,
     draws: int,
     reference_rms: float,
+    window_samples: int,
 ) -> NoisyRecords:
     """Draw every noisy record of one protocol once, each from its own stream.
 
@@ -144,6 +149,7 @@ def draw_records(
         settings: the settings to draw, a subset of :data:`SETTINGS`.
         draws: noise draws per case and noisy setting.
         reference_rms: Table 1's scale, the rms of the clean training responses.
+        window_samples: Table 2's moving-rms window, the model's feature window in samples.
     """
     if protocol not in PROTOCOLS:
         raise ValueError(f"protocol must be one of {PROTOCOLS}, received {protocol!r}")
@@ -157,7 +163,10 @@ def draw_records(
         s = SETTINGS.index(setting)
         count = 1 if setting.clean else draws
         records[setting.key] = np.stack(
-            [noisy(clean, setting, reference_rms, stream(p, s, d)) for d in range(count)]
+            [
+                noisy(clean, setting, reference_rms, stream(p, s, d), window_samples=window_samples)
+                for d in range(count)
+            ]
         ).astype(np.float32)
     return NoisyRecords(np.asarray(patterns), np.asarray(labels), records, tuple(settings))
 
@@ -169,9 +178,12 @@ def training_copies(
     *,
     copies: int,
     reference_rms: float,
+    window_samples: int,
     settings: tuple[Setting, ...] = SETTINGS,
 ) -> tuple[NDArray[np.float32], NDArray[np.int64], NDArray[np.float64]]:
     """``copies`` noisy copies of each training response, each at a setting drawn uniformly.
+
+    ``window_samples``: Table 2's moving-rms window, the model's feature window in samples.
 
     Returns:
         ``(records (N * copies, T) float32, labels (N * copies,), patterns (N * copies, K))``,
@@ -185,7 +197,9 @@ def training_copies(
         for k, setting in enumerate(settings):
             rows = np.flatnonzero(choice == k)
             if rows.size:
-                records[c, rows] = noisy(responses[rows], setting, reference_rms, rng)
+                records[c, rows] = noisy(
+                    responses[rows], setting, reference_rms, rng, window_samples=window_samples
+                )
     count = copies * responses.shape[0]
     return (
         records.reshape(count, -1),

@@ -17,6 +17,7 @@ from torch import Tensor
 from torchreal._plotting import save_figure, subplots
 from torchreal.data import GaussianNoise, ProportionalNoise
 from torchreal.evaluation.tables import PAPER_TABLE1, bayes_estimate
+from torchreal.features import LogPowerDecay
 from torchreal.nn import RealizationClassifier
 from torchreal.patterns import Dichotomy, Partition
 from torchreal.patterns.plots import plot_class_bands
@@ -27,7 +28,7 @@ __all__ = ["write_figures"]
 
 def _plot_responses(
     structure: Structure,
-    features: torch.nn.Module,
+    features: LogPowerDecay,
     clean: Tensor,
     rms: float,
     out: Path,
