@@ -30,6 +30,12 @@ def test_the_station_s_window_is_two_periods_of_its_1_47_hz_mode():
     assert default_window(station) == 1.36  # the paper's window, a whole number of samples
 
 
+@pytest.mark.parametrize("duration", [30.0, 50.0])  # the quick and paper configurations'
+def test_the_packaged_station_configurations_keep_the_papers_window(duration):
+    # They give no window: the derived one must be the paper's, or their results would change.
+    assert default_window(SpaceStation(duration=duration, nthread=1)) == 1.36
+
+
 def test_the_appendage_s_window_is_two_periods_of_its_root_mode():
     appendage = Structure(
         APPENDAGE_MJCF,

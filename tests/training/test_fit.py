@@ -110,3 +110,13 @@ def test_options_are_checked():
         TrainingOptions(lvq_mode="bogus")
     with pytest.raises(ValueError, match="exemplars_per_class must be at least 1"):
         TrainingOptions(exemplars_per_class=0)
+
+
+def test_the_proportional_copies_take_the_features_window():
+    options = TrainingOptions(train_levels=(0.1, 0.2))
+    noise = options.noise(1.0, window_samples=305)  # the appendage's 3.05 s at 0.01 s
+    windows = [t.window_samples for t in noise.transforms if hasattr(t, "window_samples")]
+    assert windows == [305, 305]
+    with pytest.raises(ValueError, match=r"levels \[0.1, 0.2\] need window_samples"):
+        options.noise(1.0)
+    assert len(TrainingOptions().noise(1.0).transforms) == 5  # white noise alone needs none

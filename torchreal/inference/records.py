@@ -73,9 +73,10 @@ _RATIO_RTOL = 1e-6
 # resampled record must span twice that, or every sample it gives is an end transient.
 _FILTER_REACH = 20
 # The largest response magnitude accepted. The features square the response and sum the squares
-# over a 1.36 s window (136 samples at 0.01 s) in float32, the exported model's dtype, whose
-# largest value is 3.4e38: at 1e18 a square is 1e36 and 340 of them still fit (float64, to
-# 1.8e308, has room for far more). A larger value is a unit or scale mistake, not a measurement.
+# over their window (two periods of the dominant mode: 136 samples on the station, 305 on the
+# appendage) in float32, the exported model's dtype, whose largest value is 3.4e38: at 1e18 a
+# square is 1e36 and 340 of them still fit (float64, to 1.8e308, has room for far more). A
+# larger value is a unit or scale mistake, not a measurement.
 _MAX_MAGNITUDE = 1e18
 # The interval of a time-stamped record is first estimated from this many rows (the median
 # step), before the rest is read.

@@ -28,7 +28,7 @@ from torchreal.data import RandomNoise, SimulatedResponses
 from torchreal.features import LogPowerDecay
 from torchreal.nn import RealizationClassifier
 from torchreal.patterns import Dichotomy
-from torchreal.sim import Structure, StructureDescription
+from torchreal.sim import Structure, StructureDescription, default_window
 from torchreal.training.report import write_report
 from torchreal.training.schedule import (
     LVQ_MODES,
@@ -238,7 +238,8 @@ def train_model(
         designed: the pattern classes (:func:`~torchreal.training.protocol.design_classes`).
         datasets: the protocol's datasets
             (:func:`~torchreal.training.protocol.experiment_datasets`).
-        features: the feature extractor.
+        features: the feature extractor; default the log-power features of the structure's
+            record with its :func:`~torchreal.sim.default_window`.
         options: how to train.
         repeats: noise draws per test case in the tables.
         plots: write the figures.
@@ -248,6 +249,10 @@ def train_model(
     """
     options = options or TrainingOptions()
     start = time.perf_counter()
+    if features is None:  # the structure's own window, as the job's default
+        features = LogPowerDecay(
+            dt=structure.dt, window=default_window(structure), num_samples=structure.num_samples
+        )
     fitted = fit(datasets["train"], designed.num_classes, features=features, options=options)
     return write_report(
         Path(output_dir),

@@ -39,7 +39,7 @@ from torchreal.data import (
 )
 from torchreal.features import log_power_features
 from torchreal.patterns import Dichotomy, dichotomy
-from torchreal.sim import Structure, StructureDescription
+from torchreal.sim import Structure, StructureDescription, default_window
 
 __all__ = ["DATASETS", "design_classes", "experiment_datasets", "fine_grid"]
 
@@ -108,7 +108,8 @@ def design_classes(
     Args:
         structure: the structure simulated.
         features: options of :func:`~torchreal.features.log_power_features` (``window`` in s,
-            ...), the dichotomy's measure of a region's spread.
+            ...), the dichotomy's measure of a region's spread; without ``window``, the
+            structure's :func:`~torchreal.sim.default_window`.
         samples_per_region: p.
         relative_threshold: the split threshold relative to the whole space's spread.
         max_regions: the most classes.
@@ -118,6 +119,8 @@ def design_classes(
         executor: where the samples are simulated (a Dask client, ...); default this process.
         progress: show a progress bar.
     """
+    if features.get("window") is None:  # the structure's own window, not another's
+        features = {**features, "window": default_window(structure)}
     path = _partition_path(
         structure,
         cache_dir,
