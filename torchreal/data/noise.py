@@ -120,7 +120,7 @@ class ProportionalNoise(NoiseTransform):
 
     with :math:`\operatorname{rms}_w` the centred moving rms over ``window_samples`` samples,
     the model's feature window in samples, ``round(window / dt)``
-    (:attr:`LogPowerDecay.window_samples <torchreal.features.LogPowerDecay.window_samples>`;
+    (``LogPowerDecay.window_samples``;
     two periods of the structure's dominant mode by default, :func:`torchreal.sim.default_window`):
     as the signal decays the noise falls with it, down to the floor, the paper's minimum noise
     level (MNL).

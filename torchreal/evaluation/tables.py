@@ -118,7 +118,7 @@ def noise_tables(
     paper set its noise; its SNRs assume its own signal's rms). Every setting draws from a
     stream of its own spawned from ``seed``, in the order of the tables. ``window_samples``
     is the proportional noise's moving-rms window, the classifier's feature window in samples
-    (:attr:`~torchreal.features.LogPowerDecay.window_samples`), needed with ``levels``.
+    (``LogPowerDecay.window_samples``), needed with ``levels``.
 
     Raises:
         ValueError: ``levels`` without ``window_samples``.

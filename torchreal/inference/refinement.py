@@ -267,7 +267,7 @@ def refine(
         model_dir_or_model: a model directory or a loaded one.
         noise: the noise model of the record, ``"white"`` (a fixed std) or
             ``"proportional"`` (a std following the signal's envelope, as in Table 2, its
-            moving rms over the model's feature window: :func:`envelope_window`).
+            moving rms over the model's feature window: ``envelope_window``).
         max_simulations: the most simulations the fit may use (the budget's end returns the
             best point found, with ``converged`` False); default ``12 (K + 1)`` for K fitted
             knots (60 for the station's 4: a fit takes about 5 K, ``results/curves.json``).

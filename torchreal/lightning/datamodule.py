@@ -97,7 +97,7 @@ class ResponseDataModule(L.LightningDataModule):
             Without ``window``, it is two periods of the structure's dominant mode, found in its
             own response at the centre of the bounds (:func:`~torchreal.sim.default_window`;
             1.36 s on the station, 3.05 s on the appendage); a structure whose response does
-            not oscillate needs it given. :attr:`feature_options` holds the window used, and
+            not oscillate needs it given. ``feature_options`` holds the window used, and
             the model directory records it (the proportional noise and ``refine`` follow it).
         knots: shortcut for ``structure.station.knots`` (older configs).
         duration: shortcut for ``structure.station.duration``.

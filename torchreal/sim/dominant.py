@@ -11,9 +11,9 @@ The rule (:func:`dominant_frequency`): simulate the experiment once with the unk
 centre of its bounds (the midpoint of ``lower`` and ``upper`` at each knot, the lower bound
 where the upper is unbounded: the release probe's pattern), remove the response's mean, and take
 the frequency of the largest peak of its periodogram, zero-padded to
-:data:`PADDING` times the record and refined by a parabola through the peak's bin and its two
+``PADDING`` (8) times the record and refined by a parabola through the peak's bin and its two
 neighbours (on the log of the power, exact for a Gaussian peak). A record of duration
-:math:`T` cannot tell a mode of fewer than :data:`MIN_PERIODS` periods in it from a drift or
+:math:`T` cannot tell a mode of fewer than ``MIN_PERIODS`` (4) periods in it from a drift or
 a one-sided decay: such a peak is refused.
 """
 
@@ -60,7 +60,7 @@ def dominant_frequency(structure: Structure) -> float:
 
     Raises:
         ValueError: the response is constant, or its spectrum peaks at fewer than
-            :data:`MIN_PERIODS` periods over the record (an over-damped or drifting response,
+            ``MIN_PERIODS`` (4) periods over the record (an over-damped or drifting response,
             no oscillation); the message names the structure and its sensors.
     """
     space = structure.parameter_space

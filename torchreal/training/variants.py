@@ -51,7 +51,7 @@ def training_noise(
         levels: proportional noise levels (Table 2), each with ``floor``.
         floor: their minimum noise level, in the response's unit.
         window_samples: the proportional noise's moving-rms window, samples: the features'
-            (:attr:`~torchreal.features.LogPowerDecay.window_samples`); needed with ``levels``.
+            (``LogPowerDecay.window_samples``); needed with ``levels``.
 
     Raises:
         ValueError: ``levels`` without ``window_samples``.
