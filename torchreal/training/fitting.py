@@ -28,7 +28,7 @@ from torchreal.data import RandomNoise, SimulatedResponses
 from torchreal.features import LogPowerDecay
 from torchreal.nn import RealizationClassifier
 from torchreal.patterns import Dichotomy
-from torchreal.sim import Structure, StructureDescription
+from torchreal.sim import Structure, StructureDescription, default_window
 from torchreal.training.report import write_report
 from torchreal.training.schedule import (
     LVQ_MODES,
@@ -97,9 +97,19 @@ class TrainingOptions:
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"{name} must be at least 1, received {getattr(self, name)!r}")
 
-    def noise(self, reference_rms: float) -> RandomNoise:
-        """The noise-aware variant's noise at the training set's overall rms."""
-        return training_noise(reference_rms, self.train_snrs, self.train_levels, self.train_floor)
+    def noise(self, reference_rms: float, *, window_samples: int | None = None) -> RandomNoise:
+        """The noise-aware variant's noise at the training set's overall rms.
+
+        ``window_samples``: the proportional levels' moving-rms window, the features' window
+        in samples (needed with ``train_levels``).
+        """
+        return training_noise(
+            reference_rms,
+            self.train_snrs,
+            self.train_levels,
+            self.train_floor,
+            window_samples=window_samples,
+        )
 
     def protocol(self) -> dict[str, Any]:
         """What the noise-aware variant was trained on, as ``results.json`` records it."""
@@ -189,7 +199,8 @@ def fit(
     options = options or TrainingOptions()
     clean = train.clean.to(torch.float32)
     reference_rms = float(clean.pow(2).mean().sqrt())
-    noise = options.noise(reference_rms)
+    window = None if features is None else features.window_samples
+    noise = options.noise(reference_rms, window_samples=window)
     classifiers = fit_variants(
         clean,
         train.labels,
@@ -227,7 +238,8 @@ def train_model(
         designed: the pattern classes (:func:`~torchreal.training.protocol.design_classes`).
         datasets: the protocol's datasets
             (:func:`~torchreal.training.protocol.experiment_datasets`).
-        features: the feature extractor.
+        features: the feature extractor; default the log-power features of the structure's
+            record with its :func:`~torchreal.sim.default_window`.
         options: how to train.
         repeats: noise draws per test case in the tables.
         plots: write the figures.
@@ -237,6 +249,10 @@ def train_model(
     """
     options = options or TrainingOptions()
     start = time.perf_counter()
+    if features is None:  # the structure's own window, as the job's default
+        features = LogPowerDecay(
+            dt=structure.dt, window=default_window(structure), num_samples=structure.num_samples
+        )
     fitted = fit(datasets["train"], designed.num_classes, features=features, options=options)
     return write_report(
         Path(output_dir),
