@@ -299,14 +299,14 @@ def test_a_record_that_exhausts_memory_gets_its_line_and_the_rest_go_on(
 ):
     from torchreal.inference import many
 
-    real = many.load_response
+    real = many.load_record
 
     def load(name, **kwargs):
         if name.endswith("record_1.npy"):
             raise MemoryError("Unable to allocate 3.2 GiB")
         return real(name, **kwargs)
 
-    monkeypatch.setattr(many, "load_response", load)
+    monkeypatch.setattr(many, "load_record", load)
     argv = ["realize", str(records), "--model", str(model["dir"]), "--json", "--quiet"]
     assert main(argv) == 2
     lines = {Path(line["response"]).name: line for line in _lines(capsys.readouterr().out)}
@@ -320,3 +320,60 @@ def test_simulate_refuses_to_write_into_a_model_directory(model, capsys):
     assert main(["simulate", "--model", str(model["dir"]), "--output", str(target)]) == 2
     assert "lies inside the model directory" in capsys.readouterr().err
     assert target.read_bytes() == before
+
+
+# -- records as measured ------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def long_record(model, tmp_path_factory):
+    """Class 1's experiment run 4 s longer, after 1.5 s of rest on a sensor offset, stamped."""
+    theta = model["partition"].regions[1].centre
+    longer = SpaceStation(duration=NUM_SAMPLES * DT + 4.0, nthread=2).simulate(theta)
+    offset = 0.5 * np.abs(longer).max()
+    values = np.concatenate([np.zeros(150), longer]) + offset
+    path = tmp_path_factory.mktemp("measured") / "long.csv"
+    _save_csv(path, [100.0 + DT * np.arange(values.size), values], header="t,a")
+    return {"path": path, "offset": offset, "theta": theta}
+
+
+def test_realize_trims_a_longer_record_from_its_release(model, long_record, station):
+    direct = realize(station.simulate(long_record["theta"]), model["dir"])
+    found = realize(long_record["path"], model["dir"], detrend="offset")
+    assert found.class_index == direct.class_index == 1
+    np.testing.assert_allclose(found.probabilities, direct.probabilities, atol=1e-6)
+    record = found.record
+    assert record is not None and record.release == "found"
+    assert record.start == pytest.approx(101.5) and record.trimmed_before == pytest.approx(1.5)
+    assert record.offset_removed == pytest.approx(long_record["offset"])
+    assert found.to_dict()["record"]["trimmed_after"] == pytest.approx(4.0)
+    given = realize(long_record["path"], model["dir"], start=101.5, detrend="offset")
+    np.testing.assert_array_equal(given.probabilities, found.probabilities)
+    # An array longer than the model's record is trimmed too; a record of the model's length
+    # realized as before carries no record.
+    padded = realize(np.r_[station.simulate(long_record["theta"]), np.zeros(50)], model["dir"])
+    assert padded.class_index == 1 and padded.record.trimmed_after == pytest.approx(0.5)
+    assert direct.record is None and "record" not in direct.to_dict()
+
+
+def test_a_record_from_a_file_that_fails_is_named(model, long_record, tmp_path):
+    path = _save_csv(tmp_path / "milli.csv", [np.full(NUM_SAMPLES, 1e9)])
+    with pytest.raises(ValueError, match=r"^.*milli.csv: response has rms 1e\+09"):
+        realize(path, model["dir"])
+    with pytest.raises(ValueError, match=r"long.csv: expected a record of 800 samples .* from"):
+        realize(long_record["path"], model["dir"], start=101.5, stop=105.0)
+
+
+def test_cli_start_and_detrend_are_reported(model, long_record, capsys):
+    argv = ["realize", str(long_record["path"]), "--model", str(model["dir"])]
+    assert main([*argv, "--start", "101.5", "--detrend", "offset", "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["class_index"] == 1
+    assert result["record"]["release"] == "given" and result["record"]["trimmed"] is True
+    assert result["record"]["offset_removed"] == pytest.approx(long_record["offset"])
+    assert main([*argv, "--detrend", "linear"]) == 0
+    out = capsys.readouterr().out
+    assert "release at 101.5 s (found)" in out and "offset removed" in out
+    assert "drift removed" in out and "fitted before the release" in out
+    assert main([*argv, "--stop", "104"]) == 2
+    assert "expected a record of 800 samples" in capsys.readouterr().err

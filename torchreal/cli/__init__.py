@@ -3,7 +3,9 @@
 - ``torchreal train [--config {paper,quick,appendage,quantile_knots,PATH}] [overrides]``: the
   training job (design the classes, train, evaluate, write a model directory); ``torchreal
   train --help`` lists every option.
-- ``torchreal realize RESPONSE --model DIR [--plot PNG] [--json]``: classify a measured record.
+- ``torchreal realize RESPONSE --model DIR [--start S] [--stop S] [--detrend KIND] [--plot PNG]
+  [--json] [--refine]``: classify a measured record (trimmed to the model's window from its
+  release, an offset or drift removed on request: :mod:`torchreal.inference.measured`).
 - ``torchreal realize DIR_OR_GLOB ... --model DIR [--json] [--jobs N | --scheduler ADDR]``:
   classify many, one line per record (JSON Lines with ``--json``), in parallel, with a progress
   bar; a bad record gets its error line and the others go on.
@@ -71,6 +73,35 @@ def _parser() -> argparse.ArgumentParser:
         default=None,
         metavar="SECONDS",
         help="sampling interval of a one-column record (default: the model's dt)",
+    )
+    realize.add_argument(
+        "--start",
+        type=float,
+        default=None,
+        metavar="SECONDS",
+        help="the release, in the record's time base: the model's time 0 (default: found in a "
+        "record longer than the model, see --release; else its first sample)",
+    )
+    realize.add_argument(
+        "--stop",
+        type=float,
+        default=None,
+        metavar="SECONDS",
+        help="ignore the record after this time; a longer window is trimmed to the model's",
+    )
+    realize.add_argument(
+        "--release",
+        choices=("auto", "first"),
+        default="auto",
+        help="without --start, a record longer than the model starts at its first sample above "
+        "10 %% of its peak (auto, default) or at its first sample (first)",
+    )
+    realize.add_argument(
+        "--detrend",
+        choices=("none", "offset", "linear"),
+        default="none",
+        help="remove the sensor's offset (mean) or a linear drift, fitted from the record's "
+        "first sample to the window's last (default none)",
     )
     realize.add_argument("--plot", metavar="PNG", help="draw the response and the class's band")
     realize.add_argument("--json", action="store_true", help="print the result as JSON")
@@ -167,9 +198,10 @@ def _verdict(refined: dict) -> str:
     return f"converged, residual {refined['misfit_ratio']:.2f} x the noise"
 
 
-def _summary(result: dict, response: str) -> str:
+def _summary(result: dict, response: str, record: str = "") -> str:
     lines = [
         f"response: {response}",
+        *([record] if record else []),
         f"class: {result['class_index']} of {result['num_classes']}  "
         f"(confidence {result['confidence']:.3f})",
         f"distance to the nearest exemplar: {result['distance']:.4g} "
@@ -251,6 +283,7 @@ def _realize_many(args: argparse.Namespace) -> int:
         scheduler=args.scheduler,  # None: DASK_SCHEDULER_ADDRESS when set
         progress=not args.quiet,
         expect_digest=args.expect_digest,
+        **_record_options(args),
     ):
         failed += "error" in result
         print(json.dumps(result) if args.json else _one_line(result), flush=True)
@@ -261,6 +294,15 @@ def _realize_many(args: argparse.Namespace) -> int:
         )
         return 2
     return 0
+
+
+def _record_options(args: argparse.Namespace) -> dict[str, Any]:
+    return {
+        "start": args.start,
+        "stop": args.stop,
+        "release": args.release,
+        "detrend": args.detrend,
+    }
 
 
 def _is_many(responses: list[str]) -> bool:
@@ -283,24 +325,28 @@ def _realize(args: argparse.Namespace) -> int:
         return _realize_many(args)
     args.response = args.response[0]
     # Imported here, not at the top: ``torchreal --help`` should not wait for torch to load.
-    from torchreal.inference import load_response, plot_realization, realize
+    from torchreal.inference import load_record, plot_realization, realize
+    from torchreal.inference.realization import sensor_count
     from torchreal.model import load_model
 
     model = load_model(args.model, expect_digest=args.expect_digest)
     calibration = model.calibration
-    response = load_response(  # its length is checked before anything is resampled
+    record = load_record(  # its length is checked before anything is resampled
         args.response,
         dt=calibration.dt,
         num_samples=calibration.num_samples,
         source_dt=args.source_dt,
+        sensors=sensor_count(model),
+        **_record_options(args),
     )
-    realization = realize(response, model)
+    response = record.values
+    realization = realize(record, model)
     result = realization.to_dict()
     refinement = None
     if args.refine:
         from torchreal.inference import refine  # on use, as above
 
-        refinement = refine(response, model, noise=args.noise, max_simulations=args.max_simulations)
+        refinement = refine(record, model, noise=args.noise, max_simulations=args.max_simulations)
         result["refined"] = refinement.to_dict(args.level)
     if args.plot:
         labels = model.manifest.get("labels", {})
@@ -322,7 +368,7 @@ def _realize(args: argparse.Namespace) -> int:
     else:
         reject = result["reject_distance"]
         result["reject_distance"] = float(reject) if isinstance(reject, str) else reject
-        print(_summary(result, args.response))
+        print(_summary(result, args.response, record.describe()))
         if args.plot:
             print(f"plot: {result['plot']}")
         print(f"model digest: {model.digest} (pin it with --expect-digest)")

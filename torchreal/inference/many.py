@@ -28,13 +28,11 @@ from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import torch
-from numpy.typing import NDArray
 
 from torchreal._progress import progress_bar
-from torchreal.inference.realization import realize
-from torchreal.inference.records import load_response
+from torchreal.inference.measured import Detrend, MeasuredRecord, Release, load_record
+from torchreal.inference.realization import realize, sensor_count
 from torchreal.inference.refinement import refine
 from torchreal.model import MANIFEST, ModelDirectoryError, TrainedModel, load_model
 from torchreal.sim import Structure
@@ -173,7 +171,7 @@ _PROCESS_MODELS: dict[str, tuple[TrainedModel, Structure | None]] = {}
 def _realize_one(
     source: _ModelSource,
     name: str,
-    response: NDArray[np.float64],
+    response: MeasuredRecord,
     options: dict[str, Any],
     single_thread: bool,
 ) -> dict[str, Any]:
@@ -214,8 +212,10 @@ def _message(error: BaseException) -> str:
     return f"{type(error).__name__}: {error}"
 
 
-def _read(name: str, model: TrainedModel, source_dt: float | None) -> NDArray[np.float64]:
-    return load_response(name, dt=model.dt, num_samples=model.num_samples, source_dt=source_dt)
+def _read(name: str, model: TrainedModel, options: dict[str, Any]) -> MeasuredRecord:
+    return load_record(
+        name, dt=model.dt, num_samples=model.num_samples, sensors=sensor_count(model), **options
+    )
 
 
 def realize_records(
@@ -231,6 +231,10 @@ def realize_records(
     scheduler: str | None = None,
     progress: bool = False,
     expect_digest: str | None = None,
+    start: float | None = None,
+    stop: float | None = None,
+    release: Release = "auto",
+    detrend: Detrend = "none",
 ) -> Iterator[dict[str, Any]]:
     """Realize each record with the model in ``model_dir``; one dict per record, in order.
 
@@ -249,6 +253,11 @@ def realize_records(
         progress: show a progress bar with rate and ETA.
         expect_digest: the model's manifest digest when it is pinned
             (:func:`~torchreal.model.load_model`'s ``expect_digest``).
+        start: each record's release, s (see :func:`~torchreal.inference.realize`, as are
+            the next three).
+        stop: drop each record's samples after this time, s.
+        release: without ``start``, ``"auto"`` or ``"first"``.
+        detrend: ``"none"``, ``"offset"`` or ``"linear"``.
 
     Yields:
         ``{"response": name, "model": model_dir, "model_digest": digest, ...}`` with the fields of
@@ -266,6 +275,13 @@ def realize_records(
         "noise": noise,
         "level": level,
         "max_simulations": max_simulations,
+    }
+    reading: dict[str, Any] = {
+        "source_dt": source_dt,
+        "start": start,
+        "stop": stop,
+        "release": release,
+        "detrend": detrend,
     }
     # A bad model directory stops everything, before any cluster.
     model = load_model(model_dir, expect_digest=expect_digest)
@@ -289,7 +305,7 @@ def realize_records(
         window = 1 if submit is None else 4 * executor_slots(client or pool)
         for name in records:
             try:
-                response = _read(name, model, source_dt)
+                response = _read(name, model, reading)
             except Exception as error:  # noqa: BLE001 - a MemoryError too: the rest go on
                 pending.append({"response": name, "error": _message(error)})
             else:

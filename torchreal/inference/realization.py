@@ -44,10 +44,17 @@ import torch
 from numpy.typing import ArrayLike, NDArray
 
 from torchreal._plotting import save_figure, subplots
-from torchreal.inference.records import load_response
+from torchreal.inference.measured import (
+    Detrend,
+    MeasuredRecord,
+    Release,
+    load_record,
+    prepare_record,
+)
 from torchreal.model import Calibration, TrainedModel, as_model
 from torchreal.model import load_model as load_model  # 0.2's torchreal.realize.load_model
 from torchreal.patterns import Partition, PiecewiseLinearSpace
+from torchreal.sim.station import ACCELEROMETERS
 
 __all__ = ["Realization", "plot_realization", "realize"]
 
@@ -74,6 +81,9 @@ class Realization:
         distance: distance from the projected features to the nearest exemplar.
         reject_distance: the calibrated threshold on ``distance``.
         reject: ``distance > reject_distance``: the response fits no class well.
+        record: what was done to a measured record to make it the input (its release, the
+            trimming, the offset and drift removed); None for an array of the model's length
+            realized as it is.
     """
 
     class_index: int
@@ -86,6 +96,7 @@ class Realization:
     distance: float
     reject_distance: float
     reject: bool
+    record: MeasuredRecord | None = None
 
     @property
     def num_classes(self) -> int:
@@ -93,8 +104,11 @@ class Realization:
         return int(self.scores.shape[0])
 
     def to_dict(self) -> dict[str, Any]:
-        """The JSON-ready fields (arrays as lists; an infinite threshold as ``"inf"``)."""
-        return {
+        """The JSON-ready fields (arrays as lists; an infinite threshold as ``"inf"``).
+
+        ``record`` (:meth:`MeasuredRecord.to_dict`) is there when ``record`` is.
+        """
+        fields = {
             "class_index": self.class_index,
             "num_classes": self.num_classes,
             "knots": self.knots.tolist(),
@@ -109,19 +123,75 @@ class Realization:
             ),
             "reject": self.reject,
         }
+        if self.record is not None:
+            fields["record"] = self.record.to_dict()
+        return fields
+
+
+Response = ArrayLike | torch.Tensor | str | os.PathLike[str] | MeasuredRecord
+
+
+def sensor_count(model: TrainedModel) -> int:
+    """The sensors whose mean is the model's response (a record may give one column each)."""
+    options = model.structure.options
+    if "sensors" in options:
+        sensors = options["sensors"]
+        return 1 if isinstance(sensors, str) else len(sensors)
+    if model.structure.kind == "station":
+        return len(ACCELEROMETERS)
+    return 1
+
+
+def as_record(
+    response: Response,
+    model: TrainedModel,
+    *,
+    start: float | None = None,
+    stop: float | None = None,
+    release: Release = "auto",
+    detrend: Detrend = "none",
+    source_dt: float | None = None,
+) -> NDArray[np.float64] | MeasuredRecord:
+    """The response as the model's input: an array of its length as it is, else prepared.
+
+    A path is read by :func:`~torchreal.inference.measured.load_record`; an array of another
+    length, of one column per sensor, or with any of the options, by
+    :func:`~torchreal.inference.measured.prepare_record` (sampled every ``source_dt``, default
+    the model's ``dt``); a ``(num_samples,)`` array with none of them is returned unchanged.
+    """
+    calibration = model.calibration
+    options: dict[str, Any] = {
+        "dt": calibration.dt,
+        "num_samples": calibration.num_samples,
+        "source_dt": source_dt,
+        "sensors": sensor_count(model),
+        "start": start,
+        "stop": stop,
+        "release": release,
+        "detrend": detrend,
+    }
+    if isinstance(response, MeasuredRecord):
+        return response
+    if isinstance(response, str | os.PathLike):
+        return load_record(response, **options)
+    if isinstance(response, torch.Tensor):
+        response = response.detach().cpu().numpy()
+    array = np.asarray(response, dtype=np.float64)
+    plain = start is None and stop is None and detrend == "none" and source_dt is None
+    if plain and array.ndim == 1 and array.shape[0] <= calibration.num_samples:
+        return array  # the model's record, or a shorter one _as_response refuses by shape
+    return prepare_record(array, **options)
 
 
 def _as_response(
-    response: ArrayLike | torch.Tensor | str | os.PathLike[str], calibration: Calibration
+    response: ArrayLike | MeasuredRecord, calibration: Calibration
 ) -> NDArray[np.float64]:
     """The record as the classifier's input, checked: length, finiteness, magnitude, scale."""
-    if isinstance(response, str | os.PathLike):
-        return _check_scale(
-            load_response(response, dt=calibration.dt, num_samples=calibration.num_samples),
-            calibration,
-        )
-    if isinstance(response, torch.Tensor):
-        response = response.detach().cpu().numpy()
+    if isinstance(response, MeasuredRecord):
+        try:
+            return _check_scale(response.values, calibration)
+        except ValueError as error:
+            raise ValueError(f"{response.source}: {error}") from None
     array = np.asarray(response, dtype=np.float64)
     if array.shape != (calibration.num_samples,):
         raise ValueError(
@@ -155,34 +225,67 @@ def _check_scale(array: NDArray[np.float64], calibration: Calibration) -> NDArra
 
 
 def realize(
-    response: ArrayLike | torch.Tensor | str | os.PathLike[str],
+    response: Response,
     model_dir: str | os.PathLike[str] | TrainedModel,
+    *,
+    start: float | None = None,
+    stop: float | None = None,
+    release: Release = "auto",
+    detrend: Detrend = "none",
+    source_dt: float | None = None,
 ) -> Realization:
     """Classify one measured response and report its band of damping curves.
 
+    A record of the model's duration is realized as it is. A longer one is trimmed to the
+    model's window from its release (``start``, or found by
+    :func:`~torchreal.inference.measured.find_release`), a shorter one refused with both
+    lengths; a record of one column per sensor is averaged; ``detrend`` removes an offset or a
+    linear drift (:mod:`torchreal.inference.measured` gives each rule). ``record`` of the
+    result says what was done.
+
     Args:
-        response: a path to a ``.csv``/``.npy`` record (read and resampled by
-            :func:`load_response` to the model's ``dt`` and ``num_samples``), or the response
-            itself, ``(num_samples,)`` samples every ``dt`` (rad/s^2 for the station).
+        response: a path to a ``.csv``/``.npy`` record (read by
+            :func:`~torchreal.inference.measured.load_record`, resampled to the model's
+            ``dt``), the response itself, ``(T,)`` or ``(T, sensors)`` samples every
+            ``source_dt`` (default ``dt``; rad/s^2 for the station), or a record already
+            prepared (:class:`~torchreal.inference.measured.MeasuredRecord`).
         model_dir: a model directory, or one already loaded with :func:`load_model`.
+        start: the release, s in the record's time base; default found (a longer record) or
+            the first sample.
+        stop: drop the samples after this time, s.
+        release: without ``start``: ``"auto"`` (find it) or ``"first"`` (the first sample).
+        detrend: remove ``"offset"`` or ``"linear"`` drift; default ``"none"``.
+        source_dt: the sampling interval of a record without time stamps, s.
 
     Returns:
         Realization: the class, its torque band at the knots, scores, probabilities, confidence,
-        nearest-exemplar distance and reject flag (see the module docstring).
+        nearest-exemplar distance, reject flag and what was done to the record (see the
+        module docstring).
 
     Raises:
         FileNotFoundError: a missing response file or model file.
-        ValueError: a bad response (format, sampling, length, non-finite values) or model.
+        ValueError: a bad response (format, sampling, length, non-finite values, scale; a
+            record read from a file is named) or model.
     """
     model = as_model(model_dir)
-    x = torch.from_numpy(_as_response(response, model.calibration)).to(model.dtype)[None]
+    record = as_record(
+        response,
+        model,
+        start=start,
+        stop=stop,
+        release=release,
+        detrend=detrend,
+        source_dt=source_dt,
+    )
+    x = torch.from_numpy(_as_response(record, model.calibration)).to(model.dtype)[None]
     with torch.no_grad():
         try:
             winner = int(model.program(x)[0])
             scores, embedded = (y[0].double() for y in model.scores_program(x))
         except (RuntimeError, AssertionError) as error:  # the program's own input checks
             first = str(error).strip().splitlines()[0] if str(error).strip() else repr(error)
-            raise ValueError(f"the model refused the response: {first}") from None
+            name = f"{record.source}: " if isinstance(record, MeasuredRecord) else ""
+            raise ValueError(f"{name}the model refused the response: {first}") from None
     # The maxnet computes argmax exactly; a non-strict one answers -1 when it does not converge.
     class_index = winner if winner >= 0 else int(scores.argmax())
     distance = float(torch.cdist(embedded[None], model.exemplars.double()).min())
@@ -199,6 +302,7 @@ def realize(
         distance=distance,
         reject_distance=model.calibration.reject_distance,
         reject=distance > model.calibration.reject_distance,
+        record=record if isinstance(record, MeasuredRecord) else None,
     )
 
 

@@ -223,7 +223,10 @@ def _check_values(path: Path, table: NDArray[np.float64], where: Sequence[str]) 
 
 
 def _parse_csv(
-    path: Path, hard: _Limit | None, soft: _SoftLimit | None
+    path: Path,
+    hard: _Limit | None,
+    soft: _SoftLimit | None,
+    widths: tuple[int, ...] = (1, 2),
 ) -> tuple[NDArray[np.float64], _RowNames]:
     """Rows ``(N, 1 or 2)`` of a CSV file and where each is (its line, 1-based).
 
@@ -232,7 +235,8 @@ def _parse_csv(
     skipped when it does not parse as numbers and holds a character no number does). Fields are
     separated by commas, or by whitespace when a line holds no comma. Reading stops at the
     first row past ``hard``, or past ``soft(first rows)`` once ``_HEAD_ROWS`` rows are read, and
-    once it has read more characters than that many rows take.
+    once it has read more characters than that many rows take. A row holds one of ``widths``
+    fields (1 or 2: a value, or a time and a value).
     """
     values = array("d")  # 8 bytes a value, where a list of lists takes about 100
     lines = array("q")
@@ -262,10 +266,10 @@ def _parse_csv(
                 if row is None:  # the header
                     first = False
                     continue
-                if len(row) not in (1, 2):
+                if len(row) not in widths:
                     raise LineError(
-                        f"line {number} has {len(row)} columns; expected 1 (value) or "
-                        f"2 (time, value), received {text!r}"
+                        f"line {number} has {len(row)} columns; expected {_widths_text(widths)}, "
+                        f"received {text!r}"
                     )
                 if lines and len(row) != columns:
                     raise LineError(
@@ -297,7 +301,14 @@ def _parse_csv(
     return table, _RowNames(table.shape[0], np.frombuffer(lines, dtype=np.int64), hint)
 
 
-def _npy_shape(path: Path) -> tuple[int, int]:
+def _widths_text(widths: tuple[int, ...]) -> str:
+    """What rows of ``widths`` fields hold, in words."""
+    if widths == (1, 2):
+        return "1 (value) or 2 (time, value)"
+    return " or ".join(str(w) for w in widths) + " (values, or a time and values)"
+
+
+def _npy_shape(path: Path, widths: tuple[int, ...] = (1, 2)) -> tuple[int, int]:
     """The rows and columns of a numeric ``.npy`` array, from its header alone."""
     with path.open("rb") as file:
         try:
@@ -317,22 +328,26 @@ def _npy_shape(path: Path) -> tuple[int, int]:
         )
     if len(shape) == 1:
         shape = (*shape, 1)
-    if len(shape) != 2 or shape[1] not in (1, 2) or shape[0] == 0:
+    if len(shape) != 2 or shape[1] not in widths or shape[0] == 0:
         shape_text = f"({shape[0]},)" if len(shape) == 2 and shape[1] == 1 else str(shape)
-        raise ValueError(
-            f"{path}: expected shape (N,) values or (N, 2) time and value, "
-            f"received shape {shape_text}"
+        expected = (
+            "(N,) values or (N, 2) time and value"
+            if widths == (1, 2)
+            else " or ".join(f"(N, {w})" for w in widths) + " (values, or a time and values)"
         )
+        raise ValueError(f"{path}: expected shape {expected}, received shape {shape_text}")
     return shape[0], shape[1]
 
 
-def _load_npy(path: Path, hard: _Limit | None, soft: _SoftLimit | None) -> NDArray[np.float64]:
+def _load_npy(
+    path: Path, hard: _Limit | None, soft: _SoftLimit | None, widths: tuple[int, ...] = (1, 2)
+) -> NDArray[np.float64]:
     """The rows ``(N, 1 or 2)`` of an NPY array, loaded without pickle.
 
     An array longer than ``hard`` is refused from its header, one longer than ``soft(first
     rows)`` from its header and its first rows, memory-mapped: neither is read.
     """
-    rows, columns = _npy_shape(path)
+    rows, columns = _npy_shape(path, widths)
     where = f"from the .npy header, shape ({rows}, {columns}), before reading the data"
     if hard is not None and rows > hard.rows:
         raise hard.error(path, rows, exact=True, where=where)
@@ -356,8 +371,9 @@ def _read_table(
     *,
     hard: _Limit | None = None,
     expected: _Expected | None = None,
+    widths: tuple[int, ...] = (1, 2),
 ) -> tuple[NDArray[np.float64], _RowNames]:
-    """The record's rows ``(N, 1 or 2)``, checked, and where each row is in the file.
+    """The record's rows ``(N, W)``, W one of ``widths``, checked, and where each row is.
 
     Reading stops past ``hard.rows`` rows, or past the rows the ``expected`` record allows.
     """
@@ -375,9 +391,9 @@ def _read_table(
         size = path.stat().st_size
         if hard is not None and size > hard.bytes:
             raise hard.size_error(path, size, exact=True, where="from its size, before reading it")
-        table, where = _parse_csv(path, hard, soft)
+        table, where = _parse_csv(path, hard, soft, widths)
     else:
-        table = _load_npy(path, hard, soft)
+        table = _load_npy(path, hard, soft, widths)
         where = _RowNames(table.shape[0])
     _check_values(path, table, where)
     return table, where

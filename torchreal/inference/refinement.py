@@ -39,9 +39,9 @@ from mujoco import minimize
 from numpy.typing import ArrayLike, NDArray
 
 from torchreal.data.noise import local_rms
+from torchreal.inference.measured import Detrend, MeasuredRecord, Release
 from torchreal.inference.posterior import TruncatedGaussian, laplace_covariance, shortest_interval
-from torchreal.inference.realization import Realization, realize
-from torchreal.inference.records import load_response
+from torchreal.inference.realization import Realization, Response, as_record, realize
 from torchreal.model import TrainedModel, as_model
 from torchreal.patterns import Partition, piecewise_linear
 from torchreal.sim import Structure
@@ -230,9 +230,14 @@ def default_budget(num_knots: int) -> int:
 
 
 def refine(
-    response: ArrayLike | torch.Tensor | str | os.PathLike[str],
+    response: Response,
     model_dir_or_model: str | os.PathLike[str] | TrainedModel,
     *,
+    start: float | None = None,
+    stop: float | None = None,
+    release: Release = "auto",
+    detrend: Detrend = "none",
+    source_dt: float | None = None,
     noise: NoiseModel = "white",
     max_simulations: int | None = None,
     structure: Structure | None = None,
@@ -249,6 +254,12 @@ def refine(
         response: a ``.csv``/``.npy`` record or the response itself, as for
             :func:`~torchreal.inference.realization.realize`.
         model_dir_or_model: a model directory or a loaded one.
+        start: the release, s in the record's time base (see
+            :func:`~torchreal.inference.realization.realize`, as are the next three).
+        stop: drop the samples after this time, s.
+        release: without ``start``, ``"auto"`` or ``"first"``.
+        detrend: ``"none"``, ``"offset"`` or ``"linear"``.
+        source_dt: the sampling interval of a record without time stamps, s.
         noise: the noise model of the record, ``"white"`` (a fixed std) or
             ``"proportional"`` (a std following the signal's envelope, as in Table 2).
         max_simulations: the most simulations the fit may use (the budget's end returns the
@@ -289,12 +300,18 @@ def refine(
         raise ValueError(f"max_simulations must be an integer >= 2, received {max_simulations!r}")
     start = time.perf_counter()
     model = as_model(model_dir_or_model)
-    if isinstance(response, str | os.PathLike):
-        response = load_response(response, dt=model.dt, num_samples=model.num_samples)
-    initial = realize(response, model)  # checks the record; the first stage
+    prepared = as_record(
+        response,
+        model,
+        start=start,
+        stop=stop,
+        release=release,
+        detrend=detrend,
+        source_dt=source_dt,
+    )
+    initial = realize(prepared, model)  # checks the record; the first stage
     record = np.asarray(
-        response.detach().cpu().numpy() if isinstance(response, torch.Tensor) else response,
-        dtype=np.float64,
+        prepared.values if isinstance(prepared, MeasuredRecord) else prepared, dtype=np.float64
     )
     if structure is None:
         structure = model.build_structure() if knots is None else model.structure.build(knots=knots)
