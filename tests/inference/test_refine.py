@@ -256,3 +256,18 @@ def test_the_papers_rounds_narrow_the_band(model, patterns):
     assert len(widths) == 3 and widths[2] < widths[1] < widths[0]
     assert result.simulations == result.history[-1]["simulations"] <= 2 * 6 * 4
     assert np.all(result.lower <= result.upper)
+
+
+def test_a_measured_record_is_refined_from_its_release(model, patterns):
+    # 1.2 s of rest on an offset before the release, 2 s after the window: refined as the
+    # model's own record once the release is given, the offset removed and the tail trimmed.
+    theta = patterns[1]
+    longer = SpaceStation(duration=NUM_SAMPLES * 0.01 + 2.0, nthread=2).simulate(theta)
+    measured = np.r_[np.zeros(120), longer] + 0.1 * np.abs(longer).max()
+    options = dict(structure=model["structure"], max_simulations=24)
+    own = refine(longer[:NUM_SAMPLES], model["loaded"], **options)
+    found = refine(measured, model["loaded"], detrend="offset", **options)
+    assert found.initial.record.start == pytest.approx(1.2)
+    np.testing.assert_allclose(found.values, own.values, rtol=1e-6, atol=1e-9)
+    with pytest.raises(ValueError, match=r"expected a record of 800 samples .* from the release"):
+        refine(measured, model["loaded"], start=4.0, **options)

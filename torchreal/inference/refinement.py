@@ -298,7 +298,7 @@ def refine(
         or max_simulations < 2
     ):
         raise ValueError(f"max_simulations must be an integer >= 2, received {max_simulations!r}")
-    start = time.perf_counter()
+    began = time.perf_counter()
     model = as_model(model_dir_or_model)
     prepared = as_record(
         response,
@@ -371,7 +371,7 @@ def refine(
         class_index=int(np.argmax(probabilities)),
         noise_std=math.sqrt(variance) * scale,
         simulations=problem.simulations,
-        seconds=time.perf_counter() - start,
+        seconds=time.perf_counter() - began,
         converged=converged,
         misfit=bool(converged and ratio > misfit_threshold),
         misfit_ratio=ratio,
