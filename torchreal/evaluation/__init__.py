@@ -2,7 +2,9 @@
 
 :mod:`~torchreal.evaluation.tables` scores classifiers on test sets (Tables 1 and 2),
 :mod:`~torchreal.evaluation.bayes` estimates the best accuracy any classifier could reach on the
-same records, and :mod:`~torchreal.evaluation.figures` draws the job's figures.
+same records, :mod:`~torchreal.evaluation.figures` draws the job's figures,
+:mod:`~torchreal.evaluation.hilbert` is the model-free Hilbert baseline of damping against
+amplitude, and :mod:`~torchreal.evaluation.equivalent` gives a curve's equivalent damping ratio.
 """
 
 from torchreal.evaluation.bayes import (
@@ -11,7 +13,9 @@ from torchreal.evaluation.bayes import (
     linearized_bayes_correct,
     sampled_bayes_check,
 )
+from torchreal.evaluation.equivalent import equivalent_damping_ratio, equivalent_viscous_damping
 from torchreal.evaluation.figures import write_figures
+from torchreal.evaluation.hilbert import HilbertDamping, hilbert_damping
 from torchreal.evaluation.tables import (
     FIXED_SNRS,
     PAPER_STDS,
@@ -38,10 +42,14 @@ __all__ = [
     "PROPORTIONAL_LEVELS",
     "TEST_SETS",
     "BayesCheck",
+    "HilbertDamping",
     "accuracy",
     "bayes_estimate",
+    "equivalent_damping_ratio",
+    "equivalent_viscous_damping",
     "evaluate",
     "format_tables",
+    "hilbert_damping",
     "linearized_bayes_accuracy",
     "linearized_bayes_correct",
     "noise_tables",
