@@ -19,10 +19,12 @@ envelope's and the phase's ripple at twice the frequency (a second mode, noise, 
 of a nonlinear cycle) averages out. ``A`` is the moving mean of :math:`\ln A` over the same
 window. **Trimming.** The transform's end effects reach a few periods into the record, and the
 window half of one: ``trim_periods`` periods are dropped at each end, and every sample whose
-envelope is below ``min_amplitude``. The decay ends, too, at the first sample (after the first
-trim) whose frequency departs from the median frequency by more than ``frequency_tolerance``:
-there the record has reached its floor (noise, a drift, a slow rigid motion) and its phase no
-longer advances at the mode's rate.
+envelope is below ``min_amplitude``, and every sample whose frequency departs from the median
+frequency by more than ``frequency_tolerance`` (a beat's minimum). Below a tenth of the
+largest envelope kept, the first such sample ends the decay: there the record has reached its
+floor (noise, a drift, a slow rigid motion) and its phase no longer advances at the mode's
+rate. The median frequency is taken over the samples whose
+envelope is above both ``min_amplitude`` and 1 % of its largest value.
 
 Several modes beat in the envelope and the phase; the estimate then follows neither mode, which
 is what it gets wrong on the station (``benchmarks/hilbert.py``).
@@ -125,7 +127,10 @@ def hilbert_damping(
     analytic = hilbert(x)
     envelope = np.abs(analytic)
     phase = np.unwrap(np.angle(analytic))
-    omega = float(np.median(np.diff(phase))) / dt
+    # The mode's frequency, where the decay stands above the floor and 1 % of its peak:
+    # past the floor the noise's phase runs at any rate.
+    strong = envelope[1:] >= max(min_amplitude, 0.01 * float(envelope.max()))
+    omega = float(np.median(np.diff(phase)[strong])) / dt if strong.any() else 0.0
     if not omega > 0:
         raise ValueError("record has no oscillation: its phase does not advance")
     period = 2 * math.pi / omega / dt  # samples
@@ -143,9 +148,11 @@ def hilbert_damping(
     keep = np.zeros(x.size, dtype=bool)
     keep[trim : x.size - trim] = True
     keep &= amplitude >= min_amplitude
-    off = np.flatnonzero(keep & (np.abs(frequency / omega - 1.0) > frequency_tolerance))
-    if off.size:
-        keep[off[0] :] = False
+    off = np.abs(frequency / omega - 1.0) > frequency_tolerance
+    tail = np.flatnonzero(keep & off & (amplitude < 0.1 * float(amplitude[keep].max(initial=0))))
+    keep &= ~off
+    if tail.size:
+        keep[tail[0] :] = False
     if not keep.any():
         raise ValueError(
             f"no sample kept: {x.size} samples, {trim} trimmed at each end ({trim_periods:g} "
