@@ -141,7 +141,7 @@ class Problem:
     tests: dict[str, tuple[NDArray, NDArray, NDArray]]  # protocol: (patterns, labels, clean)
 
 
-def load_problem(directory: Path, cache_dir: Path, cases: int) -> Problem:
+def load_problem(directory: Path, cache_dir: Path, cases: int | None) -> Problem:
     """The model directory and the data module it was trained on (cached classes, test sets).
 
     A missing model directory, or one whose classes are not its data's, ends the run with
@@ -257,6 +257,8 @@ def _refinement_extras(result: Any) -> dict[str, NDArray]:
     extras["band_lower"], extras["band_upper"] = np.asarray(lower), np.asarray(upper)
     estimate = getattr(result, "values", None)
     extras["estimate"] = np.asarray(result.estimate if estimate is None else estimate)
+    if hasattr(result, "converged"):
+        extras["converged"] = np.asarray(bool(result.converged))
     extras["simulations"] = np.asarray(float(result.simulations))
     extras["seconds"] = np.asarray(float(result.seconds))
     return extras

@@ -22,6 +22,7 @@ __all__ = [
     "PROTOCOLS",
     "ROOT_SEED",
     "SETTINGS",
+    "MORE_SNRS",
     "Setting",
     "NoisyRecords",
     "noisy",
@@ -74,6 +75,12 @@ SETTINGS: tuple[Setting, ...] = tuple(
     _table1(s) for s in (math.inf, 30.0, 15.0, 10.0, 7.5)
 ) + tuple(_table2(level, floor) for floor in (5e-5, 1e-4) for level in (0.05, 0.10, 0.15, 0.20))
 """Table 1's SNRs, then Table 2's levels for each floor; the index of a setting is its stream."""
+
+MORE_SNRS: tuple[Setting, ...] = tuple(_table1(s) for s in (100.0, 300.0))
+"""Cleaner records than the paper's tables (``benchmarks/structures.py``): their streams come
+after :data:`SETTINGS`', so that every setting of the tables keeps its stream."""
+
+_STREAMS = SETTINGS + MORE_SNRS
 
 
 def noisy(
@@ -141,20 +148,20 @@ def draw_records(
         patterns: (n, K) test patterns.
         labels: (n,) their classes.
         clean: (n, T) their clean responses.
-        settings: the settings to draw, a subset of :data:`SETTINGS`.
+        settings: the settings to draw, taken from :data:`SETTINGS` and :data:`MORE_SNRS`.
         draws: noise draws per case and noisy setting.
         reference_rms: Table 1's scale, the rms of the clean training responses.
     """
     if protocol not in PROTOCOLS:
         raise ValueError(f"protocol must be one of {PROTOCOLS}, received {protocol!r}")
-    unknown = [s.key for s in settings if s not in SETTINGS]
+    unknown = [s.key for s in settings if s not in _STREAMS]
     if unknown:
-        raise ValueError(f"settings must be taken from SETTINGS, received {unknown}")
+        raise ValueError(f"settings must be taken from SETTINGS or MORE_SNRS, received {unknown}")
     p = PROTOCOLS.index(protocol)
     clean = np.asarray(clean, dtype=np.float64)
     records = {}
     for setting in settings:
-        s = SETTINGS.index(setting)
+        s = _STREAMS.index(setting)
         count = 1 if setting.clean else draws
         records[setting.key] = np.stack(
             [noisy(clean, setting, reference_rms, stream(p, s, d)) for d in range(count)]
