@@ -7,6 +7,8 @@ import pytest
 
 # The benchmarks that load a trained model directory.
 MODEL_BENCHMARKS = ("accuracy", "bayes_check", "curves", "refinement")
+# The benchmarks that train their own model directories (checked below, not with --model).
+TRAINING_BENCHMARKS = ("structures",)
 
 
 @pytest.mark.parametrize("name", MODEL_BENCHMARKS)
@@ -35,4 +37,127 @@ def test_every_benchmark_that_loads_a_model_is_checked_here():
         for path in root.glob("*.py")
         if any(call in path.read_text() for call in ("load_model(", "model_or_exit("))
     }
-    assert loading == set(MODEL_BENCHMARKS)
+    assert loading == set(MODEL_BENCHMARKS) | set(TRAINING_BENCHMARKS)
+
+
+# -- benchmarks/structures.py: the suite of structures ---------------------------------------
+
+SUITE_CONFIGS = Path(__file__).resolve().parents[1] / "benchmarks" / "structures"
+
+
+@pytest.mark.parametrize("name", ["station", "appendage", "slider", "pendulum", "beam"])
+def test_each_config_of_the_suite_builds_its_structure_and_classes(name, tmp_path):
+    import yaml
+
+    from benchmarks.structures import SUITE
+    from torchreal.lightning import RealizationModule, ResponseDataModule
+
+    assert name in SUITE
+    config = yaml.safe_load((SUITE_CONFIGS / f"{name}.yaml").read_text())
+    assert set(config) <= {"output_dir", "repeats", "trainer", "data", "model"}
+    assert config["trainer"]["logger"] is False  # config.yaml beside the model, for load_problem
+    structure = config["data"]["structure"]
+    (kind,) = set(structure) & {"station", "appendage"} or {None}
+    if kind is None:  # an MJCF written for the suite, used as published: no sensor, no keyframe
+        text = (SUITE_CONFIGS / structure["mjcf"]).read_text()
+        assert "<sensor" not in text and "<keyframe" not in text
+    elif kind == "station":  # its 12 s slew and 30 s records take long; 5 s hold the window
+        structure = {kind: {**structure[kind], "duration": 5.0, "slew_duration": 3.0}}
+    tiny = {"samples_per_region": 4, "max_regions": 2, "num_test": 1, "fine_knots": 4}
+    options = {**config["data"], **tiny, "structure": structure, "cache_dir": str(tmp_path)}
+    data = ResponseDataModule(**options, config_dir=str(SUITE_CONFIGS), progress=False, nthread=1)
+    data.setup()
+    assert data.partition is not None and len(data.partition.regions) == 2
+    RealizationModule(**config["model"])
+
+
+def test_the_suite_is_of_different_character():
+    import yaml
+
+    from benchmarks.structures import SUITE
+
+    kinds = {}
+    for name in SUITE:
+        structure = yaml.safe_load((SUITE_CONFIGS / f"{name}.yaml").read_text())["data"][
+            "structure"
+        ]
+        if "mjcf" in structure:
+            text = (SUITE_CONFIGS / structure["mjcf"]).read_text()
+            kinds[name] = (text, structure["joints"])
+    assert len(kinds) >= 3
+    assert any('type="slide"' in text for text, _ in kinds.values())
+    assert any('gravity="0 0 -9.81"' in text for text, _ in kinds.values())
+    assert any(len(joints) >= 2 for _, joints in kinds.values())  # one unknown, two joints
+
+
+def test_the_suite_benchmark_has_help_and_refuses_bad_options(capsys):
+    import subprocess
+    import sys
+
+    script = Path(__file__).resolve().parents[1] / "benchmarks" / "structures.py"
+    done = subprocess.run(
+        [sys.executable, str(script), "--help"], capture_output=True, text=True, timeout=120
+    )
+    assert done.returncode == 0, done.stderr
+    assert "--quick" in done.stdout and "--json" in done.stdout and "--set" in done.stdout
+    from benchmarks.structures import parse_args
+
+    with pytest.raises(SystemExit) as stopped:
+        parse_args(["--draws", "0"])
+    assert stopped.value.code == 2
+    assert "--draws must be at least 1, received 0" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        parse_args(["--set", "no-equals-sign"])
+    args = parse_args(["--quick", "--set", "model.train_snrs=[.inf, 300, 100]"])
+    assert args.set == {"model.train_snrs": [float("inf"), 300, 100]}
+    assert args.draws == 2 and args.refine_records == 2
+
+
+def _entry(first, refine, bayes, coverage):
+    from benchmarks.structures import SNRS, aims
+
+    rows = {
+        "first-stage": dict(zip(SNRS, first, strict=True)),
+        "refine": dict(zip(SNRS, refine, strict=True)),
+        "bayes-estimate": dict(zip(SNRS, bayes, strict=True)),
+    }
+    return {
+        "num_classes": 8,
+        "accuracy": rows,
+        "records": {"first-stage": 416, "refine": 40},
+        "first_stage_on_refine_records": rows["first-stage"],
+        "refine": {"knot_coverage_per_knot": coverage, "converged": 0.75, "mean_simulations": 31},
+        "aims": aims(rows, coverage),
+        "notes": {"sbi-npe": "sbi not installed"},
+    }
+
+
+def test_the_suite_aims_are_judged_on_the_numbers():
+    held = _entry([1.0, 0.99, 0.98, 0.95, 0.9], [1.0] * 5, [1.0, 1.0, 1.0, 0.97, 0.92], [0.9] * 4)
+    assert held["aims"]["first_stage_within_3_of_bayes"]
+    assert held["aims"]["never_2_worse_on_cleaner"] and held["aims"]["refine_within_1_of_bayes"]
+    assert held["aims"]["coverage_85_95_at_every_knot"]
+    # Worse on cleaner records (SNR 100 below SNR 15 by 5 points), a knot covered too rarely.
+    missed = _entry([0.9, 0.85, 0.88, 0.9, 0.8], [0.95] * 5, [1.0] * 5, [0.9, 0.5, 0.9, 0.9])
+    assert missed["aims"]["cleaner_worse_by_at_most"] == pytest.approx(0.05)
+    assert not missed["aims"]["never_2_worse_on_cleaner"]
+    assert not missed["aims"]["first_stage_within_3_of_bayes"]
+    assert not missed["aims"]["refine_within_1_of_bayes"]
+    assert not missed["aims"]["coverage_85_95_at_every_knot"]
+
+
+def test_the_suite_json_renders_as_its_tables():
+    from benchmarks._tables import structures_detail_markdown, structures_markdown
+    from benchmarks.structures import ROWS, SNRS
+
+    entry = _entry([1.0, 0.875, 0.9, 0.85, 0.8], [1.0] * 5, [1.0] * 5, [0.9, 0.5, 0.95, 1.0])
+    results = {"structures": {"slider": entry}, "snrs": list(SNRS), "rows": list(ROWS)}
+    results["band_level"] = 0.9
+    compact = structures_markdown(results)
+    assert "| slider | 8 | 100 / 100 / 100 | 88 / 100 / 100 |" in compact
+    assert compact.splitlines()[2].endswith("| 90, 50, 95, 100 |")
+    assert "`sbi-npe` is absent: sbi not installed." in compact
+    detail = structures_detail_markdown(results)
+    assert "| slider, first-stage | 416 | 100.0 | 87.5 | 90.0 | 85.0 | 80.0 |" in detail
+    assert "| slider | -20.0 (missed) | 2.5 (missed) | 0.0 | 90, 50, 95, 100 (missed) |" in detail
+    assert "sbi-npe," not in detail  # an absent row is not rendered

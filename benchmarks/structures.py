@@ -1,0 +1,357 @@
+"""The first stage, refine, the Bayes estimate and sbi's NPE on a suite of structures.
+
+    python benchmarks/structures.py [--quick] [--json PATH] [--structures NAME ...]
+        [--draws N] [--refine-records N] [--output-dir DIR] [--cache-dir DIR]
+        [--set KEY=VALUE ...]
+
+Every structure of :data:`SUITE` is trained by the training job (:func:`torchreal.train`) from
+its small config ``benchmarks/structures/NAME.yaml`` (16 samples per region, at most 8 classes,
+32 test cases, 8 LVQ epochs), into ``--output-dir``/NAME; a model directory that is complete
+and was trained from the same config and options is used again, so a killed run resumes. Then,
+on the uniform test patterns and the very same noisy records (``benchmarks/_peers/records.py``:
+one ``SeedSequence``, a stream per setting and draw) at SNR inf, 100, 30, 15 and 7.5:
+
+- ``first-stage``: the model directory's noise-aware classifier, as :func:`torchreal.realize`
+  computes it, on every case and draw;
+- ``refine``: :func:`torchreal.inference.refine` on the first ``--refine-records`` cases, first
+  draw (the simulations per record are the cost), with the share of true knot values inside its
+  90 % band, per knot, pooled over the settings;
+- ``bayes-estimate``: :func:`torchreal.evaluation.linearized_bayes_accuracy` on the same test
+  patterns (its own noise draws);
+- ``sbi-npe``: sbi's neural posterior estimation on the log-power features
+  (``benchmarks/_peers/npe.py``), when sbi is importable; otherwise the row is absent and the
+  JSON's ``notes`` say why.
+
+The JSON also holds each structure's aims (the first stage within 3 points of the Bayes
+estimate, never more than 2 points worse on a cleaner record than on a noisier one, refine
+within 1 point of the Bayes estimate, the band's coverage 85-95 % at every knot), met or not.
+``--set KEY=VALUE`` passes a job option to every training (``--set
+model.train_snrs=[inf,300,100,30,15,10,7.5]``; give another ``--output-dir``). ``--quick``: 8
+samples per region, at most 4 classes, 16 test cases, 3 epochs, 2 draws, refine on 2 records.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import importlib.util
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+import yaml
+from threadpoolctl import threadpool_limits
+
+# Run as a script, only benchmarks/ is on the path; the helpers live in benchmarks._peers.
+if __package__ in (None, ""):
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from benchmarks._peers import report
+from benchmarks._peers.paper import write_json
+from benchmarks._peers.records import MORE_SNRS, ROOT_SEED, SETTINGS, draw_records
+from benchmarks.accuracy import (
+    SET_LEVEL,
+    Outcome,
+    load_problem,
+    make_peer,
+    noise_aware_method,
+    peer_method,
+    peer_training_set,
+    refinement_method,
+    refinement_summary,
+    run_method,
+)
+from torchreal import train
+from torchreal.evaluation import linearized_bayes_accuracy
+from torchreal.inference import refine
+from torchreal.model import ModelDirectoryError, load_model
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIGS = ROOT / "benchmarks" / "structures"
+SUITE = {
+    "station": "the paper's space station: gimbal damper, four accelerometers, no gravity",
+    "appendage": "a boom and panel: four hinges, rigid panel on a flexible boom, root damper",
+    "slider": "a mass on a spring: one slide joint, rigid, no gravity",
+    "pendulum": "a pendulum: one hinge, rigid, its swing governed by gravity",
+    "beam": "a flexible beam of four hinged links: one unknown shared by two joints",
+}
+"""The suite: ``benchmarks/structures/NAME.yaml`` for each name, and what sets it apart."""
+
+SNRS = ("inf", "100", "30", "15", "7.5")
+ROWS = ("first-stage", "refine", "bayes-estimate", "sbi-npe")
+QUICK = {
+    "data.samples_per_region": 8,
+    "data.max_regions": 4,
+    "data.num_test": 16,
+    "trainer.max_epochs": 3,
+}
+FIRST_STAGE_GAP = 0.03  # the aims, as fractions
+CLEANER_WORSE = 0.02
+REFINE_GAP = 0.01
+COVERAGE = (0.85, 0.95)
+_STAMP = "suite.json"  # beside a model the suite trained: the config and options it came from
+
+
+def _settings() -> tuple[Any, ...]:
+    by_key = {s.key: s for s in SETTINGS + MORE_SNRS}
+    return tuple(by_key[key] for key in SNRS)
+
+
+# -- training ---------------------------------------------------------------------------------
+
+
+def _stamp(config: Path, overrides: dict[str, Any]) -> dict[str, Any]:
+    text = config.read_bytes() + b"".join(
+        (CONFIGS / name).read_bytes() for name in sorted(_mjcf_files(config))
+    )
+    return {"config": str(config), "sha256": hashlib.sha256(text).hexdigest(), **overrides}
+
+
+def _mjcf_files(config: Path) -> list[str]:
+    structure = (yaml.safe_load(config.read_text()) or {}).get("data", {}).get("structure", {})
+    return [structure["mjcf"]] if "mjcf" in structure else []
+
+
+def _complete(directory: Path, stamp: dict[str, Any]) -> bool:
+    """Whether ``directory`` is a whole model directory trained from ``stamp``'s config."""
+    path = directory / _STAMP
+    if not path.is_file() or not (directory / "config.yaml").is_file():
+        return False
+    if json.loads(path.read_text()) != stamp or not (directory / "results.json").is_file():
+        return False
+    try:
+        load_model(directory)
+    except (FileNotFoundError, ModelDirectoryError, ValueError):
+        return False
+    return True
+
+
+def trained(name: str, args: argparse.Namespace) -> tuple[Path, float | None]:
+    """The model directory of structure ``name``, trained unless complete, and the seconds."""
+    config = CONFIGS / f"{name}.yaml"
+    directory = args.output_dir / name
+    overrides = {"data.cache_dir": str(args.cache_dir), **(QUICK if args.quick else {})}
+    overrides.update(args.set)
+    stamp = _stamp(config, overrides)
+    if _complete(directory, stamp):
+        print(f"[{name}] model directory {directory} is complete: not trained again")
+        return directory, None
+    print(f"[{name}] training {config.relative_to(ROOT)} into {directory}")
+    start = time.perf_counter()
+    train(config, output_dir=directory, overrides=overrides)
+    (directory / _STAMP).write_text(json.dumps(stamp, indent=1) + "\n")
+    return directory, time.perf_counter() - start
+
+
+# -- evaluating -------------------------------------------------------------------------------
+
+
+def aims(rows: dict[str, dict[str, float]], coverage: list[float]) -> dict[str, Any]:
+    """Each aim of the issue, with the numbers it is judged on.
+
+    Args:
+        rows: ``{row: {snr: accuracy}}`` with ``first-stage``, ``bayes-estimate`` and
+            ``refine``.
+        coverage: the band's coverage per knot.
+    """
+    first, bayes, fit = rows["first-stage"], rows["bayes-estimate"], rows["refine"]
+    below = {s: first[s] - bayes[s] for s in SNRS}
+    # The most the first stage loses on a cleaner record than on a noisier one.
+    worse = max(
+        [first[SNRS[j]] - first[SNRS[i]] for i in range(len(SNRS)) for j in range(i + 1, len(SNRS))]
+    )
+    refined = {s: fit[s] - bayes[s] for s in SNRS}
+    return {
+        "first_stage_minus_bayes": below,
+        "first_stage_within_3_of_bayes": all(v >= -FIRST_STAGE_GAP - 1e-9 for v in below.values()),
+        "cleaner_worse_by_at_most": max(worse, 0.0),
+        "never_2_worse_on_cleaner": worse <= CLEANER_WORSE + 1e-9,
+        "refine_minus_bayes": refined,
+        "refine_within_1_of_bayes": all(v >= -REFINE_GAP - 1e-9 for v in refined.values()),
+        "coverage_85_95_at_every_knot": all(COVERAGE[0] <= c <= COVERAGE[1] for c in coverage),
+    }
+
+
+def evaluate(name: str, directory: Path, args: argparse.Namespace) -> dict[str, Any]:
+    """Every row of one structure on its records (see the module docstring)."""
+    start = time.perf_counter()
+    problem = load_problem(directory, args.cache_dir, None)  # every test case
+    model = problem.model
+    structure = model.build_structure(nthread=1)
+    settings = _settings()
+    patterns, labels, clean = problem.tests["uniform"]
+    tests = {
+        "uniform": draw_records(
+            "uniform",
+            patterns,
+            labels,
+            clean,
+            settings,
+            draws=args.draws,
+            reference_rms=problem.reference_rms,
+        )
+    }
+    probe = clean[:2].astype(np.float32)
+    methods = {
+        "first-stage": noise_aware_method(model, None, probe),
+        "refine": refinement_method(
+            "torchreal-refine", refine, model, structure, args.refine_records, 1
+        ),
+    }
+    notes = {}
+    if importlib.util.find_spec("sbi") is None:
+        notes["sbi-npe"] = "sbi not installed"
+    else:
+        peer, note = make_peer("sbi-npe", problem, args.sbi_epochs)
+        methods["sbi-npe"] = peer_method("sbi-npe", peer, peer_training_set(problem), note)
+    outcomes: dict[str, Outcome] = {}
+    for row, method in methods.items():
+        print(f"[{name}] {row}")
+        outcomes[row] = run_method(method, tests, args.resume / name, directory)
+    accuracy = {row: o.accuracy("uniform") for row, o in outcomes.items()}
+    print(f"[{name}] bayes-estimate")
+    stds = [0.0 if s.clean else problem.reference_rms / s.snr for s in settings]
+    bayes = linearized_bayes_accuracy(
+        structure.simulate, model.partition, patterns, stds, draws=args.draws, seed=0
+    )
+    accuracy["bayes-estimate"] = dict(zip(SNRS, bayes, strict=True))
+    space = model.partition.space
+    band = refinement_summary(outcomes["refine"], space.upper - space.lower)
+    assert band is not None  # refine's results carry a band
+    extras = {k: np.concatenate(v) for k, v in outcomes["refine"].extras.items()}
+    band["converged"] = float(extras["converged"].mean()) if "converged" in extras else None
+    band["records_per_knot"] = int(extras["patterns"].shape[0])
+    return {
+        "description": SUITE[name],
+        "config": str((CONFIGS / f"{name}.yaml").relative_to(ROOT)),
+        "num_classes": model.num_classes,
+        "knots": [float(k) for k in model.partition.space.knots],
+        "records": {
+            row: int(sum(g.size for g in o.correct["uniform"].values()))
+            for row, o in outcomes.items()
+        },
+        "accuracy": accuracy,
+        "first_stage_on_refine_records": outcomes["first-stage"].accuracy(
+            "uniform", args.refine_records, 1
+        ),
+        "refine": band,
+        "aims": aims(accuracy, band["knot_coverage_per_knot"]),
+        "notes": notes,
+        "seconds": time.perf_counter() - start,
+    }
+
+
+# -- main -------------------------------------------------------------------------------------
+
+
+def _assignment(text: str) -> tuple[str, Any]:
+    key, sep, value = text.partition("=")
+    if not sep or not key:
+        raise argparse.ArgumentTypeError(f"--set takes KEY=VALUE, received {text!r}")
+    return key, yaml.safe_load(value)
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="a smaller run: see the docstring")
+    parser.add_argument("--json", type=Path, help="write the results here")
+    parser.add_argument(
+        "--structures",
+        nargs="+",
+        choices=list(SUITE),
+        default=list(SUITE),
+        metavar="NAME",
+        help=f"structures to run (default all): {', '.join(SUITE)}",
+    )
+    parser.add_argument("--draws", type=int, help="noise draws per case (default 3, quick 2)")
+    parser.add_argument(
+        "--refine-records", type=int, help="cases refine sees per SNR (default 8, quick 2)"
+    )
+    parser.add_argument("--sbi-epochs", type=int, default=30, help="most sbi epochs")
+    parser.add_argument(
+        "--output-dir", type=Path, help="model directories (default outputs/structures[-quick])"
+    )
+    parser.add_argument(
+        "--cache-dir", type=Path, default=ROOT / "outputs" / "cache", help="response cache"
+    )
+    parser.add_argument(
+        "--resume",
+        type=Path,
+        help="refine's predictions, kept so that a rerun resumes (default OUTPUT_DIR/refine)",
+    )
+    parser.add_argument(
+        "--set",
+        type=_assignment,
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a training job option for every structure (model.train_snrs=[inf,300,100,30])",
+    )
+    args = parser.parse_args(argv)
+    for name, (quick, full) in {"draws": (2, 3), "refine_records": (2, 8)}.items():
+        if getattr(args, name) is None:
+            setattr(args, name, quick if args.quick else full)
+    for name in ("draws", "refine_records", "sbi_epochs"):
+        if getattr(args, name) < 1:
+            flag = name.replace("_", "-")
+            parser.error(f"--{flag} must be at least 1, received {getattr(args, name)}")
+    if args.output_dir is None:
+        args.output_dir = ROOT / "outputs" / ("structures-quick" if args.quick else "structures")
+    args.resume = args.resume or args.output_dir / "refine"
+    args.set = dict(args.set)
+    return args
+
+
+def main(argv: list[str] | None = None) -> dict[str, Any]:
+    args = parse_args(argv)
+    torch.set_num_threads(1)
+    start = time.perf_counter()
+    structures = {}
+    with threadpool_limits(1):
+        for name in args.structures:
+            directory, fit_seconds = trained(name, args)
+            structures[name] = evaluate(name, directory, args)
+            structures[name]["train_seconds"] = fit_seconds
+            print(structures_table({"structures": {name: structures[name]}}))
+    result = {
+        "structures": structures,
+        "snrs": list(SNRS),
+        "rows": list(ROWS),
+        "band_level": SET_LEVEL,
+        "draws": args.draws,
+        "refine_records": args.refine_records,
+        "refine_draws": 1,
+        "training_options": args.set,
+        "quick": args.quick,
+        "seed": ROOT_SEED,
+        "versions": report.versions(),
+        "wall_seconds": time.perf_counter() - start,
+    }
+    if args.json:
+        write_json(args.json, result)
+        print(f"wrote {args.json}")
+    return result
+
+
+def structures_table(result: dict[str, Any]) -> str:
+    """A plain-text table of each structure's rows, percent correct (the console's)."""
+    lines = [f"{'structure, row':28}" + "".join(f"{'SNR ' + s:>10}" for s in SNRS)]
+    for name, entry in result["structures"].items():
+        for row in ROWS:
+            values = entry["accuracy"].get(row)
+            if values is None:
+                lines.append(f"{name + ', ' + row:28}  ({entry['notes'].get(row, 'not run')})")
+                continue
+            cells = "".join(f"{100 * values[s]:>10.1f}" for s in SNRS)
+            lines.append(f"{name + ', ' + row:28}{cells}")
+        coverage = ", ".join(f"{100 * c:.0f}" for c in entry["refine"]["knot_coverage_per_knot"])
+        lines.append(f"{name + ', band coverage':28}  per knot {coverage} %")
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    main()
