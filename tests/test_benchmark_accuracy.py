@@ -9,7 +9,14 @@ import pytest
 import yaml
 
 from benchmarks._peers.metrics import expected_calibration_error, reliability_bins, smallest_sets
-from benchmarks._peers.records import SETTINGS, NoisyRecords, draw_records, stream
+from benchmarks._peers.records import (
+    MORE_SNRS,
+    SETTINGS,
+    NoisyRecords,
+    Setting,
+    draw_records,
+    stream,
+)
 from tests.lightning.test_training import TINY
 
 SETTING = {s.key: s for s in SETTINGS}
@@ -129,6 +136,22 @@ def test_noise_levels_follow_the_tables():
     )
     late = (proportional.records["20%/1e-04"][0] - clean)[:, -5000:]
     assert np.std(late) == pytest.approx(1e-4, rel=0.05)  # the floor, once the signal decays
+
+
+def test_cleaner_records_come_after_the_tables_and_leave_their_streams():
+    clean = _clean(n=2, length=20000)
+    options = {"draws": 2, "reference_rms": 1e-3}
+    patterns, labels = np.zeros((2, 4)), np.arange(2)
+    tables = draw_records("uniform", patterns, labels, clean, (SETTING["15"],), **options)
+    both = draw_records("uniform", patterns, labels, clean, (*MORE_SNRS, SETTING["15"]), **options)
+    np.testing.assert_array_equal(tables.records["15"], both.records["15"])
+    assert [s.key for s in MORE_SNRS] == ["100", "300"]
+    assert np.std(both.records["100"][0] - clean) == pytest.approx(1e-5, rel=0.03)
+    noise_100 = both.records["100"] - clean.astype(np.float32)
+    noise_300 = both.records["300"] - clean.astype(np.float32)
+    assert not np.allclose(noise_100 / noise_100.std(), noise_300 / noise_300.std())
+    with pytest.raises(ValueError, match=r"SETTINGS or MORE_SNRS, received \['50'\]"):
+        draw_records("uniform", patterns, labels, clean, (Setting("50", snr=50.0),), **options)
 
 
 def test_test_records_refuse_an_unknown_protocol():
