@@ -33,6 +33,9 @@ __all__ = [
     "replace_block",
     "reproduction_markdown",
     "scaling_markdown",
+    "structures_detail_markdown",
+    "structures_options_markdown",
+    "structures_markdown",
 ]
 
 _ROWS = (
@@ -480,4 +483,113 @@ def scaling_markdown(results: Mapping[str, Any]) -> str:
                 ]
             )
         )
+    return "\n".join(lines)
+
+
+def _absent(results: Mapping[str, Any], row: str) -> str:
+    """The notes of the structures that have no ``row``, as one sentence ("" if none)."""
+    notes = {
+        entry["notes"][row]
+        for entry in results["structures"].values()
+        if row not in entry["accuracy"] and row in entry.get("notes", {})
+    }
+    return f"`{row}` is absent: {'; '.join(sorted(notes))}." if notes else ""
+
+
+def structures_markdown(results: Mapping[str, Any]) -> str:
+    """``benchmarks/structures.py``'s JSON, compact: a row per structure, a column per SNR.
+
+    Each cell is the first stage / refine / the Bayes estimate, percent correct; the last
+    column is the share of true knot values inside refine's band, per knot.
+    """
+    snrs = results["snrs"]
+    level = f"{100 * results['band_level']:.0f} %"
+    header = ["structure", "classes", *(f"SNR {s}" for s in snrs), f"{level} band holds, per knot"]
+    lines = [_line(header), _line(["---"] * len(header))]
+    for name, entry in results["structures"].items():
+        rows = entry["accuracy"]
+        cells = [
+            " / ".join(
+                _cell(rows[row][s], 0) for row in ("first-stage", "refine", "bayes-estimate")
+            )
+            for s in snrs
+        ]
+        coverage = ", ".join(_cell(c, 0) for c in entry["refine"]["knot_coverage_per_knot"])
+        lines.append(_line([name, str(entry["num_classes"]), *cells, coverage]))
+    note = _absent(results, "sbi-npe")
+    return "\n".join(lines) + (f"\n\n{note}" if note else "")
+
+
+def structures_detail_markdown(results: Mapping[str, Any]) -> str:
+    """``benchmarks/structures.py``'s JSON in full: every row, then each structure's aims."""
+    snrs = results["snrs"]
+    header = ["structure, row", "records", *(f"SNR {s}" for s in snrs)]
+    lines = [_line(header), _line(["---"] * len(header))]
+    for name, entry in results["structures"].items():
+        for row in results["rows"]:
+            values = entry["accuracy"].get(row)
+            if values is None:
+                continue
+            records = entry["records"].get(row, "-")
+            lines.append(_line([f"{name}, {row}", str(records), *(_cell(values[s]) for s in snrs)]))
+        subset = entry["first_stage_on_refine_records"]
+        lines.append(
+            _line(
+                [f"{name}, first-stage on refine's records", str(entry["records"]["refine"])]
+                + [_cell(subset[s]) for s in snrs]
+            )
+        )
+    header = [
+        "structure",
+        "first stage - Bayes, worst",
+        "cleaner worse by",
+        "refine - Bayes, worst",
+        "band holds, per knot %",
+        "refine converged %",
+        "simulations / record",
+    ]
+    aims = [_line(header), _line(["---"] * len(header))]
+    for name, entry in results["structures"].items():
+        met = entry["aims"]
+        refine = entry["refine"]
+
+        def mark(ok: bool) -> str:
+            return "" if ok else " (missed)"
+
+        coverage = ", ".join(_cell(c, 0) for c in refine["knot_coverage_per_knot"])
+        aims.append(
+            _line(
+                [
+                    name,
+                    _cell(min(met["first_stage_minus_bayes"].values()))
+                    + mark(met["first_stage_within_3_of_bayes"]),
+                    _cell(met["cleaner_worse_by_at_most"]) + mark(met["never_2_worse_on_cleaner"]),
+                    _cell(min(met["refine_minus_bayes"].values()))
+                    + mark(met["refine_within_1_of_bayes"]),
+                    coverage + mark(met["coverage_85_95_at_every_knot"]),
+                    _cell(refine.get("converged"), 0),
+                    f"{refine['mean_simulations']:.0f}",
+                ]
+            )
+        )
+    note = _absent(results, "sbi-npe")
+    return "\n".join(lines) + "\n\n" + "\n".join(aims) + (f"\n\n{note}" if note else "")
+
+
+def structures_options_markdown(runs: Mapping[str, Mapping[str, Any]]) -> str:
+    """The first stage of several ``benchmarks/structures.py`` runs, one per training option.
+
+    Args:
+        runs: ``{label: the JSON}``; every run holds the same structures and SNRs.
+    """
+    first = next(iter(runs.values()))
+    snrs = first["snrs"]
+    header = ["structure", "training", *(f"SNR {s}" for s in snrs), "cleaner worse by"]
+    lines = [_line(header), _line(["---"] * len(header))]
+    for name in first["structures"]:
+        for label, results in runs.items():
+            entry = results["structures"][name]
+            values = entry["accuracy"]["first-stage"]
+            worse = entry["aims"]["cleaner_worse_by_at_most"]
+            lines.append(_line([name, label, *(_cell(values[s]) for s in snrs), _cell(worse)]))
     return "\n".join(lines)

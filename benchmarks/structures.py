@@ -26,7 +26,7 @@ The JSON also holds each structure's aims (the first stage within 3 points of th
 estimate, never more than 2 points worse on a cleaner record than on a noisier one, refine
 within 1 point of the Bayes estimate, the band's coverage 85-95 % at every knot), met or not.
 ``--set KEY=VALUE`` passes a job option to every training (``--set
-model.train_snrs=[inf,300,100,30,15,10,7.5]``; give another ``--output-dir``). ``--quick``: 8
+model.train_snrs=[.inf,300,100,30,15,10,7.5]``; give another ``--output-dir``). ``--quick``: 8
 samples per region, at most 4 classes, 16 test cases, 3 epochs, 2 draws, refine on 2 records.
 """
 
@@ -248,11 +248,12 @@ def evaluate(name: str, directory: Path, args: argparse.Namespace) -> dict[str, 
 # -- main -------------------------------------------------------------------------------------
 
 
-def _assignment(text: str) -> tuple[str, Any]:
+def _assignment(text: str) -> tuple[str, str]:
+    """``KEY=VALUE`` as ``(KEY, VALUE)``; the job parses VALUE as its command line would."""
     key, sep, value = text.partition("=")
     if not sep or not key:
         raise argparse.ArgumentTypeError(f"--set takes KEY=VALUE, received {text!r}")
-    return key, yaml.safe_load(value)
+    return key, value
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -289,7 +290,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         action="append",
         default=[],
         metavar="KEY=VALUE",
-        help="a training job option for every structure (model.train_snrs=[inf,300,100,30])",
+        help="a training job option for every structure (model.train_snrs=[.inf,300,100,30])",
     )
     args = parser.parse_args(argv)
     for name, (quick, full) in {"draws": (2, 3), "refine_records": (2, 8)}.items():

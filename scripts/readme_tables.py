@@ -34,6 +34,8 @@ from benchmarks._tables import (  # noqa: E402
     replace_block,
     reproduction_markdown,
     scaling_markdown,
+    structures_detail_markdown,
+    structures_markdown,
 )
 
 PROTOCOLS = {
@@ -57,6 +59,7 @@ def _load(path: str) -> Any:
 BLOCKS = {
     "README.md": {
         "headline": ("results/accuracy.json", headline_markdown),
+        "structures": ("results/structures.json", structures_markdown),
     },
     "docs/reproduction.md": {
         "paper": ("results/paper.json", lambda r: markdown_tables(r, paper=True)),
@@ -83,6 +86,7 @@ BLOCKS = {
         "accuracy-costs": ("results/accuracy.json", costs_markdown),
         "curves": ("results/curves.json", curves_markdown),
         "refinement": ("results/refinement.json", refinement_markdown),
+        "structures-detail": ("results/structures.json", structures_detail_markdown),
     },
     "docs/scale-out.md": {
         "scaling": ("results/scaling.json", scaling_markdown),

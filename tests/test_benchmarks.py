@@ -109,7 +109,7 @@ def test_the_suite_benchmark_has_help_and_refuses_bad_options(capsys):
     with pytest.raises(SystemExit):
         parse_args(["--set", "no-equals-sign"])
     args = parse_args(["--quick", "--set", "model.train_snrs=[.inf, 300, 100]"])
-    assert args.set == {"model.train_snrs": [float("inf"), 300, 100]}
+    assert args.set == {"model.train_snrs": "[.inf, 300, 100]"}  # the job parses the value
     assert args.draws == 2 and args.refine_records == 2
 
 

@@ -19,6 +19,7 @@ data:
     upper: 0.5                       # f(w) <= 0.5 |w| N m
     duration: 8.0
     dt: 0.005
+    substeps: 4                      # the smooth test curves are steep for these light links
   features:
     window: 0.73                     # s: two periods of the 2.75 Hz first bending mode
   samples_per_region: 16
