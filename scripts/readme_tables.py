@@ -36,6 +36,7 @@ from benchmarks._tables import (  # noqa: E402
     scaling_markdown,
     structures_detail_markdown,
     structures_markdown,
+    structures_options_markdown,
 )
 
 PROTOCOLS = {
@@ -87,6 +88,12 @@ BLOCKS = {
         "curves": ("results/curves.json", curves_markdown),
         "refinement": ("results/refinement.json", refinement_markdown),
         "structures-detail": ("results/structures.json", structures_detail_markdown),
+        "structures-options": (
+            ("results/structures.json", "results/structures_train_snrs.json"),
+            lambda default, wider: structures_options_markdown(
+                {"SNR inf, 30, 15, 10, 7.5": default, "SNR inf, 300, 100, 30, 15, 10, 7.5": wider}
+            ),
+        ),
     },
     "docs/scale-out.md": {
         "scaling": ("results/scaling.json", scaling_markdown),

@@ -161,3 +161,18 @@ def test_the_suite_json_renders_as_its_tables():
     assert "| slider, first-stage | 416 | 100.0 | 87.5 | 90.0 | 85.0 | 80.0 |" in detail
     assert "| slider | -20.0 (missed) | 2.5 (missed) | 0.0 | 90, 50, 95, 100 (missed) |" in detail
     assert "sbi-npe," not in detail  # an absent row is not rendered
+
+
+def test_the_suite_runs_with_other_training_options_render_side_by_side():
+    from benchmarks._tables import structures_options_markdown
+    from benchmarks.structures import SNRS
+
+    one = _entry([1.0, 0.875, 0.9, 0.85, 0.8], [1.0] * 5, [1.0] * 5, [0.9] * 4)
+    two = _entry([0.5, 0.75, 0.9, 0.85, 0.8], [1.0] * 5, [1.0] * 5, [0.9] * 4)
+    runs = {
+        label: {"structures": {"slider": entry}, "snrs": list(SNRS)}
+        for label, entry in (("default", one), ("wider", two))
+    }
+    table = structures_options_markdown(runs).splitlines()
+    assert table[2] == "| slider | default | 100.0 | 87.5 | 90.0 | 85.0 | 80.0 | 2.5 |"
+    assert table[3] == "| slider | wider | 50.0 | 75.0 | 90.0 | 85.0 | 80.0 | 40.0 |"
