@@ -143,7 +143,7 @@ def test_noise_levels_follow_the_tables():
 
 def test_cleaner_records_come_after_the_tables_and_leave_their_streams():
     clean = _clean(n=2, length=20000)
-    options = {"draws": 2, "reference_rms": 1e-3}
+    options = {"draws": 2, "reference_rms": 1e-3, "window_samples": 136}  # 1.47 Hz records
     patterns, labels = np.zeros((2, 4)), np.arange(2)
     tables = draw_records("uniform", patterns, labels, clean, (SETTING["15"],), **options)
     both = draw_records("uniform", patterns, labels, clean, (*MORE_SNRS, SETTING["15"]), **options)
