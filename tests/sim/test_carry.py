@@ -129,3 +129,32 @@ def test_xml_that_is_not_well_formed_is_named(tmp_path):
     (tmp_path / "model.xml").write_text("<mujoco><worldbody></mujoco>")
     with pytest.raises(ValueError, match="model.xml' is not well-formed XML"):
         _describe(tmp_path)
+
+
+@pytest.mark.parametrize(
+    "element",
+    [
+        '<include xmlns="urn:x" file="../shared.xml"/>',
+        '<m:include xmlns:m="urn:x" file="../shared.xml"/>',
+        '<compiler xmlns="urn:x" meshdir="/etc"/>',
+    ],
+)
+def test_a_namespace_cannot_hide_an_element_from_the_check(tmp_path, element):
+    # MuJoCo reads names as written: <include xmlns="urn:x" file=...> is an include it follows
+    # (ElementTree would call it {urn:x}include), so an outside file would be built unchecked.
+    configs = tmp_path / "configs"
+    configs.mkdir()
+    (tmp_path / "shared.xml").write_text(
+        '<mujoco><worldbody><body name="other"><geom size="0.1" mass="1"/></body></worldbody>'
+        "</mujoco>"
+    )
+    (configs / "model.xml").write_text(_model(before=element))
+    with pytest.raises(ValueError, match=r"model.xml', line \d+: <[a-z:]+> uses an XML namespace"):
+        _describe(configs)
+
+
+def test_a_document_type_declaration_is_refused_by_line(tmp_path):
+    text = '<!DOCTYPE m [<!ENTITY part SYSTEM "/etc/hostname">]>\n' + _model()
+    (tmp_path / "model.xml").write_text(text)
+    with pytest.raises(ValueError, match="model.xml', line 1: a document type declaration"):
+        _describe(tmp_path)

@@ -11,6 +11,11 @@ The programs carry no path of the checkout that wrote them: the exported graph's
 TorchScript's debug records (``*.debug_pkl``: each source range with its file's absolute name)
 are left out of its archive. Two checkouts at one commit then write byte-identical programs.
 A TorchScript error still shows the line of the program's own code that raised it.
+
+An archive is bounded before anything of it is decompressed: each entry at most
+:data:`MAX_ENTRY_BYTES` and all together at most :data:`MAX_ARCHIVE_BYTES` as its headers
+declare them, and :func:`check_archive` then reads every entry, stopping at the bound, so an
+entry whose header understates it (a zip bomb) is refused too, by its name and the bound.
 """
 
 from __future__ import annotations
@@ -22,6 +27,7 @@ import logging
 import re
 import warnings
 import zipfile
+import zlib
 from pathlib import Path
 from typing import IO
 
@@ -33,6 +39,8 @@ from torchreal.model.manifest import ModelDirectoryError
 from torchreal.nn import RealizationClassifier
 
 __all__ = [
+    "MAX_ARCHIVE_BYTES",
+    "MAX_ENTRY_BYTES",
     "ScoresAndFeatures",
     "check_archive",
     "export_program",
@@ -43,6 +51,12 @@ __all__ = [
 ]
 
 _MAX_BATCH = 65536
+
+MAX_ENTRY_BYTES = 256 << 20
+"""The largest uncompressed entry of a program archive, bytes."""
+MAX_ARCHIVE_BYTES = 1 << 30
+"""The largest uncompressed total of a program archive's entries, bytes."""
+_CHUNK = 1 << 20
 
 
 class ScoresAndFeatures(nn.Module):
@@ -125,45 +139,114 @@ _ARCHIVE_ENTRY = re.compile(
 )
 
 
-def check_archive(path: Path) -> None:
-    """Refuse a program archive that holds anything ``torch.export.load`` would unpickle."""
+def check_archive(path: Path, data: bytes | None = None) -> None:
+    """Refuse a program archive that holds anything ``torch.export.load`` would unpickle.
+
+    Args:
+        path: the archive, or only its name when ``data`` is given.
+        data: the archive's bytes, already read (and checked against the manifest).
+
+    Raises:
+        ModelDirectoryError: not a zip file, an entry torch.export would unpickle, an entry or
+            the whole larger uncompressed than :data:`MAX_ENTRY_BYTES` or
+            :data:`MAX_ARCHIVE_BYTES` (declared or read), or a damaged entry; the message
+            names the file and the entry.
+    """
     try:
-        archive = zipfile.ZipFile(path)
+        archive = zipfile.ZipFile(path if data is None else io.BytesIO(data))
     except zipfile.BadZipFile as error:
         raise ModelDirectoryError(f"{path.name}: not a torch.export archive ({error})") from None
     with archive:
-        for name in archive.namelist():
-            if not _ARCHIVE_ENTRY.fullmatch(name):
+        entries = archive.infolist()
+        for entry in entries:
+            if not _ARCHIVE_ENTRY.fullmatch(entry.filename):
                 raise ModelDirectoryError(
-                    f"{path.name}: unexpected archive entry {name!r}; torch.export would "
-                    "unpickle it, so it is not loaded"
+                    f"{path.name}: unexpected archive entry {entry.filename!r}; torch.export "
+                    "would unpickle it, so it is not loaded"
                 )
-            if name.endswith("_config.json"):
-                config = json.loads(archive.read(name)).get("config", {})
-                for key, entry in config.items():
-                    pickled = entry.get("use_pickle", True)
-                    if pickled or not str(entry.get("path_name", "")).startswith(
-                        ("weight_", "tensor_")
-                    ):
-                        raise ModelDirectoryError(
-                            f"{path.name}: {key!r} is stored pickled; not loaded"
-                        )
-            if name.endswith("sample_inputs/model.pt") and archive.getinfo(name).file_size:
-                try:  # weights_only: the restricted unpickler that cannot run code
-                    torch.load(io.BytesIO(archive.read(name)), weights_only=True)
-                except Exception as error:  # noqa: BLE001 - any failure means: do not load
+        _check_declared_sizes(path.name, entries)
+        total = 0
+        for entry in entries:
+            content = _read_entry(path.name, archive, entry, MAX_ARCHIVE_BYTES - total)
+            total += len(content)
+            _check_entry(path.name, entry.filename, content)
+
+
+def _check_declared_sizes(name: str, entries: list[zipfile.ZipInfo]) -> None:
+    """Refuse entries whose headers declare more than the bounds, before decompressing any."""
+    total = 0
+    for entry in entries:
+        if entry.file_size > MAX_ENTRY_BYTES:
+            raise ModelDirectoryError(
+                f"{name}: archive entry {entry.filename!r} declares {entry.file_size} bytes "
+                f"uncompressed, more than the {MAX_ENTRY_BYTES} an entry may hold; not read"
+            )
+        total += entry.file_size
+    if total > MAX_ARCHIVE_BYTES:
+        raise ModelDirectoryError(
+            f"{name}: its entries declare {total} bytes uncompressed, more than the "
+            f"{MAX_ARCHIVE_BYTES} an archive may hold; not read"
+        )
+
+
+def _read_entry(name: str, archive: zipfile.ZipFile, entry: zipfile.ZipInfo, room: int) -> bytes:
+    """An entry's bytes, read in chunks and refused past its bound or the archive's ``room``."""
+    limit = min(MAX_ENTRY_BYTES, room)
+    chunks, size = [], 0
+    try:
+        with archive.open(entry) as file:
+            while chunk := file.read(_CHUNK):
+                size += len(chunk)
+                if size > limit:
+                    bound = (
+                        f"the {MAX_ENTRY_BYTES} an entry may hold"
+                        if limit == MAX_ENTRY_BYTES
+                        else f"the {MAX_ARCHIVE_BYTES} the archive may hold in all"
+                    )
                     raise ModelDirectoryError(
-                        f"{path.name}: its sample inputs are not plain tensors ({error})"
-                    ) from None
+                        f"{name}: archive entry {entry.filename!r} decompresses to more than "
+                        f"{bound}; not read further"
+                    )
+                chunks.append(chunk)
+    except (zipfile.BadZipFile, zlib.error, EOFError, NotImplementedError) as error:
+        raise ModelDirectoryError(
+            f"{name}: archive entry {entry.filename!r} is damaged ({error})"
+        ) from None
+    return b"".join(chunks)
 
 
-def load_program(path: Path) -> torch.export.ExportedProgram:
-    """Load a program archive that :func:`check_archive` accepts."""
-    check_archive(path)
+def _check_entry(name: str, entry: str, content: bytes) -> None:
+    """Refuse an entry's content that torch.export would unpickle."""
+    if entry.endswith("_config.json"):
+        try:
+            config = json.loads(content).get("config", {})
+        except (ValueError, AttributeError) as error:
+            raise ModelDirectoryError(f"{name}: {entry!r} is not a JSON object ({error})") from None
+        for key, item in config.items():
+            pickled = not isinstance(item, dict) or item.get("use_pickle", True)
+            if pickled or not str(item.get("path_name", "")).startswith(("weight_", "tensor_")):
+                raise ModelDirectoryError(f"{name}: {key!r} is stored pickled; not loaded")
+    if entry.endswith("sample_inputs/model.pt") and content:
+        try:  # weights_only: the restricted unpickler that cannot run code
+            torch.load(io.BytesIO(content), weights_only=True)
+        except Exception as error:  # noqa: BLE001 - any failure means: do not load
+            raise ModelDirectoryError(
+                f"{name}: its sample inputs are not plain tensors ({error})"
+            ) from None
+
+
+def load_program(path: Path, data: bytes | None = None) -> torch.export.ExportedProgram:
+    """Load a program archive that :func:`check_archive` accepts.
+
+    Args:
+        path: the archive, or only its name when ``data`` is given.
+        data: the archive's bytes, already read: checked and loaded, the file not read again.
+    """
+    check_archive(path, data)
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            return torch.export.load(path)
+            return torch.export.load(path if data is None else io.BytesIO(data))
     except Exception as error:  # noqa: BLE001 - torch raises many kinds for a bad archive
         raise ModelDirectoryError(f"{path.name}: cannot load the program ({error})") from None
 

@@ -1,8 +1,9 @@
 """Reading a model directory back: every file and field checked before the model is handed out.
 
-:func:`load_model` verifies the files against the manifest
-(:func:`~torchreal.model.manifest.verify_files`), and against a pinned digest when given one,
-reads the classes, the calibration and the structure's description (its MJCF naming no file:
+:func:`load_model` reads each file once and verifies those bytes against the manifest
+(:func:`~torchreal.model.manifest.verified_contents`), and against a pinned digest when given one;
+everything after is parsed from the same bytes, never from the file again. It reads the
+classes, the calibration and the structure's description (its MJCF naming no file:
 :mod:`torchreal.model.structure`), checks that they and each program agree with the manifest
 (record length, dtype, classes, knots, dt), and loads the programs only from archives that hold
 nothing to unpickle (:func:`~torchreal.model.archive.check_archive`). The two programs must be
@@ -35,10 +36,10 @@ from torchreal.model.manifest import (
     STRUCTURE,
     ModelDirectoryError,
     agree,
-    read_json_bytes,
-    verified_manifest,
+    parse_json,
+    verified_contents,
 )
-from torchreal.model.structure import read_structure
+from torchreal.model.structure import parse_structure
 from torchreal.patterns import Partition
 from torchreal.sim import Structure, StructureDescription
 
@@ -148,19 +149,24 @@ def load_model(
             )
         expect_digest = expect_digest.lower()
     directory = Path(model_dir)
-    manifest, digest = verified_manifest(directory)
+    manifest, digest, contents = verified_contents(directory)
     if expect_digest is not None and digest != expect_digest:
         raise ModelDirectoryError(
             f"manifest.json: its SHA-256 is {digest}, not the expected {expect_digest} "
             "(another model, or this one altered)"
         )
     try:
-        text = read_json_bytes(directory / PARTITION)[0].decode("utf-8")
-        partition = Partition.from_json(text, source=PARTITION)
+        parse_json(contents[PARTITION], PARTITION)  # bounded, no NaN
+        partition = Partition.from_json(contents[PARTITION].decode("utf-8"), source=PARTITION)
     except ValueError as error:
         raise ModelDirectoryError(str(error)) from None
-    calibration = Calibration.load(directory / CALIBRATION)
-    structure = read_structure(directory / STRUCTURE)
+    try:
+        calibration = Calibration.from_dict(parse_json(contents[CALIBRATION], CALIBRATION))
+    except ModelDirectoryError:
+        raise
+    except ValueError as error:
+        raise ModelDirectoryError(f"{CALIBRATION}: {error}") from None
+    structure = parse_structure(contents[STRUCTURE], where=STRUCTURE)
     agree(CALIBRATION, "dt", calibration.dt, manifest["dt"])
     agree(CALIBRATION, "num_samples", calibration.num_samples, manifest["num_samples"])
     agree(CALIBRATION, "num_classes", calibration.num_classes, manifest["num_classes"])
@@ -178,7 +184,7 @@ def load_model(
     programs = {}
     weights: dict[str, tuple[Tensor, Tensor]] = {}
     for name, prefix, outputs in ((PROGRAM, "", 1), (SCORES_PROGRAM, "classifier.", 2)):
-        program = load_program(directory / name)
+        program = load_program(directory / name, data=contents[name])
         if output_count(program) != outputs:
             raise ModelDirectoryError(
                 f"{name}: a program of {output_count(program)} outputs, expected {outputs} "

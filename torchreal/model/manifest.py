@@ -8,15 +8,22 @@ Every JSON file is read with :func:`read_json`: at most :data:`MAX_JSON_BYTES` b
 most :data:`MAX_JSON_DEPTH` deep (counted before parsing, so a deep file is refused by name
 rather than ending in a ``RecursionError``), and with no ``NaN`` or ``Infinity`` constant. A
 model directory holds no symbolic link: a file it reads is its own.
+
+:func:`verified_contents` reads each listed file once, at most :data:`MAX_FILE_BYTES` of it,
+checks its size and SHA-256 on the bytes it read, and returns those bytes: the loader parses
+them, never the file again, so a file changed between the check and its use is not used.
 """
 
 from __future__ import annotations
 
+import errno
+import glob
 import hashlib
 import json
 import math
 import os
 import re
+import stat
 from pathlib import Path
 from typing import Any
 
@@ -27,6 +34,7 @@ __all__ = [
     "FORMAT",
     "MANIFEST",
     "MAX_JSON_BYTES",
+    "MAX_FILE_BYTES",
     "MAX_JSON_DEPTH",
     "PARTITION",
     "PROGRAM",
@@ -38,10 +46,12 @@ __all__ = [
     "agree",
     "manifest_digest",
     "manifest_field",
+    "parse_json",
     "read_json",
     "read_json_bytes",
     "refuse_link",
     "sha256",
+    "verified_contents",
     "verified_manifest",
     "verify_files",
     "write_json",
@@ -61,6 +71,12 @@ MAX_JSON_BYTES = 16 << 20
 """The largest JSON file a model directory may hold, bytes (its MJCF text is the bulk)."""
 MAX_JSON_DEPTH = 64
 """The deepest nesting of arrays and objects in a model directory's JSON file."""
+MAX_FILE_BYTES = 1 << 30
+"""The largest file a model directory may list, bytes: each is read whole into memory."""
+
+# Never through a link; not inherited by child processes.
+_READ = os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_CLOEXEC", 0)
+_READ |= getattr(os, "O_BINARY", 0)
 
 # A JSON string (skipped when counting the nesting) or one bracket.
 _JSON_TOKEN = re.compile(r'"(?:[^"\\]|\\.)*"|[\[\]{}]')
@@ -114,18 +130,41 @@ def read_json(path: Path) -> Any:
 
 def read_json_bytes(path: Path) -> tuple[bytes, Any]:
     """A model directory's JSON file as bytes and as data, read once (see :func:`read_json`)."""
-    refuse_link(path)
-    with path.open("rb") as file:
-        data = file.read(MAX_JSON_BYTES + 1)
+    data = _read_own_file(path, MAX_JSON_BYTES)
+    return data, parse_json(data, path.name)
+
+
+def parse_json(data: bytes, where: str) -> Any:
+    """JSON ``data`` already read, bounded as :func:`read_json` bounds a file named ``where``."""
     if len(data) > MAX_JSON_BYTES:
-        raise ModelDirectoryError(f"{path.name}: larger than {MAX_JSON_BYTES} bytes; not read")
+        raise ModelDirectoryError(f"{where}: larger than {MAX_JSON_BYTES} bytes; not read")
     try:
         text = data.decode("utf-8")
         if _depth(text) > MAX_JSON_DEPTH:
             raise ValueError(f"nested deeper than {MAX_JSON_DEPTH} levels")
-        return data, json.loads(text, parse_constant=_refuse_constant)
+        return json.loads(text, parse_constant=_refuse_constant)
     except (ValueError, UnicodeDecodeError) as error:  # JSONDecodeError is a ValueError
-        raise ModelDirectoryError(f"{path.name}: not a JSON file ({error})") from None
+        raise ModelDirectoryError(f"{where}: not a JSON file ({error})") from None
+
+
+def _read_own_file(path: Path, limit: int) -> bytes:
+    """At most ``limit + 1`` bytes of the regular file at ``path``, opened once, not via a link.
+
+    Raises:
+        ModelDirectoryError: ``path`` is a symbolic link or not a regular file.
+        FileNotFoundError: nothing is at ``path``.
+    """
+    refuse_link(path)
+    try:
+        fd = os.open(path, _READ)
+    except OSError as error:
+        if error.errno == errno.ELOOP:  # made a link since the check above
+            refuse_link(path)
+        raise
+    with os.fdopen(fd, "rb") as file:
+        if not stat.S_ISREG(os.fstat(file.fileno()).st_mode):
+            raise ModelDirectoryError(f"{path.name}: not a regular file")
+        return file.read(limit + 1)
 
 
 def refuse_link(path: Path) -> None:
@@ -186,12 +225,40 @@ def verified_manifest(directory: str | os.PathLike[str]) -> tuple[dict[str, Any]
 
     Raises:
         FileNotFoundError: no directory, or no manifest in it.
+        ModelDirectoryError: as :func:`verified_contents`.
+    """
+    manifest, digest, _ = verified_contents(directory)
+    return manifest, digest
+
+
+def verified_contents(
+    directory: str | os.PathLike[str],
+) -> tuple[dict[str, Any], str, dict[str, bytes]]:
+    """The manifest, its digest and every file it lists, each read once and checked.
+
+    Each file is read once (not through a link, at most :data:`MAX_FILE_BYTES`), and its size
+    and SHA-256 are checked on the bytes read; the caller parses those bytes, not the file.
+
+    Returns:
+        The manifest's fields, the SHA-256 of its bytes in hex, and ``{name: bytes}`` of every
+        file it lists.
+
+    Raises:
+        FileNotFoundError: no directory, or no manifest in it.
         ModelDirectoryError: another format, a required file not listed, a listed file
-            missing, or a file whose size or SHA-256 differs from the manifest's.
+            missing, a link or not a regular file, larger than :data:`MAX_FILE_BYTES`, or
+            whose size or SHA-256 differs from the manifest's.
     """
     directory = Path(directory)
     if not directory.is_dir():
-        raise FileNotFoundError(f"no model directory at {str(directory)!r}")
+        aside = sorted(directory.parent.glob(f".{glob.escape(directory.name)}.*.old"))
+        hint = (
+            f" (an interrupted save left the last model at {str(aside[-1])!r}; the next save "
+            "to this directory puts it back)"
+            if aside
+            else ""
+        )
+        raise FileNotFoundError(f"no model directory at {str(directory)!r}{hint}")
     path = directory / MANIFEST
     refuse_link(path)
     if not path.is_file():
@@ -207,24 +274,32 @@ def verified_manifest(directory: str | os.PathLike[str]) -> tuple[dict[str, Any]
     for name in REQUIRED:
         if name not in files:
             raise ModelDirectoryError(f"{MANIFEST}: field files does not list {name}")
+    contents = {}
     for name, entry in files.items():
-        file = directory / name
         if Path(name).name != name or name in (".", "..") or not isinstance(entry, dict):
             raise ModelDirectoryError(f"{MANIFEST}: malformed entry for {name!r} in files")
-        refuse_link(file)
-        if not file.is_file():
-            raise ModelDirectoryError(f"{name}: missing (the manifest lists it)")
-        if file.stat().st_size != entry.get("bytes"):
+        size = entry.get("bytes")
+        if not isinstance(size, int) or isinstance(size, bool) or not 0 <= size <= MAX_FILE_BYTES:
             raise ModelDirectoryError(
-                f"{name}: {file.stat().st_size} bytes, the manifest says {entry.get('bytes')} "
-                "(truncated or replaced)"
+                f"{MANIFEST}: files.{name}.bytes must be a size of at most {MAX_FILE_BYTES} "
+                f"bytes, received {size!r}"
             )
-        if sha256(file) != entry.get("sha256"):
+        try:
+            content = _read_own_file(directory / name, size)
+        except FileNotFoundError:
+            raise ModelDirectoryError(f"{name}: missing (the manifest lists it)") from None
+        if len(content) != size:
+            found = f"{len(content)}" if len(content) <= size else f"more than {size}"
+            raise ModelDirectoryError(
+                f"{name}: {found} bytes, the manifest says {size} (truncated or replaced)"
+            )
+        if hashlib.sha256(content).hexdigest() != entry.get("sha256"):
             raise ModelDirectoryError(
                 f"{name}: its SHA-256 does not match the manifest's (the file was altered)"
             )
+        contents[name] = content
     for name in ("num_samples", "num_classes", "num_knots"):
         manifest_field(manifest, name, int)
     manifest_field(manifest, "dt", float)
     manifest_field(manifest, "structure_fingerprint", str)
-    return manifest, hashlib.sha256(data).hexdigest()
+    return manifest, hashlib.sha256(data).hexdigest(), contents

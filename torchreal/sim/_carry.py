@@ -11,7 +11,9 @@ same from every working directory and names the file, where MuJoCo would say onl
 opening file". Paths resolve as MuJoCo resolves them: an include relative to the main file's
 folder, else the including file's; an asset relative to the compiler's ``meshdir`` (meshes,
 skins, height fields) or ``texturedir`` (textures), themselves relative to the main file's
-folder, ``assetdir`` setting both.
+folder, ``assetdir`` setting both. Names are read as MuJoCo reads them, with no namespaces
+(:mod:`torchreal.sim._xml`): ``<include xmlns="u" file=...>`` is an include to MuJoCo, so a
+namespace is refused rather than let an element slip past the check.
 """
 
 from __future__ import annotations
@@ -19,6 +21,8 @@ from __future__ import annotations
 import xml.etree.ElementTree as ElementTree
 from collections.abc import Sequence
 from pathlib import Path
+
+from torchreal.sim._xml import MjcfSyntaxError, parse_mjcf
 
 __all__ = ["check_carried"]
 
@@ -36,11 +40,13 @@ _ASSET_FILES = {
 
 def _parse(path: Path, where: str) -> ElementTree.Element:
     try:
-        return ElementTree.parse(path).getroot()
-    except ElementTree.ParseError as error:
+        return parse_mjcf(path.read_bytes())
+    except MjcfSyntaxError as error:
         raise ValueError(f"{where}: {str(path)!r} is not well-formed XML: {error}") from None
     except OSError as error:
         raise ValueError(f"{where}: cannot read {str(path)!r}: {error}") from None
+    except ValueError as error:  # a declaration or a namespace
+        raise ValueError(f"{where}: {str(path)!r}, {error}") from None
 
 
 def _inside(path: Path, roots: Sequence[Path]) -> bool:
