@@ -2,6 +2,7 @@
 bounded, the two programs are one classifier, a model can be pinned by its digest, and a save
 over an existing directory replaces it whole or not at all."""
 
+import contextlib
 import copy as copying
 import dataclasses
 import hashlib
@@ -10,8 +11,12 @@ import math
 import os
 import re
 import shutil
+import struct
 import subprocess
 import sys
+import threading
+import time
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -21,7 +26,7 @@ import torch
 from tests._models import write_model_dir
 from tests._torch_threads import _one_thread  # noqa: F401
 from torchreal.cli import main as cli
-from torchreal.model import ModelDirectoryError, load_model
+from torchreal.model import ModelDirectoryError, archive, load_model
 from torchreal.model import save as saving
 from torchreal.model.archive import ScoresAndFeatures, export_program
 from torchreal.patterns import Partition
@@ -104,6 +109,11 @@ def test_an_mjcf_field_that_is_not_mjcf_text_is_refused(copy, mjcf, message):
         ('<asset><mesh name="m" file="/abs/part.stl"/></asset>', "<mesh file='/abs/part.stl'>"),
         ('<asset><texture name="t" type="cube" fileright="r.png"/></asset>', "fileright="),
         ('<asset><hfield name="h" file="h.png"/></asset>', "<hfield file="),
+        # MuJoCo reads names as written, ElementTree would see {urn:x}compiler, {urn:x}file
+        ('<compiler xmlns="urn:x" meshdir="/etc"/>', "<compiler> uses an XML namespace"),
+        ('<m:compiler xmlns:m="urn:x" meshdir="/etc"/>', "<m:compiler> uses an XML namespace"),
+        ('<asset><mesh xmlns:a="urn:x" a:file="/abs/part.stl"/></asset>', "an XML namespace"),
+        ('<include xmlns="urn:x" file="/etc/passwd"/>', "<include> uses an XML namespace"),
     ],
 )
 def test_mjcf_that_names_a_file_is_refused_at_load(copy, element, message):
@@ -114,11 +124,114 @@ def test_mjcf_that_names_a_file_is_refused_at_load(copy, element, message):
     assert str(raised.value).startswith("structure.json: ")
 
 
-def test_a_document_type_declaration_is_refused(copy):
+@pytest.mark.parametrize(
+    "declaration", ['<!DOCTYPE m [<!ENTITY e "x">]>\n', '<?xml version="1.0"?><!DOCTYPE  m>']
+)
+def test_a_document_type_declaration_is_refused(copy, declaration):
     mjcf = json.loads((copy / "structure.json").read_text())["mjcf"]
-    set_mjcf(copy, '<!DOCTYPE m [<!ENTITY e "x">]>\n' + mjcf)
+    set_mjcf(copy, declaration + mjcf)
     with pytest.raises(ModelDirectoryError, match="document type declaration"):
         load_model(copy)
+
+
+# -- each file read once: what is checked is what is used -----------------------------------------
+
+
+@pytest.mark.parametrize(
+    "name", ["partition.json", "calibration.json", "structure.json", "model.pt2"]
+)
+def test_a_file_replaced_once_its_checksum_is_computed_is_not_used(
+    copy, written, monkeypatch, name
+):
+    # The moment the loader has the file's SHA-256, the file is overwritten (same size, other
+    # bytes): a loader that reads it again to parse it would use what it never checked.
+    path = copy / name
+    original = path.read_bytes()
+    checked = hashlib.sha256(original).hexdigest()
+    sha256 = hashlib.sha256
+
+    class Replacing:
+        def __init__(self, data=b"", **options):
+            self._hash = sha256(data, **options)
+
+        def update(self, data):
+            self._hash.update(data)
+
+        def digest(self):
+            return self._hash.digest()
+
+        def hexdigest(self):
+            value = self._hash.hexdigest()
+            if value == checked:
+                path.write_bytes(b"\0" * len(original))
+            return value
+
+    monkeypatch.setattr(hashlib, "sha256", Replacing)
+    model = load_model(copy)
+    monkeypatch.undo()
+    assert path.read_bytes() != original  # it was replaced, after its check
+    reference = load_model(written["dir"])
+    assert model.digest == reference.digest
+    assert model.calibration == reference.calibration
+    assert model.partition.to_json() == reference.partition.to_json()
+    assert model.structure.mjcf == reference.structure.mjcf
+
+
+# -- program archives bounded before decompressing -----------------------------------------------
+
+
+def _with_entry(path: Path, entry: str, mebibytes: int, *, force_zip64: bool = True) -> None:
+    """Add ``entry`` (``mebibytes`` MiB of zeros, deflated) to the zip file at ``path``."""
+    chunk = b"\0" * (1 << 20)
+    with zipfile.ZipFile(path, "a") as out:
+        prefix = out.namelist()[0].split("/")[0]
+        info = zipfile.ZipInfo(f"{prefix}/{entry}")
+        info.compress_type = zipfile.ZIP_DEFLATED
+        with out.open(info, "w", force_zip64=force_zip64) as file:
+            for _ in range(mebibytes):
+                file.write(chunk)
+
+
+def test_a_zip_bomb_in_a_program_is_refused_before_it_is_decompressed(copy):
+    # 300 MiB of zeros in about 300 KB: refused on its header, naming the entry and the bound.
+    _with_entry(copy / "model.pt2", "data/weights/weight_99", 300)
+    assert (copy / "model.pt2").stat().st_size < 4 << 20
+    reseal(copy, "model.pt2")
+    with pytest.raises(
+        ModelDirectoryError,
+        match=r"model.pt2: archive entry '[^']*/data/weights/weight_99' declares 314572800 bytes "
+        r"uncompressed, more than the 268435456 an entry may hold",
+    ):
+        load_model(copy)
+
+
+def test_an_archive_whose_entries_add_up_past_the_bound_is_refused(copy, monkeypatch):
+    monkeypatch.setattr(archive, "MAX_ENTRY_BYTES", 3 << 20)
+    monkeypatch.setattr(archive, "MAX_ARCHIVE_BYTES", 5 << 20)
+    for index in (98, 99):
+        _with_entry(copy / "model.pt2", f"data/weights/weight_{index}", 3)
+    with pytest.raises(ModelDirectoryError, match="more than the 5242880 an archive may hold"):
+        archive.check_archive(copy / "model.pt2")
+
+
+def test_an_entry_whose_header_understates_its_size_is_refused(copy):
+    # The headers say 1 KiB; the deflated stream holds 8 MiB: reading stops at the headers'
+    # size and the entry is refused as damaged, naming it, not decompressed whole.
+    path = copy / "model.pt2"
+    _with_entry(path, "data/weights/weight_99", 8, force_zip64=False)
+    data = bytearray(path.read_bytes())
+    name = next(n for n in zipfile.ZipFile(path).namelist() if n.endswith("weight_99")).encode()
+    patched = 0
+    for at in (m.start() for m in re.finditer(re.escape(name), bytes(data))):
+        for signature, header, size_at in ((b"PK\x01\x02", 46, 24), (b"PK\x03\x04", 30, 22)):
+            if data[at - header : at - header + 4] == signature:
+                data[at - header + size_at : at - header + size_at + 4] = struct.pack("<I", 1024)
+                patched += 1
+    assert patched == 2  # the central directory's header and the entry's own
+    path.write_bytes(bytes(data))
+    assert zipfile.ZipFile(path).getinfo(name.decode()).file_size == 1024
+    with pytest.raises(ModelDirectoryError, match=r"archive entry '[^']*weight_99' is damaged"):
+        archive.check_archive(path)
 
 
 @pytest.mark.parametrize("name", ["partition.json", "model.pt2", "manifest.json"])
@@ -286,6 +399,60 @@ def test_a_save_over_a_model_replaces_it_and_keeps_the_jobs_files(copy, written)
     assert (copy / "results.json").read_text() == '{"kept": true}'
     assert (copy / "figures" / "curves.png").read_bytes() == b"png"
     assert not (copy / "model_stale.pt").exists()
+    assert sorted(p.name for p in copy.parent.iterdir()) == ["copy"]
+
+
+def test_a_save_killed_between_its_renames_is_recovered_by_the_next(copy, written):
+    # The crash came after the old model was renamed aside and before the new one took its
+    # place: no directory at the name, the old one and a new one beside it.
+    (copy / "results.json").write_text('{"kept": true}')
+    aside = copy.with_name(".copy.0123456789abcdef.old")
+    copy.rename(aside)
+    copy.with_name(".copy.fedcba9876543210.new").mkdir()
+    with pytest.raises(FileNotFoundError, match=r"an interrupted save left .*\.copy\.0123.*\.old"):
+        load_model(copy)
+    _save_again(copy, written)
+    load_model(copy)
+    assert (copy / "results.json").read_text() == '{"kept": true}'  # the old one was put back
+    assert sorted(p.name for p in copy.parent.iterdir()) == ["copy"]
+
+
+def test_two_saves_at_once_take_turns(copy, written, monkeypatch):
+    # Both saves are held at their swap until the other arrives there too (or 3 s pass): saves
+    # that took no turns would rename at once, and one would strand the other's old directory.
+    arrived = threading.Barrier(2, timeout=3)
+    inside, most, lock = [0], [0], threading.Lock()
+    swap = saving._swap
+
+    def swap_when_both_arrive(new, target):
+        with contextlib.suppress(threading.BrokenBarrierError):
+            arrived.wait()
+        with lock:
+            inside[0] += 1
+            most[0] = max(most[0], inside[0])
+        try:
+            time.sleep(0.2)
+            swap(new, target)
+        finally:
+            with lock:
+                inside[0] -= 1
+
+    monkeypatch.setattr(saving, "_swap", swap_when_both_arrive)
+    errors = []
+
+    def save():
+        try:
+            _save_again(copy, written)
+        except BaseException as error:  # noqa: BLE001 - reported below
+            errors.append(error)
+
+    threads = [threading.Thread(target=save) for _ in range(2)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join(timeout=300)
+    assert not errors and most[0] == 1
+    load_model(copy)
     assert sorted(p.name for p in copy.parent.iterdir()) == ["copy"]
 
 

@@ -9,6 +9,13 @@ directory is renamed aside, the new one onto its name, and the old one removed. 
 interrupted or refused at any point before leaves the old directory as it was; the one moment
 with no directory at the name is between the two renames.
 
+Saves to one directory take turns: each holds an exclusive lock (``fcntl.flock``) on the
+target's parent directory from its first write to its last rename, so two processes or threads
+saving at once cannot interleave their renames. Under the lock, a save first recovers what a
+crashed one left beside the target: an old directory renamed aside with no target at its name
+is renamed back (then replaced as any existing model is), one left aside with the target in
+place is removed, and so is a half-written new one.
+
 Files of the target that are not the model's (the training job's ``results.json``,
 ``checkpoint.ckpt`` and figures) are hard-linked into the new directory, so they survive the swap
 and the old directory keeps them until it is gone.
@@ -16,9 +23,12 @@ and the old directory keeps them until it is gone.
 
 from __future__ import annotations
 
+import contextlib
 import os
+import re
 import secrets
 import shutil
+from collections.abc import Iterator
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Any
@@ -100,17 +110,54 @@ def save_model(
         raise ValueError(f"directory: {str(given)!r} exists and is not a directory")
     target = given.resolve()  # a link to a model directory: replace what it points to
     target.parent.mkdir(parents=True, exist_ok=True)
-    out = _new_directory_beside(target)
-    try:
-        _write(out, classifier, partition, calibration, structure, fingerprint, others, info)
-        _check_round_trip(out, classifier, probe)
-        if target.is_dir():
-            _keep_others(target, out)
-        _swap(out, target)
-    except BaseException:
-        shutil.rmtree(out, ignore_errors=True)
-        raise
+    with _saving_lock(target):
+        _recover(target)
+        out = _new_directory_beside(target)
+        try:
+            _write(out, classifier, partition, calibration, structure, fingerprint, others, info)
+            _check_round_trip(out, classifier, probe)
+            if target.is_dir():
+                _keep_others(target, out)
+            _swap(out, target)
+        except BaseException:
+            shutil.rmtree(out, ignore_errors=True)
+            raise
     return given
+
+
+@contextlib.contextmanager
+def _saving_lock(target: Path) -> Iterator[None]:
+    """Hold an exclusive lock on ``target``'s parent directory (no lock where there is no flock).
+
+    The directory itself is locked, not a lock file beside the target: nothing is left behind,
+    and there is no lock file to remove while another save waits on it.
+    """
+    try:
+        import fcntl
+    except ImportError:  # Windows: no flock; saves there do not take turns
+        yield
+        return
+    fd = os.open(target.parent, os.O_RDONLY | getattr(os, "O_CLOEXEC", 0))
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)  # releases the lock
+
+
+def _recover(target: Path) -> None:
+    """Put back or remove what an interrupted save left beside ``target`` (under the lock)."""
+    pattern = re.compile(rf"\.{re.escape(target.name)}\.[0-9a-f]{{16}}\.(old|new)")
+    left = sorted(
+        (entry for entry in target.parent.iterdir() if pattern.fullmatch(entry.name)),
+        key=lambda entry: entry.stat().st_mtime,
+        reverse=True,
+    )
+    for entry in left:
+        if entry.name.endswith(".old") and not target.exists() and entry.is_dir():
+            entry.rename(target)  # the last model: the crash came between the two renames
+        else:
+            shutil.rmtree(entry, ignore_errors=True)
 
 
 def _new_directory_beside(target: Path) -> Path:
