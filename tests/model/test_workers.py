@@ -114,6 +114,27 @@ def test_a_consistent_forgery_sent_with_the_real_models_digest_is_refused(
         source.load(with_structure=False)
 
 
+def test_bytes_altered_with_their_digest_are_refused_by_the_digest_the_task_carries(
+    written, worker_tmp, tmp_path_factory
+):
+    # The files and their digest travel together; a copy altered on the way and resealed
+    # (bytes, files digest and manifest digest all recomputed) matches itself. The task
+    # carries the client's digest apart from the files, and that one refuses it.
+    real = many._ModelSource.of(load_model(written["dir"]), carry_files=True)
+    forged_dir = plant_forgery(written["dir"], tmp_path_factory.mktemp("elsewhere"))
+    forged = many._ModelSource.of(load_model(forged_dir), carry_files=True)
+    forged.path = real.path
+    assert forged.load(False)[0].calibration.temperature == 123.0  # consistent by itself
+    many._PROCESS_MODELS.clear()
+    with pytest.raises(ModelDirectoryError, match="not the one the client sent"):
+        forged.load(False, real.key)
+    result = many._realize_one(
+        forged, "r.npy", np.zeros(NUM_SAMPLES), {"refine": False}, False, real.key
+    )
+    assert "not the one the client sent" in result["error"]
+    assert real.load(False, real.key)[0].digest == load_model(written["dir"]).digest
+
+
 def test_a_directory_changed_after_loading_is_not_sent(written, tmp_path):
     directory = Path(shutil.copytree(written["dir"], tmp_path / "copy"))
     model = load_model(directory)

@@ -123,8 +123,23 @@ class _ModelSource:
         """What identifies the loaded model in a process: the digest of what was sent or pinned."""
         return self.files_digest or self.digest
 
-    def load(self, with_structure: bool) -> tuple[TrainedModel, Structure | None]:
-        """The model (and its structure, for refine), loaded once per process."""
+    def load(
+        self, with_structure: bool, expected: str | None = None
+    ) -> tuple[TrainedModel, Structure | None]:
+        """The model (and its structure, for refine), loaded once per process.
+
+        Args:
+            with_structure: rebuild the structure too.
+            expected: the :attr:`key` the client computed, sent with each task rather than with
+                the files: the files and their digest travel together (scattered to the
+                workers, perhaps copied between them), so a copy altered on the way with its
+                digest recomputed is caught only by a digest that came another way.
+        """
+        if expected is not None and self.key != expected:
+            raise ModelDirectoryError(
+                f"{self.path}: the model on this worker is not the one the client sent (its "
+                f"digest {self.key[:16]}... is not the task's {expected[:16]}...); not used"
+            )
         cached = _PROCESS_MODELS.get(self.key)
         if cached is None or (with_structure and cached[1] is None):
             if self.files is None:
@@ -176,12 +191,17 @@ def _realize_one(
     response: NDArray[np.float64],
     options: dict[str, Any],
     single_thread: bool,
+    expected: str | None = None,
 ) -> dict[str, Any]:
-    """One record's result (runs where the task runs); a bad record's error is its result."""
+    """One record's result (runs where the task runs); a bad record's error is its result.
+
+    ``expected`` is the client's :attr:`_ModelSource.key`, which the task carries apart from
+    the model's files (see :meth:`_ModelSource.load`).
+    """
     if single_thread:
         torch.set_num_threads(1)  # the workers are the parallelism
     try:
-        model, structure = source.load(options["refine"])
+        model, structure = source.load(options["refine"], expected)
         result: dict[str, Any] = {
             "response": name,
             "model": source.path,
@@ -296,7 +316,7 @@ def realize_records(
                 if submit is None:
                     pending.append(_realize_one(source, name, response, options, False))
                 else:
-                    future = submit(_realize_one, shared, name, response, options, True)
+                    future = submit(_realize_one, shared, name, response, options, True, source.key)
                     future.add_done_callback(lambda _: bar.update(1))
                     pending.append((name, future))
             while len(pending) > window or (pending and isinstance(pending[0], dict)):
