@@ -37,6 +37,20 @@ BAD = [
     ("--model.seed", "-1", "model.seed must be at least 0"),
     ("--repeats", "-1", "repeats must be at least 1"),
     ("--data.num_test", "3.5", "num_test"),  # the parser's own type check
+    # Lightning's -1 is an endless run; the job trains a fixed number of epochs
+    ("--trainer.max_epochs", "-1", "trainer.max_epochs must be at least 1"),
+    ("--trainer.max_epochs", "-5", "trainer.max_epochs must be at least 1"),
+    ("--trainer.max_epochs", "ten", 'key "trainer.max_epochs"'),  # the parser's type check
+    ("--trainer.min_epochs", "-2", "trainer.min_epochs must be at least 0"),
+    ("--trainer.max_steps", "0", "trainer.max_steps must be at least 1"),
+    ("--trainer.devices", "0", "trainer.devices must be at least 1"),
+    ("--trainer.devices", "-3", "trainer.devices must be at least 1"),
+    ("--trainer.log_every_n_steps", "-1", "trainer.log_every_n_steps must be at least 1"),
+    ("--trainer.accumulate_grad_batches", "0", "trainer.accumulate_grad_batches must be at"),
+    ("--trainer.num_nodes", "0", "trainer.num_nodes must be at least 1"),
+    ("--trainer.gradient_clip_val", ".inf", "trainer.gradient_clip_val must be a finite"),
+    ("--trainer.limit_train_batches", "-0.5", "trainer.limit_train_batches must be at least 0"),
+    ("--trainer.precision", "7", "trainer"),  # Lightning's refusal, said in one line
 ]
 
 

@@ -8,7 +8,57 @@ from typing import Any
 import yaml
 from lightning.pytorch.cli import LightningCLI
 
+from torchreal._config import integer, number
+
 __all__ = ["TrainCLI"]
+
+# Trainer counts and the least each may be (None: Lightning's default, always allowed). -1,
+# Lightning's "no limit" for max_epochs, is refused: the job trains a fixed number of epochs.
+_TRAINER_COUNTS = {
+    "max_epochs": 1,
+    "min_epochs": 0,
+    "min_steps": 0,
+    "log_every_n_steps": 1,
+    "check_val_every_n_epoch": 1,
+    "accumulate_grad_batches": 1,
+    "num_nodes": 1,
+    "num_sanity_val_steps": -1,
+}
+_TRAINER_NUMBERS = (
+    "gradient_clip_val",
+    "limit_train_batches",
+    "limit_val_batches",
+    "limit_test_batches",
+    "limit_predict_batches",
+)
+
+
+def check_trainer_options(trainer: Any) -> None:
+    """Refuse ``trainer.*`` values Lightning would take badly: an endless run, or a traceback.
+
+    Raises:
+        TypeError: a count that is not an integer, a number that is not a number.
+        ValueError: a value out of range; the message names the option.
+    """
+    for name, minimum in _TRAINER_COUNTS.items():
+        value = trainer.get(name)
+        if value is not None:
+            integer(f"trainer.{name}", value, minimum=minimum)
+    max_steps = trainer.get("max_steps")
+    if max_steps is not None and max_steps != -1:
+        integer("trainer.max_steps", max_steps)
+    for name in _TRAINER_NUMBERS:
+        value = trainer.get(name)
+        if value is not None and number(f"trainer.{name}", value, positive=False) < 0:
+            raise ValueError(f"trainer.{name} must be at least 0, received {value!r}")
+    devices = trainer.get("devices")
+    count = devices
+    if isinstance(devices, str) and devices.strip().lstrip("-").isdigit():
+        count = int(devices)
+    if not isinstance(count, bool) and isinstance(count, int) and count != -1 and count < 1:
+        raise ValueError(
+            f"trainer.devices must be at least 1 (or -1 for all, or 'auto'), received {devices!r}"
+        )
 
 
 def _mjcf_in(path: Path) -> Any:
@@ -44,7 +94,13 @@ class TrainCLI(LightningCLI):
         parser.link_arguments("output_dir", "trainer.default_root_dir")
 
     def before_instantiate_classes(self) -> None:
-        """Resolve a relative ``data.structure.mjcf`` against its config file's directory."""
+        """Check the ``trainer.*`` values; resolve a relative ``data.structure.mjcf``.
+
+        A relative MJCF path is taken against its config file's directory.
+        """
+        trainer = self.config.get("trainer") if hasattr(self.config, "get") else None
+        if trainer is not None:
+            check_trainer_options(trainer)
         data = self.config.get("data") if hasattr(self.config, "get") else None
         if data is None or data.get("config_dir") is not None:
             return

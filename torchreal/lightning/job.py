@@ -17,6 +17,8 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from lightning.fabric.utilities.exceptions import MisconfigurationException
+
 from torchreal._config import integer
 from torchreal.configs import TRAINING_CONFIGS, config_path
 from torchreal.evaluation import print_tables
@@ -157,6 +159,9 @@ def main(args: list[str] | None = None, default_config: str | Path | None = None
             )
     except (ValueError, TypeError, OSError) as error:
         print(f"error: {error}", file=sys.stderr)
+        raise SystemExit(2) from None
+    except MisconfigurationException as error:  # Lightning's refusal of a trainer.* value
+        print(f"error: trainer: {error}", file=sys.stderr)
         raise SystemExit(2) from None
     try:
         repeats = integer("repeats", cli.config["repeats"])
