@@ -80,6 +80,9 @@ def test_deterministic_for_a_seed():
     np.testing.assert_array_equal(one.samples, two.samples)
     assert one.tree.to_dict() == two.tree.to_dict()
     assert not np.array_equal(one.samples, other.samples)
+    # The saved partition is the same bytes: its wall time is the dichotomy's, not the file's.
+    assert one.partition.to_json() == two.partition.to_json()
+    assert "seconds" not in one.info and one.seconds is not None and one.seconds >= 0
 
 
 def test_max_regions_bounds_the_cost():
@@ -128,6 +131,7 @@ def test_save_and_load_round_trip_and_reject_tampering(result, tmp_path):
     loaded = Dichotomy.load(path)
     for name in ("samples", "responses", "features", "labels"):
         np.testing.assert_array_equal(getattr(loaded, name), getattr(designed, name))
+    assert loaded.seconds == designed.seconds  # kept beside, in the .npz
     theta = SPACE.sample(500, 1)
     np.testing.assert_array_equal(loaded.classify(theta), designed.classify(theta))
     for a, b in zip(loaded.regions, designed.regions, strict=True):

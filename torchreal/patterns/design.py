@@ -69,6 +69,10 @@ class Dichotomy:
         responses: (N, T) their clean responses.
         features: (N, d) the feature vectors the variation was measured on.
         labels: (N,) int64 region of each sample.
+        seconds: the dichotomy's wall time, s (None when unknown). Kept out of the partition
+            (its ``info`` holds only what the same seed reproduces), so two identical runs
+            write byte-identical ``partition.json`` files; :meth:`save` keeps it in the
+            ``.npz`` beside, outside its checksum.
     """
 
     partition: Partition
@@ -76,6 +80,7 @@ class Dichotomy:
     responses: NDArray[np.float64]
     features: NDArray[np.float64]
     labels: NDArray[np.int64]
+    seconds: float | None = None
 
     def __post_init__(self) -> None:
         n, k = self.samples.shape[0], self.partition.space.dim
@@ -157,11 +162,13 @@ class Dichotomy:
             raise ValueError(f"path must end in .json, got {str(path)!r}")
         text = self.partition.to_json()
         arrays = {name: getattr(self, name) for name in _ARRAYS}
+        timing = {} if self.seconds is None else {"seconds": np.array(float(self.seconds))}
         save_npz(
             path.with_suffix(".npz"),
             sha256=np.array(array_digest(arrays)),
             partition_sha256=np.array(hashlib.sha256(text.encode()).hexdigest()),
             **arrays,
+            **timing,
         )
         return self.partition.save(path)
 
@@ -181,6 +188,7 @@ class Dichotomy:
             file = load_npz(npz)
             arrays = {name: file[name] for name in _ARRAYS}
             digest, paired = str(file["sha256"]), str(file["partition_sha256"])
+            seconds = float(file["seconds"]) if "seconds" in file else None
         except FileNotFoundError:
             raise
         except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as error:
@@ -195,6 +203,7 @@ class Dichotomy:
             responses=arrays["responses"],
             features=arrays["features"],
             labels=arrays["labels"].astype(np.int64),
+            seconds=seconds,
         )
 
     def __repr__(self) -> str:

@@ -131,8 +131,9 @@ def dichotomy(
 
     Returns:
         The :class:`Dichotomy`: the :class:`Partition` (with the regions' variations and
-        ``info``: settings, simulation count, wall time) and every simulated sample, response
-        and feature vector.
+        ``info``: settings and simulation count, all reproduced by the same seed), every
+        simulated sample, response and feature vector, and the wall time
+        (:attr:`Dichotomy.seconds`, not in the partition).
     """
     if samples_per_region < 4:
         raise ValueError(f"samples_per_region must be at least 4, got {samples_per_region}")
@@ -208,7 +209,6 @@ def dichotomy(
         "seed": seed,
         "simulations": int(samples.shape[0]),
         "simulate_calls": simulate_calls,
-        "seconds": time.perf_counter() - start,
         "converged": all(variations[r] <= limit for r in range(len(boxes))),
         "structure": _fingerprint(simulate),
     }
@@ -225,4 +225,5 @@ def dichotomy(
         responses=all_responses,
         features=np.concatenate(feature_rows),
         labels=labels,
+        seconds=time.perf_counter() - start,
     )

@@ -117,7 +117,7 @@ def write_report(
         "paper": paper_tables(),
         "partition": {
             "simulations": dichotomy.info.get("simulations"),
-            "seconds": dichotomy.info.get("seconds"),
+            "seconds": dichotomy.seconds,
         },
         "fit_seconds": fit_seconds,  # designing the classes, simulating, training
     }
