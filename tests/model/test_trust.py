@@ -439,10 +439,19 @@ def test_two_saves_at_once_take_turns(copy, written, monkeypatch):
 
     monkeypatch.setattr(saving, "_swap", swap_when_both_arrive)
     errors = []
+    # Loaded once, here: torch.export.load is not thread-safe (a module-global deserializer),
+    # so the threads load nothing outside the saves, which take turns.
+    model = load_model(written["dir"])
+    parts = {
+        "partition": written["designed"].partition,
+        "calibration": model.calibration,
+        "structure": model.structure,
+        "fingerprint": written["structure"].fingerprint,
+    }
 
     def save():
         try:
-            _save_again(copy, written)
+            saving.save_model(copy, written["classifier"], **parts)
         except BaseException as error:  # noqa: BLE001 - reported below
             errors.append(error)
 
