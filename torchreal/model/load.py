@@ -26,6 +26,7 @@ import mujoco
 import torch
 from torch import Tensor, nn
 
+from torchreal._config import number
 from torchreal.model.archive import input_spec, load_program, output_count
 from torchreal.model.calibration import Calibration
 from torchreal.model.manifest import (
@@ -178,7 +179,10 @@ def load_model(
         )
     for name in ("dt", "duration"):
         if name in structure.options:
-            value = float(structure.options[name])
+            try:
+                value = number(f"field options.{name}", structure.options[name])
+            except (TypeError, ValueError) as error:
+                raise ModelDirectoryError(f"{STRUCTURE}: {error}") from None
             expected = manifest["dt"] if name == "dt" else manifest["dt"] * manifest["num_samples"]
             agree(STRUCTURE, f"options.{name}", value, expected)
     programs = {}
