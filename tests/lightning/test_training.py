@@ -109,6 +109,18 @@ def test_the_job_writes_every_output(job):
     assert manifest["variant"] == "noise_aware" and "model_faithful.pt" in manifest["files"]
 
 
+def test_two_identical_runs_write_byte_identical_model_directories(job, tmp_path):
+    # From scratch (a cache of its own): every file the manifest lists, and the manifest.
+    out, _ = job
+    config = tmp_path / "tiny.yaml"
+    config.write_text(TINY)
+    again = tmp_path / "out"
+    main(["--config", str(config), "--output-dir", str(again), "--data.cache_dir", str(tmp_path)])
+    files = ["manifest.json", *json.loads((out / "manifest.json").read_text())["files"]]
+    differ = [name for name in files if (out / name).read_bytes() != (again / name).read_bytes()]
+    assert not differ
+
+
 def test_shipped_models_load_in_a_fresh_process_and_agree(job):
     out, _ = job
     script = f"""
