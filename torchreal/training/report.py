@@ -123,7 +123,7 @@ def write_report(
         **({"paper": paper_tables()} if station else {}),
         "partition": {
             "simulations": dichotomy.info.get("simulations"),
-            "seconds": dichotomy.info.get("seconds"),
+            "seconds": dichotomy.seconds,
         },
         "fit_seconds": fit_seconds,  # designing the classes, simulating, training
     }
