@@ -7,12 +7,14 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+import functools
+
 import torch
 
-from torchreal.features import log_power_features
+from torchreal.features import LogPowerDecay, log_power_features
 from torchreal.nn import fit_classifier
 from torchreal.patterns import Dichotomy, dichotomy
-from torchreal.sim import Structure, StructureDescription
+from torchreal.sim import Structure, StructureDescription, default_window
 from torchreal.training import ship_classifier
 
 STATION_SAMPLES = 800
@@ -43,17 +45,21 @@ def _write(
     directory: Path, description: StructureDescription, *, regions: int, samples: int
 ) -> tuple[Dichotomy, torch.nn.Module, Structure]:
     structure = description.build(nthread=2)
+    window = default_window(structure)  # the structure's, as the training job takes it
     designed = dichotomy(
         structure.parameter_space,
         structure.simulate,
-        features=log_power_features,
+        features=functools.partial(log_power_features, dt=structure.dt, window=window),
         samples_per_region=samples,
         max_regions=regions,
         seed=0,
     )
     x = torch.from_numpy(designed.responses).float()
     labels = torch.from_numpy(designed.labels)
-    classifier = fit_classifier(x, labels, exemplars_per_class=1, shrinkage=1e-2, noise=0.0)
+    features = LogPowerDecay(dt=structure.dt, window=window)
+    classifier = fit_classifier(
+        x, labels, exemplars_per_class=1, shrinkage=1e-2, noise=0.0, features=features
+    )
     ship_classifier(  # calibrated and saved as the training job does
         directory,
         classifier,

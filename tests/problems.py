@@ -8,6 +8,9 @@ from torchreal.features import LogPowerDecay
 from torchreal.nn import fit_classifier
 from torchreal.optim import LVQ
 
+WINDOW = 1.36
+"""The feature window of the synthetic responses, s: two periods of their 1.47 Hz."""
+
 
 def damped_responses(batch, num_classes=4, length=5000, dtype=torch.float32, seed=0):
     """(batch, length) decaying 1.47 Hz oscillations; class k decays at rate 0.05 (k + 1) 1/s."""
@@ -36,7 +39,7 @@ def small_classifier(
         y,
         exemplars_per_class=exemplars_per_class,
         shrinkage=1e-3,
-        features=LogPowerDecay() if features is None else features,
+        features=LogPowerDecay(window=WINDOW) if features is None else features,
         generator=torch.Generator().manual_seed(0),
     )
     with torch.no_grad():

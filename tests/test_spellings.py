@@ -34,7 +34,7 @@ def test_a_count_of_samples_is_window_samples_and_a_window_is_seconds():
     from torchreal.data import ProportionalNoise
     from torchreal.features import LogPowerDecay
 
-    assert LogPowerDecay().window == 1.36  # seconds
+    assert LogPowerDecay(window=1.36).window_samples == 136  # window in seconds
     x = torch.sin(torch.linspace(0.0, 60.0, 1000))[None]
     new = ProportionalNoise(0.1, 1e-4, window_samples=50)
     with pytest.warns(DeprecationWarning, match="spelled window_samples"):

@@ -1,5 +1,6 @@
 """SimulatedResponses: items, labels, per-epoch noise; the cache; the test-pattern sources."""
 
+import functools
 import warnings
 
 import numpy as np
@@ -17,7 +18,7 @@ from torchreal.data import (
 )
 from torchreal.features import log_power_features
 from torchreal.patterns import dichotomy, piecewise_linear
-from torchreal.sim import SpaceStation
+from torchreal.sim import SpaceStation, default_window
 
 
 @pytest.fixture(scope="module")
@@ -30,7 +31,9 @@ def partition(station):
     return dichotomy(
         station.parameter_space,
         station.simulate,
-        features=log_power_features,
+        features=functools.partial(
+            log_power_features, dt=station.dt, window=default_window(station)
+        ),
         samples_per_region=6,
         max_regions=3,
         seed=1,

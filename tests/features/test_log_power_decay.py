@@ -6,7 +6,11 @@ import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from torchreal.features import LogPowerDecay, log_power_decay, sample_indices
+from torchreal.features import LogPowerDecay, log_power_decay, log_power_features, sample_indices
+from torchreal.nn import fit_classifier
+
+WINDOW = 1.36
+"""The window of the 1.47 Hz test responses, s: two periods (136 samples of 0.01 s)."""
 
 TOL = {torch.float32: dict(rtol=1e-5, atol=2e-5), torch.float64: dict(rtol=1e-12, atol=1e-12)}
 
@@ -35,7 +39,7 @@ def decaying(batch, length=5000, dtype=torch.float64, seed=0):
 @pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
 def test_matches_direct_numpy_reference(dtype):
     a = decaying(3, dtype=torch.float64)
-    out = log_power_decay(a.to(dtype))
+    out = log_power_decay(a.to(dtype), window=WINDOW)
     assert out.shape == (3, 256) and out.dtype == dtype
     expected = torch.from_numpy(reference(a.numpy()))
     torch.testing.assert_close(out.double(), expected, **TOL[dtype])
@@ -46,7 +50,7 @@ def test_exponential_decay_gives_exact_straight_line():
     # the documented sample times t_j = (left + k_j) dt.
     lam, dt, w, left = 0.3, 0.01, 136, 25
     t = torch.arange(5000, dtype=torch.float64) * dt
-    out = log_power_decay(torch.exp(-lam * t))
+    out = log_power_decay(torch.exp(-lam * t), window=WINDOW)
     c = sum(math.exp(-2 * lam * i * dt) for i in range(w))
     k = sample_indices(5000 - w + 1 - 50, 256).double()
     expected = math.log(c) - 2 * lam * (left + k) * dt
@@ -58,7 +62,7 @@ def test_no_cancellation_in_a_long_decay():
     # noise (or zeros) in the tail; the block-split sums keep full relative precision.
     t = torch.arange(5000, dtype=torch.float64) * 0.01
     a = torch.exp(-3.3 * t) * torch.cos(2 * math.pi * 1.47 * t)
-    out = log_power_decay(a[None])
+    out = log_power_decay(a[None], window=WINDOW)
     torch.testing.assert_close(
         out, torch.from_numpy(reference(a[None].numpy())), rtol=1e-12, atol=1e-9
     )
@@ -66,10 +70,11 @@ def test_no_cancellation_in_a_long_decay():
 
 def test_floor_on_silence():
     zeros = torch.zeros(2, 600)
-    out = log_power_decay(zeros, num_points=16)
+    out = log_power_decay(zeros, window=WINDOW, num_points=16)
     assert torch.equal(out, torch.full((2, 16), math.log(torch.finfo(torch.float32).tiny)))
     assert torch.allclose(
-        log_power_decay(zeros, num_points=16, floor=1e-3), torch.tensor(math.log(1e-3))
+        log_power_decay(zeros, window=WINDOW, num_points=16, floor=1e-3),
+        torch.tensor(math.log(1e-3)),
     )
 
 
@@ -129,31 +134,65 @@ def test_gradcheck_float64():
 )
 def test_bad_input_raises_value_error(bad, match):
     with pytest.raises(ValueError, match=match):
-        log_power_decay(bad)
+        log_power_decay(bad, window=WINDOW)
 
 
 def test_nan_between_sparse_sample_points_is_caught():
     # With 2 output points most log-power values are never averaged; the check still sees them.
     x = torch.randn(1000).index_fill(0, torch.tensor([500]), float("nan"))
     with pytest.raises(ValueError, match="finite"):
-        log_power_decay(x, num_points=2)
+        log_power_decay(x, window=WINDOW, num_points=2)
+
+
+def test_a_given_window_is_used_as_given():
+    # 0.5 s is 50 samples: the features are the reference's with w = 50, not the station's 136.
+    a = decaying(4, length=1000)
+    out = log_power_decay(a, window=0.5)
+    torch.testing.assert_close(out, torch.from_numpy(reference(a.numpy(), w=50)), **TOL[a.dtype])
+    assert not torch.allclose(out, log_power_decay(a, window=WINDOW))
+    layer = LogPowerDecay(window=0.5)
+    assert layer.window == 0.5 and layer.window_samples == 50
+    torch.testing.assert_close(layer(a), out, rtol=0, atol=0)
+    np.testing.assert_array_equal(log_power_features(a.numpy(), window=0.5), out.numpy())
+    classifier = fit_classifier(
+        a, torch.tensor([0, 1, 0, 1]), exemplars_per_class=1, shrinkage=0.5, features=layer
+    )
+    assert classifier.features.window_samples == 50
+
+
+def test_no_window_is_deprecated_and_takes_the_station_s():
+    # 0.2's default, the station's 1.36 s, stays for one minor release with a warning.
+    a = decaying(4, length=1000)
+    station = log_power_decay(a, window=1.36)
+    with pytest.warns(DeprecationWarning, match=r"log_power_decay without window .* 1\.36 s"):
+        torch.testing.assert_close(log_power_decay(a), station, rtol=0, atol=0)
+    with pytest.warns(DeprecationWarning, match=r"log_power_features without window"):
+        np.testing.assert_array_equal(log_power_features(a.numpy()), station.numpy())
+    with pytest.warns(DeprecationWarning, match=r"LogPowerDecay without window"):
+        assert LogPowerDecay().window_samples == 136
+    with pytest.warns(DeprecationWarning, match=r"fit_classifier without window") as caught:
+        classifier = fit_classifier(
+            a, torch.tensor([0, 1, 0, 1]), exemplars_per_class=1, shrinkage=0.5
+        )
+    assert classifier.features.window_samples == 136
+    assert {w.filename for w in caught} == {__file__}  # points at the caller, not torchreal
 
 
 def test_bad_types_and_options():
     with pytest.raises(TypeError, match="floating-point"):
-        log_power_decay(torch.ones(5000, dtype=torch.int64))
+        log_power_decay(torch.ones(5000, dtype=torch.int64), window=WINDOW)
     with pytest.raises(ValueError, match="dt"):
-        LogPowerDecay(dt=0.0)
+        LogPowerDecay(dt=0.0, window=WINDOW)
     with pytest.raises(ValueError, match="left and right"):
-        LogPowerDecay(left=-1)
+        LogPowerDecay(window=WINDOW, left=-1)
     with pytest.raises(ValueError, match="floor"):
-        LogPowerDecay(floor=0.0)
+        LogPowerDecay(window=WINDOW, floor=0.0)
     with pytest.raises(ValueError, match="num_points"):
-        log_power_decay(torch.randn(5000), num_points=0)
+        log_power_decay(torch.randn(5000), window=WINDOW, num_points=0)
 
 
 def test_scripted_module_matches_eager():
-    layer = LogPowerDecay()
+    layer = LogPowerDecay(window=WINDOW)
     x = decaying(2, dtype=torch.float32)
     torch.testing.assert_close(torch.jit.script(layer)(x), layer(x), rtol=0, atol=0)
 
@@ -164,5 +203,8 @@ def test_cuda_matches_cpu():
         pytest.skip("needs a CUDA device")
     x = decaying(4, dtype=torch.float64)
     torch.testing.assert_close(
-        log_power_decay(x.cuda()).cpu(), log_power_decay(x), rtol=1e-12, atol=1e-12
+        log_power_decay(x.cuda(), window=WINDOW).cpu(),
+        log_power_decay(x, window=WINDOW),
+        rtol=1e-12,
+        atol=1e-12,
     )

@@ -1,7 +1,7 @@
 import pytest
 import torch
 
-from tests.problems import damped_responses, small_classifier
+from tests.problems import WINDOW, damped_responses, small_classifier
 from torchreal.features import LogPowerDecay
 from torchreal.nn import MaxNet, RealizationClassifier
 
@@ -52,7 +52,10 @@ def test_bad_input(classifier):
         classifier(torch.zeros(2, 5000, dtype=torch.float64))
     with pytest.raises(ValueError, match="num_points"):
         RealizationClassifier(
-            LogPowerDecay(num_points=100), classifier.projection, classifier.similarity, MaxNet()
+            LogPowerDecay(window=WINDOW, num_points=100),
+            classifier.projection,
+            classifier.similarity,
+            MaxNet(),
         )
 
 

@@ -1,14 +1,17 @@
 """The top-down dichotomy on an analytic response model, and once on the station."""
 
+import functools
+
 import numpy as np
 import pytest
 
-from torchreal.features import log_power_features as F
+from torchreal.features import log_power_features
 from torchreal.patterns import Dichotomy, Partition, PiecewiseLinearSpace, dichotomy, variation
 from torchreal.sim import SpaceStation
 
 SPACE = PiecewiseLinearSpace([1.0, 2.0, 3.0], [0.1, 0.1, 0.1], [1.0, 2.0, 3.0])
 TIME = 0.01 * np.arange(600)
+F = functools.partial(log_power_features, dt=0.01, window=1.36)  # two periods of 1.47 Hz
 
 
 class CountingModel:

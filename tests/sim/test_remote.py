@@ -13,7 +13,7 @@ from tests.sim.conftest import make_cantilever
 from torchreal.data import ResponseCache, cache_key
 from torchreal.features import log_power_features
 from torchreal.patterns import dichotomy
-from torchreal.sim import SimulationError, close_client, connect_scheduler
+from torchreal.sim import SimulationError, close_client, connect_scheduler, default_window
 
 
 @pytest.fixture(scope="module")
@@ -93,7 +93,9 @@ def test_a_diverged_simulation_on_a_worker_is_raised_here(client):
 
 @pytest.mark.slow  # a cluster of two worker processes: seconds to start
 def test_the_dichotomy_on_the_cluster_is_the_local_one(client, short_station):
-    features = functools.partial(log_power_features, dt=short_station.dt)
+    features = functools.partial(
+        log_power_features, dt=short_station.dt, window=default_window(short_station)
+    )
     options = dict(samples_per_region=8, max_regions=3, features=features, seed=3)
     here = dichotomy(short_station.parameter_space, short_station.simulate, **options)
     there = dichotomy(

@@ -31,7 +31,7 @@ model: {exemplars_per_class: 2, copies: 1}
 
 PLAIN = """
 import json, sys
-from torchreal.sim import StructureDescription
+from torchreal.sim import StructureDescription, default_window
 from torchreal.features import LogPowerDecay
 from torchreal.training import TrainingOptions, design_classes, experiment_datasets, train_model
 
@@ -44,7 +44,9 @@ designed = design_classes(
 datasets = experiment_datasets(
     description, structure, designed, num_test=8, fine_knots=8, cache_dir=cache, progress=False
 )
-features = LogPowerDecay(dt=structure.dt, num_samples=structure.num_samples)
+features = LogPowerDecay(
+    dt=structure.dt, window=default_window(structure), num_samples=structure.num_samples
+)
 options = TrainingOptions(exemplars_per_class=2, copies=1, epochs=3, batch_size=64)
 results = train_model(
     out, description=description, structure=structure, designed=designed, datasets=datasets,

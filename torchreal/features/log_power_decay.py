@@ -4,8 +4,14 @@ The paper samples the angular acceleration every :math:`\Delta t = 0.01` s for 5
 samples), sums its square over a window of 1.36 s (two periods of the 1.47 Hz mode), takes the
 logarithm, smooths it with a centred moving average (:math:`L = R = 25`) and samples the result at
 256 points. This file is that pipeline as batched tensor ops.
+
+The window belongs to the structure (two periods of its dominant mode:
+``torchreal.sim.default_window(structure)``, 1.36 s for the station, 3.05 s for the appendage),
+so callers pass it. 0.2 defaulted it to the station's 1.36 s; a call without ``window`` still
+gets that value, with a ``DeprecationWarning``, until torchreal 0.4.
 """
 
+import warnings
 from typing import Any
 
 import numpy as np
@@ -16,6 +22,26 @@ from torch import Tensor, nn
 from torchreal._checks import _check_floating, _require
 
 __all__ = ["LogPowerDecay", "log_power_decay", "log_power_features", "sample_indices"]
+
+_STATION_WINDOW_DEPRECATED = 1.36
+"""The station's window (s), 0.2's default of every feature window; goes in torchreal 0.4.
+
+Only the deprecated no-window calls use it (:func:`_deprecated_window`): the window is the
+structure's, ``torchreal.sim.default_window(structure)``.
+"""
+
+
+def _deprecated_window(caller: str, stacklevel: int) -> float:
+    """Warn that ``caller`` was given no window and return the station's (0.2's default)."""
+    warnings.warn(
+        f"{caller} without window is deprecated and the default goes in torchreal 0.4: the "
+        f"station's {_STATION_WINDOW_DEPRECATED} s is assumed for now. Pass the structure's "
+        f"window, torchreal.sim.default_window(structure), or the features recorded in the "
+        f"model directory",
+        DeprecationWarning,
+        stacklevel=stacklevel + 1,
+    )
+    return _STATION_WINDOW_DEPRECATED
 
 
 def _window_samples(dt: float, window: float) -> int:
@@ -100,7 +126,7 @@ def log_power_decay(
     responses: Tensor,
     *,
     dt: float = 0.01,
-    window: float = 1.36,
+    window: float | None = None,
     left: int = 25,
     right: int = 25,
     num_points: int = 256,
@@ -140,7 +166,9 @@ def log_power_decay(
         responses: ``(..., T)`` accelerations sampled every ``dt`` seconds (any unit; a unit
             change shifts every feature by the same constant ``2 log c``), floating point.
         dt: sampling interval in seconds.
-        window: power window in seconds.
+        window: power window in seconds, the structure's
+            (``torchreal.sim.default_window(structure)``). ``None`` (deprecated, goes in 0.4)
+            warns and takes the station's 1.36 s.
         left: number of earlier samples L in the moving average.
         right: number of later samples R in the moving average.
         num_points: number of output samples.
@@ -159,12 +187,14 @@ def log_power_decay(
     Example:
         >>> t = torch.arange(5000) * 0.01
         >>> a = torch.exp(-0.1 * t) * torch.sin(2 * torch.pi * 1.47 * t)
-        >>> s = log_power_decay(a)
+        >>> s = log_power_decay(a, window=1.36)  # the station's: two periods of 1.47 Hz
         >>> s.shape
         torch.Size([256])
         >>> bool((s[1:] < s[:-1]).all())  # decaying power, decreasing features
         True
     """
+    if window is None:
+        window = _deprecated_window("log_power_decay", stacklevel=2)
     return _log_power_decay(responses, dt, window, left, right, num_points, floor)
 
 
@@ -226,13 +256,16 @@ def log_power_features(responses: Any, **options: Any) -> np.ndarray:
     """:func:`log_power_decay` of a NumPy array (N, T), computed and returned in float64.
 
     The feature map the dichotomy measures variation on by default in the training job (what
-    the classifier sees). ``options`` are :func:`log_power_decay`'s keywords.
+    the classifier sees). ``options`` are :func:`log_power_decay`'s keywords; ``window``, the
+    structure's, is needed (without it, the deprecated station default warns).
 
     Example:
-        >>> log_power_features(np.random.default_rng(0).normal(size=(2, 5000))).shape
+        >>> log_power_features(np.random.default_rng(0).normal(size=(2, 5000)), window=1.36).shape
         (2, 256)
     """
     x = torch.from_numpy(np.ascontiguousarray(responses, dtype=np.float64))
+    if options.get("window") is None:
+        options = {**options, "window": _deprecated_window("log_power_features", stacklevel=2)}
     return log_power_decay(x, **options).numpy()
 
 
@@ -247,7 +280,9 @@ class LogPowerDecay(nn.Module):
 
     Args:
         dt: sampling interval in seconds.
-        window: power window in seconds (rounded to ``round(window / dt)`` samples).
+        window: power window in seconds (rounded to ``round(window / dt)`` samples), the
+            structure's (``torchreal.sim.default_window(structure)``). ``None`` (deprecated,
+            goes in 0.4) warns and takes the station's 1.36 s.
         left: earlier samples L of the centred moving average.
         right: later samples R of the centred moving average.
         num_points: number of output features.
@@ -260,9 +295,9 @@ class LogPowerDecay(nn.Module):
         - Output: ``(..., num_points)``.
 
     Example:
-        >>> LogPowerDecay()(torch.randn(3, 5000)).shape
+        >>> LogPowerDecay(window=1.36)(torch.randn(3, 5000)).shape
         torch.Size([3, 256])
-        >>> LogPowerDecay(num_samples=5000)(torch.randn(3, 3000))  # doctest: +ELLIPSIS
+        >>> LogPowerDecay(window=1.36, num_samples=5000)(torch.randn(3, 3000))  # doctest: +ELLIPSIS
         Traceback (most recent call last):
         ...
         ValueError: responses must have 5000 samples every 0.01 s, the record this model ...
@@ -273,7 +308,7 @@ class LogPowerDecay(nn.Module):
     def __init__(
         self,
         dt: float = 0.01,
-        window: float = 1.36,
+        window: float | None = None,
         left: int = 25,
         right: int = 25,
         num_points: int = 256,
@@ -281,6 +316,8 @@ class LogPowerDecay(nn.Module):
         num_samples: int | None = None,
     ) -> None:
         super().__init__()
+        if window is None:
+            window = _deprecated_window("LogPowerDecay", stacklevel=2)
         self.window_samples = _window_samples(dt, window)
         if left < 0 or right < 0:
             raise ValueError(f"left and right must be >= 0, received left={left}, right={right}")

@@ -7,7 +7,7 @@ import copy
 import torch
 from torch import Tensor
 
-from torchreal.features.log_power_decay import LogPowerDecay
+from torchreal.features.log_power_decay import LogPowerDecay, _deprecated_window
 from torchreal.nn.classifier import RealizationClassifier
 from torchreal.nn.exemplars import init_exemplars
 from torchreal.nn.fisher import FisherProjection
@@ -43,14 +43,19 @@ def fit_classifier(
         num_components: Fisher components m; default classes - 1.
         shrinkage: Fisher shrinkage in [0, 1]; 0 is the paper's plain form.
         num_classes: C; default ``labels.max() + 1``.
-        features: the feature extractor; default ``LogPowerDecay()``. The classifier gets a
-            copy whose ``num_samples`` is T, the training record length: the input contract
-            of the fitted model.
+        features: the feature extractor, with the structure's window
+            (``LogPowerDecay(dt=structure.dt, window=torchreal.sim.default_window(structure))``).
+            The classifier gets a copy whose ``num_samples`` is T, the training record length:
+            the input contract of the fitted model. ``None`` (deprecated, goes in 0.4) warns
+            and takes ``LogPowerDecay`` with the station's 1.36 s window.
         noise: spread of the initial exemplars, in feature standard deviations.
         generator: source of that noise.
     """
     length = int(responses.shape[-1])
-    features = copy.deepcopy(LogPowerDecay() if features is None else features)
+    if features is None:
+        features = LogPowerDecay(window=_deprecated_window("fit_classifier", stacklevel=2))
+    else:
+        features = copy.deepcopy(features)
     if features.num_samples is None:
         features.num_samples = length  # the record this classifier is fitted on
     elif features.num_samples != length:
