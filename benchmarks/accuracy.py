@@ -279,9 +279,11 @@ def window_samples(model: TrainedModel) -> int:
     return round(float(model.feature_options["window"]) / model.dt)
 
 
-def features(records: NDArray) -> NDArray[np.float64]:
-    """The 256 log-power features of (N, T) records, (N, 256) float64."""
-    return log_power_features(np.asarray(records, dtype=np.float64))
+def features(records: NDArray, model: TrainedModel) -> NDArray[np.float64]:
+    """The 256 log-power features of (N, T) records, (N, 256) float64, with ``model``'s options."""
+    return log_power_features(
+        np.asarray(records, dtype=np.float64), dt=model.dt, **model.feature_options
+    )
 
 
 def peer_training_set(problem: Problem) -> tuple[NDArray, NDArray, NDArray, float]:
@@ -297,7 +299,7 @@ def peer_training_set(problem: Problem) -> tuple[NDArray, NDArray, NDArray, floa
         reference_rms=problem.reference_rms,
         window_samples=window_samples(problem.model),
     )
-    return features(records), labels, patterns, time.perf_counter() - start
+    return features(records, problem.model), labels, patterns, time.perf_counter() - start
 
 
 def make_peer(name: str, problem: Problem, sbi_epochs: int | None) -> tuple[Any, str]:
@@ -314,7 +316,7 @@ def make_peer(name: str, problem: Problem, sbi_epochs: int | None) -> tuple[Any,
     return PosteriorClasses(problem.model.partition, max_epochs=sbi_epochs), "MAF, logit space"
 
 
-def peer_method(name: str, peer: Any, train: tuple, note: str) -> Method:
+def peer_method(name: str, peer: Any, train: tuple, note: str, model: TrainedModel) -> Method:
     """Fit ``peer`` on the training features (timed) and wrap it as a row."""
     x, labels, patterns, _ = train
     start = time.perf_counter()
@@ -324,7 +326,7 @@ def peer_method(name: str, peer: Any, train: tuple, note: str) -> Method:
         note = f"{note}; {peer.epochs} epochs"
 
     def predict(records, setting):
-        p = peer.predict_proba(features(records))
+        p = peer.predict_proba(features(records, model))
         return p.argmax(axis=1), p, {}
 
     return Method(name, predict, fit_seconds, note)
@@ -645,7 +647,7 @@ def build_methods(
             except ImportError as error:
                 built = f"{error} (pip install -e '.[bench]')"
             else:
-                built = peer_method(name, peer, train, note)
+                built = peer_method(name, peer, train, note, problem.model)
                 print(f"fit {name}: {built.fit_seconds:.1f} s ({built.note})")
         if isinstance(built, str):
             print(f"left out {name}: {built}")

@@ -23,8 +23,11 @@ import time
 
 import torch
 
+from torchreal.features import LogPowerDecay
 from torchreal.nn import FisherProjection, fit_classifier, maxnet
 from torchreal.optim import LVQ
+
+WINDOW = 1.36  # s, the feature window of the 1.47 Hz responses below: two periods
 
 SYNC = [lambda: None]  # torch.cuda.synchronize on a GPU: a kernel launch is not its run
 
@@ -87,6 +90,7 @@ def main():
         y_train,
         exemplars_per_class=per_class,
         shrinkage=1e-3,
+        features=LogPowerDecay(window=WINDOW),
         generator=torch.Generator().manual_seed(0),
     ).eval()
     clf = clf.to(device)

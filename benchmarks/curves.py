@@ -78,7 +78,8 @@ def _fit_npe(data, model, reference_rms):
         reference_rms=reference_rms,
         window_samples=round(float(model.feature_options["window"]) / model.dt),
     )
-    return PosteriorClasses(model.partition).fit(log_power_features(records), patterns)
+    features = log_power_features(records, dt=model.dt, **model.feature_options)
+    return PosteriorClasses(model.partition).fit(features, patterns)
 
 
 def main(argv=None):
@@ -128,7 +129,9 @@ def main(argv=None):
             record = clean[i] + std * rng.standard_normal(clean.shape[1])
             centre = model.partition.regions[realize(record, model).class_index].centre
             if npe is not None:
-                mean = npe.posterior_mean(log_power_features(record[None]))[0]
+                mean = npe.posterior_mean(
+                    log_power_features(record[None], dt=model.dt, **model.feature_options)
+                )[0]
                 rows["sbi-mean"].append(
                     time_weighted_error(mean, fine_knots, truth[i], rates[i], space)
                 )

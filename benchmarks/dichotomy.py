@@ -10,13 +10,14 @@ Usage: python benchmarks/dichotomy.py [--samples-per-region 32] [--relative-thre
 """
 
 import argparse
+import functools
 import time
 
 import numpy as np
 
 from torchreal.features import log_power_features
 from torchreal.patterns import dichotomy
-from torchreal.sim import SpaceStation
+from torchreal.sim import SpaceStation, default_window
 
 
 def main():
@@ -42,7 +43,9 @@ def main():
         partition = dichotomy(
             station.parameter_space,
             station.simulate,
-            features=log_power_features,
+            features=functools.partial(
+                log_power_features, dt=station.dt, window=default_window(station)
+            ),
             samples_per_region=p,
             relative_threshold=args.relative_threshold,
             max_regions=args.max_regions,

@@ -35,6 +35,7 @@ from torchreal.training import LVQSchedule, noisy_copies, training_noise
 
 ROOT = Path(__file__).resolve().parents[1]
 WINDOW = 136  # samples in the paper's 1.36 s power window at dt = 0.01 s
+WINDOW_SECONDS = 1.36  # the paper's station: two periods of its 1.47 Hz mode
 SNRS = (math.inf, 30.0, 15.0, 10.0, 7.5)
 
 
@@ -70,7 +71,7 @@ def train_lvq(
 def faithful(
     responses, labels, num_classes, *, shrinkage=1e-3, floor=None, lvq=True, mode="vectorized"
 ):
-    features = LogPowerDecay(floor=floor)
+    features = LogPowerDecay(window=WINDOW_SECONDS, floor=floor)
     classifier = fit_classifier(
         responses,
         labels,
@@ -95,6 +96,7 @@ def noise_aware(responses, labels, num_classes, reference_rms):
         exemplars_per_class=4,
         shrinkage=0.1,
         num_classes=num_classes,
+        features=LogPowerDecay(window=WINDOW_SECONDS),
         generator=torch.Generator().manual_seed(1),
     )
     return train_lvq(classifier, x, y).eval()
@@ -120,6 +122,7 @@ def split_fit(
         exemplars_per_class=4,
         shrinkage=shrinkage or (1e-3 if projection_snrs is None else 0.1),
         num_classes=num_classes,
+        features=LogPowerDecay(window=WINDOW_SECONDS),
         generator=torch.Generator().manual_seed(1),
     )
     x, y = data(lvq_snrs, 2)
@@ -222,7 +225,7 @@ def rows(responses, labels, num_classes, reference_rms, samples):
 
 def feature_diagnostics(responses, labels, reference_rms):
     """Sub-noise share of the log-power curve and the noise's shift of the projected features."""
-    features = LogPowerDecay()
+    features = LogPowerDecay(window=WINDOW_SECONDS)
     generator = torch.Generator().manual_seed(5)
     classifier = faithful(responses, labels, int(labels.max()) + 1, lvq=False)
     with torch.no_grad():

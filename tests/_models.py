@@ -1,13 +1,12 @@
 """A real model directory, written the way the training job writes one, from a small dichotomy."""
 
+import functools
 import hashlib
 import json
 import shutil
 import tempfile
 from pathlib import Path
 from typing import Any
-
-import functools
 
 import torch
 
