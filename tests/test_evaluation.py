@@ -1,6 +1,8 @@
 """Accuracy tables and the plug-in Bayes classifier against brute-force references."""
 
+import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -9,12 +11,15 @@ import torch
 from torchreal.data import GaussianNoise
 from torchreal.evaluation import (
     PAPER_TABLE1,
+    PROPORTIONAL_FLOORS,
+    STATION_REFERENCE_RMS,
     accuracy,
     evaluate,
     format_tables,
     linearized_bayes_accuracy,
     noise_tables,
     print_tables,
+    proportional_floors,
 )
 from torchreal.patterns import Partition, PiecewiseLinearSpace, SplitTree
 
@@ -76,6 +81,42 @@ def test_noise_tables_and_their_text():
     assert alone.count("\n") == text.count("\n")
     with pytest.raises(ValueError, match="need window_samples"):
         noise_tables(classify, test, test_labels, reference_rms=1.0, repeats=1)
+
+
+def test_the_station_keeps_the_papers_floors_and_another_structure_scales_them():
+    # The station's floors are the paper's, exactly (its committed results stand).
+    assert proportional_floors(1.0, station=True) == PROPORTIONAL_FLOORS == (5e-5, 1e-4)
+    # Another structure's sit as far below its own rms as the paper's below the station's.
+    for rms in (1.0746e-3, 0.75, 42.0):
+        floors = proportional_floors(rms, station=False)
+        ratios = [f / rms for f in floors]
+        expected = [f / STATION_REFERENCE_RMS for f in PROPORTIONAL_FLOORS]
+        assert ratios == pytest.approx(expected, rel=1e-12)
+    assert proportional_floors(0.75, station=False) == pytest.approx((0.0348967, 0.0697934))
+    assert proportional_floors(2.0, station=False, floors=(1e-4,)) == pytest.approx(
+        (2.0e-4 / STATION_REFERENCE_RMS,)
+    )
+    for bad in (0.0, -1.0, math.nan, math.inf):
+        with pytest.raises(ValueError, match="reference_rms must be positive"):
+            proportional_floors(bad, station=False)
+
+
+def test_the_station_scale_is_the_paper_runs_training_rms():
+    results = Path(__file__).resolve().parents[1] / "results" / "paper.json"
+    rms = json.loads(results.read_text())["reference_rms"]
+    assert pytest.approx(rms, rel=1e-4) == STATION_REFERENCE_RMS
+
+
+def test_evaluate_draws_table_2_at_the_floors_given():
+    train, labels, test, test_labels, centres = _data()
+    sets = {"uniform": (test, test_labels)}
+    floors = proportional_floors(0.3, station=False)
+    options = {"reference_rms": 0.3, "repeats": 1, "window_samples": 5}
+    tables = evaluate({"a": nearest_centre(centres)}, sets, **options, floors=floors)
+    rows = tables["a"]["uniform"]["proportional_noise"]
+    assert {row["floor"] for row in rows} == set(floors)
+    default = evaluate({"a": nearest_centre(centres)}, sets, **options)
+    assert {row["floor"] for row in default["a"]["uniform"]["proportional_noise"]} == {5e-5, 1e-4}
 
 
 def test_the_console_shows_the_papers_columns_for_the_station_only():

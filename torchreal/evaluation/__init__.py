@@ -19,6 +19,7 @@ from torchreal.evaluation.tables import (
     PAPER_TABLE2,
     PROPORTIONAL_FLOORS,
     PROPORTIONAL_LEVELS,
+    STATION_REFERENCE_RMS,
     TEST_SETS,
     accuracy,
     bayes_estimate,
@@ -27,6 +28,7 @@ from torchreal.evaluation.tables import (
     noise_tables,
     paper_tables,
     print_tables,
+    proportional_floors,
 )
 
 __all__ = [
@@ -36,6 +38,7 @@ __all__ = [
     "PAPER_TABLE2",
     "PROPORTIONAL_FLOORS",
     "PROPORTIONAL_LEVELS",
+    "STATION_REFERENCE_RMS",
     "TEST_SETS",
     "BayesCheck",
     "accuracy",
@@ -47,6 +50,7 @@ __all__ = [
     "noise_tables",
     "paper_tables",
     "print_tables",
+    "proportional_floors",
     "sampled_bayes_check",
     "write_figures",
 ]

@@ -16,7 +16,12 @@ from torch import Tensor
 
 from torchreal._plotting import save_figure, subplots
 from torchreal.data import GaussianNoise, ProportionalNoise
-from torchreal.evaluation.tables import PAPER_TABLE1, bayes_estimate
+from torchreal.evaluation.tables import (
+    PAPER_TABLE1,
+    PROPORTIONAL_FLOORS,
+    bayes_estimate,
+    proportional_floors,
+)
 from torchreal.features import LogPowerDecay
 from torchreal.nn import RealizationClassifier
 from torchreal.patterns import Dichotomy, Partition
@@ -38,10 +43,14 @@ def _plot_responses(
     generator = torch.Generator().manual_seed(0)
     window = int(features.window_samples)  # the proportional noise follows the features' window
     figure = (lambda number: f" (Fig. {number})") if paper else (lambda number: "")
+    # Fig. 10's floor, the paper's 1e-4 rad/s^2 on the station; another structure's is as far
+    # below its own rms (Table 2's floors, proportional_floors).
+    (floor,) = proportional_floors(rms, station=paper, floors=PROPORTIONAL_FLOORS[-1:])
+    mnl = "1e-4" if paper else f"{floor:.2g}"
     noisy = {
         f"SNR 15{figure(9)}": GaussianNoise(std=rms / 15)(clean, generator),
-        f"10 %, MNL 1e-4{figure(10)}": ProportionalNoise(0.10, 1e-4, window)(clean, generator),
-        f"20 %, MNL 1e-4{figure(10)}": ProportionalNoise(0.20, 1e-4, window)(clean, generator),
+        f"10 %, MNL {mnl}{figure(10)}": ProportionalNoise(0.10, floor, window)(clean, generator),
+        f"20 %, MNL {mnl}{figure(10)}": ProportionalNoise(0.20, floor, window)(clean, generator),
     }
     fig, axes = subplots(len(noisy) + 1, 1, figsize=(10, 8), sharex=True, sharey=True)
     axes[0].plot(structure.time, clean, lw=0.5)

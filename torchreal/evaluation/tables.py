@@ -30,6 +30,7 @@ __all__ = [
     "PAPER_TABLE2",
     "PROPORTIONAL_FLOORS",
     "PROPORTIONAL_LEVELS",
+    "STATION_REFERENCE_RMS",
     "TEST_SETS",
     "accuracy",
     "bayes_estimate",
@@ -39,6 +40,7 @@ __all__ = [
     "noise_tables",
     "paper_tables",
     "print_tables",
+    "proportional_floors",
 ]
 
 Classify = Callable[[Tensor], Tensor]
@@ -48,6 +50,13 @@ Seed = int | np.random.SeedSequence
 FIXED_SNRS: tuple[float, ...] = (math.inf, 30.0, 15.0, 10.0, 7.5)
 PROPORTIONAL_LEVELS: tuple[float, ...] = (0.05, 0.10, 0.15, 0.20)
 PROPORTIONAL_FLOORS: tuple[float, ...] = (5e-5, 1e-4)
+"""Table 2's minimum noise levels (MNL), rad/s^2: the station's, in its response unit.
+
+Another structure's floors are these at the same ratio to its own training rms
+(:func:`proportional_floors`)."""
+STATION_REFERENCE_RMS = 1.0746e-3
+"""The station's training rms in the ``paper`` configuration, rad/s^2 (``reference_rms`` of
+``results/paper.json``): the scale :data:`PROPORTIONAL_FLOORS` are relative to."""
 PAPER_TABLE1 = {math.inf: 100.0, 30.0: 100.0, 15.0: 92.19, 10.0: 79.69, 7.5: 62.75}
 """Table 1: percent correct against the overall SNR (64 test cases)."""
 PAPER_STDS: dict[float, float] = {5e-5: 30.0, 1e-4: 15.0, 1.5e-4: 10.0, 2e-4: 7.5}
@@ -59,6 +68,46 @@ PAPER_TABLE2 = {
 """Table 2: percent correct against the noise level, for each minimum noise level (floor)."""
 TEST_SETS = ("uniform", "centre", "smooth", "training")
 """The training job's test sets, in the order its tables show them."""
+
+
+def proportional_floors(
+    reference_rms: float, *, station: bool, floors: Sequence[float] = PROPORTIONAL_FLOORS
+) -> tuple[float, ...]:
+    r"""Table 2's minimum noise levels for a structure whose training rms is ``reference_rms``.
+
+    The paper's floors are absolute, in the station's response unit (rad/s^2), so the station
+    keeps them as given. Another structure's response has its own unit and scale: each floor
+    keeps its ratio to the station's training rms (:data:`STATION_REFERENCE_RMS`),
+
+    .. math::
+
+        f' = f \, \frac{\text{rms}}{\text{rms}_{station}},
+
+    so the noise floor sits as far below that structure's signal as the paper's below the
+    station's.
+
+    Args:
+        reference_rms: the structure's training rms (Table 1's SNR scale), in its unit.
+        station: the structure is the station: ``floors`` as given.
+        floors: the station's floors, rad/s^2; default :data:`PROPORTIONAL_FLOORS`.
+
+    Returns:
+        The floors, in the structure's response unit.
+
+    Raises:
+        ValueError: ``reference_rms`` not positive and finite (for another structure).
+
+    Example:
+        >>> proportional_floors(1.0746e-3, station=True)
+        (5e-05, 0.0001)
+        >>> [round(f, 6) for f in proportional_floors(0.75, station=False)]
+        [0.034897, 0.069793]
+    """
+    if station:
+        return tuple(float(f) for f in floors)
+    if not (math.isfinite(reference_rms) and reference_rms > 0):
+        raise ValueError(f"reference_rms must be positive and finite, received {reference_rms!r}")
+    return tuple(float(f) * reference_rms / STATION_REFERENCE_RMS for f in floors)
 
 
 def accuracy(
@@ -113,7 +162,8 @@ def noise_tables(
 
     Table 1's noise has a fixed standard deviation, ``reference_rms / snr`` (the paper's overall
     SNR: ``reference_rms`` is the rms of the training set's clean responses). Table 2's follows
-    each signal's envelope (:class:`ProportionalNoise`) down to the floor. ``stds`` gives Table
+    each signal's envelope (:class:`ProportionalNoise`) down to the floor: ``floors`` default
+    to the station's; for another structure pass :func:`proportional_floors`. ``stds`` gives Table
     1 once more at absolute standard deviations (default the paper's column, which is how the
     paper set its noise; its SNRs assume its own signal's rms). Every setting draws from a
     stream of its own spawned from ``seed``, in the order of the tables. ``window_samples``
@@ -227,6 +277,7 @@ def evaluate(
     seed: Seed = 1,
     window_samples: int | None = None,
     stds: Sequence[float] = tuple(PAPER_STDS),
+    floors: Sequence[float] = PROPORTIONAL_FLOORS,
 ) -> dict[str, dict[str, dict[str, list[dict[str, Any]]]]]:
     """Tables 1 and 2 (:func:`noise_tables`) of every classifier on every test set.
 
@@ -240,6 +291,8 @@ def evaluate(
         window_samples: the proportional noise's window, the features' in samples (needed).
         stds: Table 1's absolute standard deviations; default the paper's (the station's
             response unit, rad/s^2), none for another structure.
+        floors: Table 2's minimum noise levels; default the paper's (the station's),
+            :func:`proportional_floors` for another structure.
 
     Returns:
         ``{variant: {test set: {"fixed_noise": [...], "proportional_noise": [...]}}}``.
@@ -257,6 +310,7 @@ def evaluate(
                     seed=streams[name],  # the same streams for every variant
                     window_samples=window_samples,
                     stds=stds,
+                    floors=floors,
                 )
                 for name, (x, y) in test_sets.items()
             }

@@ -18,7 +18,13 @@ import torch
 
 from torchreal._io import atomic_write
 from torchreal.data import GaussianNoise, SimulatedResponses
-from torchreal.evaluation import PAPER_STDS, evaluate, linearized_bayes_accuracy, paper_tables
+from torchreal.evaluation import (
+    PAPER_STDS,
+    evaluate,
+    linearized_bayes_accuracy,
+    paper_tables,
+    proportional_floors,
+)
 from torchreal.evaluation.figures import write_figures
 from torchreal.nn import RealizationClassifier
 from torchreal.patterns import Dichotomy
@@ -90,6 +96,8 @@ def write_report(
         window_samples=int(classifiers[recommended].features.window_samples),
         # The paper's absolute stds are in the station's unit; another structure has none.
         stds=tuple(PAPER_STDS) if station else (),
+        # Table 2's floors: the station's own, another structure's at the same ratio to its rms.
+        floors=proportional_floors(reference_rms, station=station),
     )
     rows = tables[recommended]["uniform"]["fixed_noise"]
     bayes = {}
