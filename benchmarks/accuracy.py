@@ -279,6 +279,11 @@ def window_samples(model: TrainedModel) -> int:
     return round(float(model.feature_options["window"]) / model.dt)
 
 
+def is_station(model: TrainedModel) -> bool:
+    """The model is the station's: Table 2's floors as the paper gives them (else scaled)."""
+    return model.structure.kind == "station"
+
+
 def features(records: NDArray, model: TrainedModel) -> NDArray[np.float64]:
     """The 256 log-power features of (N, T) records, (N, 256) float64, with ``model``'s options."""
     return log_power_features(
@@ -298,6 +303,7 @@ def peer_training_set(problem: Problem) -> tuple[NDArray, NDArray, NDArray, floa
         copies=TRAINING_COPIES,
         reference_rms=problem.reference_rms,
         window_samples=window_samples(problem.model),
+        station=is_station(problem.model),
     )
     return features(records, problem.model), labels, patterns, time.perf_counter() - start
 
@@ -672,6 +678,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
                 draws=args.draws,
                 reference_rms=problem.reference_rms,
                 window_samples=window_samples(problem.model),
+                station=is_station(problem.model),
             )
             for protocol in PROTOCOLS
         }

@@ -77,6 +77,7 @@ def _fit_npe(data, model, reference_rms):
         copies=10,
         reference_rms=reference_rms,
         window_samples=round(float(model.feature_options["window"]) / model.dt),
+        station=model.structure.kind == "station",
     )
     features = log_power_features(records, dt=model.dt, **model.feature_options)
     return PosteriorClasses(model.partition).fit(features, patterns)

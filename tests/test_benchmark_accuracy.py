@@ -11,6 +11,7 @@ import yaml
 from benchmarks._peers.metrics import expected_calibration_error, reliability_bins, smallest_sets
 from benchmarks._peers.records import SETTINGS, NoisyRecords, draw_records, stream
 from tests.lightning.test_training import TINY
+from torchreal.evaluation import STATION_REFERENCE_RMS, proportional_floors
 
 SETTING = {s.key: s for s in SETTINGS}
 
@@ -132,6 +133,28 @@ def test_noise_levels_follow_the_tables():
     )
     late = (proportional.records["20%/1e-04"][0] - clean)[:, -5000:]
     assert np.std(late) == pytest.approx(1e-4, rel=0.05)  # the floor, once the signal decays
+
+
+def test_another_structures_floor_is_as_far_below_its_rms():
+    # The same records 1000 times larger, not the station's: Table 2's floor scales with the
+    # rms (the station's 1e-4 at the ratio to its training rms), so the noise scales with them.
+    clean = 1e3 * _clean(n=2, length=20000)
+    reference_rms = 1.0
+    scaled = draw_records(
+        "centre",
+        np.zeros((2, 4)),
+        np.arange(2),
+        clean,
+        (SETTING["20%/1e-04"],),
+        draws=1,
+        reference_rms=reference_rms,
+        window_samples=136,  # two periods of the records' 1.47 Hz
+        station=False,
+    )
+    late = (scaled.records["20%/1e-04"][0] - clean)[:, -5000:]
+    (floor,) = proportional_floors(reference_rms, station=False, floors=(1e-4,))
+    assert floor == pytest.approx(1e-4 * reference_rms / STATION_REFERENCE_RMS)
+    assert np.std(late) == pytest.approx(floor, rel=0.05)
 
 
 def test_test_records_refuse_an_unknown_protocol():

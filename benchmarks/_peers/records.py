@@ -17,6 +17,7 @@ import torch
 from numpy.typing import NDArray
 
 from torchreal.data import ProportionalNoise
+from torchreal.evaluation import proportional_floors
 
 __all__ = [
     "PROTOCOLS",
@@ -40,10 +41,13 @@ class Setting:
     """One column of Tables 1-2.
 
     Attributes:
-        key: the JSON key: ``"inf"``, ``"30"``, ... (Table 1) or ``"5%/5e-05"`` (Table 2).
+        key: the JSON key: ``"inf"``, ``"30"``, ... (Table 1) or ``"5%/5e-05"`` (Table 2, named
+            by the station's floor).
         snr: Table 1's SNR (white noise of std ``reference_rms / snr``), or None.
         level: Table 2's noise level, a fraction of the local rms, or None.
-        floor: Table 2's minimum noise level (MNL), rad/s^2, or None.
+        floor: Table 2's minimum noise level (MNL) on the station, rad/s^2, or None; another
+            structure draws it at the same ratio to its own rms
+            (:func:`torchreal.evaluation.proportional_floors`).
     """
 
     key: str
@@ -83,12 +87,14 @@ def noisy(
     rng: np.random.Generator,
     *,
     window_samples: int,
+    station: bool = True,
 ) -> NDArray[np.float64]:
     """``clean`` (N, T) plus one draw of the setting's noise, (N, T) float64.
 
     Table 1: white noise of std ``reference_rms / snr``. Table 2: std
     ``max(level * local rms, floor)`` (:class:`torchreal.data.ProportionalNoise`'s envelope),
-    the local rms over ``window_samples``, the model's feature window in samples.
+    the local rms over ``window_samples``, the model's feature window in samples; the floor
+    is the setting's on the station (``station``), else as far below ``reference_rms``.
     """
     if setting.clean:
         return clean.copy()
@@ -96,7 +102,8 @@ def noisy(
         std: NDArray[np.float64] | float = reference_rms / setting.snr
     else:
         assert setting.level is not None and setting.floor is not None
-        proportional = ProportionalNoise(setting.level, setting.floor, window_samples)
+        (floor,) = proportional_floors(reference_rms, station=station, floors=(setting.floor,))
+        proportional = ProportionalNoise(setting.level, floor, window_samples)
         envelope = proportional.std(torch.from_numpy(clean))
         std = envelope.numpy()
     return clean + std * rng.standard_normal(clean.shape)
@@ -138,6 +145,7 @@ def draw_records(
     draws: int,
     reference_rms: float,
     window_samples: int,
+    station: bool = True,
 ) -> NoisyRecords:
     """Draw every noisy record of one protocol once, each from its own stream.
 
@@ -150,6 +158,8 @@ def draw_records(
         draws: noise draws per case and noisy setting.
         reference_rms: Table 1's scale, the rms of the clean training responses.
         window_samples: Table 2's moving-rms window, the model's feature window in samples.
+        station: the records are the station's: Table 2's floors as the settings give them
+            (another structure's are scaled to its ``reference_rms``).
     """
     if protocol not in PROTOCOLS:
         raise ValueError(f"protocol must be one of {PROTOCOLS}, received {protocol!r}")
@@ -164,7 +174,14 @@ def draw_records(
         count = 1 if setting.clean else draws
         records[setting.key] = np.stack(
             [
-                noisy(clean, setting, reference_rms, stream(p, s, d), window_samples=window_samples)
+                noisy(
+                    clean,
+                    setting,
+                    reference_rms,
+                    stream(p, s, d),
+                    window_samples=window_samples,
+                    station=station,
+                )
                 for d in range(count)
             ]
         ).astype(np.float32)
@@ -180,10 +197,13 @@ def training_copies(
     reference_rms: float,
     window_samples: int,
     settings: tuple[Setting, ...] = SETTINGS,
+    station: bool = True,
 ) -> tuple[NDArray[np.float32], NDArray[np.int64], NDArray[np.float64]]:
     """``copies`` noisy copies of each training response, each at a setting drawn uniformly.
 
-    ``window_samples``: Table 2's moving-rms window, the model's feature window in samples.
+    ``window_samples``: Table 2's moving-rms window, the model's feature window in samples;
+    ``station``: Table 2's floors as given (else scaled to ``reference_rms``, as in
+    :func:`draw_records`).
 
     Returns:
         ``(records (N * copies, T) float32, labels (N * copies,), patterns (N * copies, K))``,
@@ -198,7 +218,12 @@ def training_copies(
             rows = np.flatnonzero(choice == k)
             if rows.size:
                 records[c, rows] = noisy(
-                    responses[rows], setting, reference_rms, rng, window_samples=window_samples
+                    responses[rows],
+                    setting,
+                    reference_rms,
+                    rng,
+                    window_samples=window_samples,
+                    station=station,
                 )
     count = copies * responses.shape[0]
     return (
