@@ -119,6 +119,33 @@ def test_evaluate_draws_table_2_at_the_floors_given():
     assert {row["floor"] for row in default["a"]["uniform"]["proportional_noise"]} == {5e-5, 1e-4}
 
 
+@pytest.mark.parametrize("station", [True, False])
+def test_fig_10s_floor_is_the_stations_or_as_far_below_the_rms(station, tmp_path, monkeypatch):
+    from torchreal.data import ProportionalNoise
+    from torchreal.evaluation import figures
+    from torchreal.features import LogPowerDecay
+
+    drawn = []
+
+    def recording(level, floor, window_samples):
+        drawn.append((level, floor, window_samples))
+        return ProportionalNoise(level, floor, window_samples)
+
+    monkeypatch.setattr(figures, "ProportionalNoise", recording)
+    t = 0.01 * np.arange(600)
+    clean = torch.from_numpy(np.exp(-0.1 * t) * np.sin(2 * np.pi * 1.47 * t)).float()
+    structure = type("Timed", (), {"time": t})()
+    features = LogPowerDecay(window=1.36, num_samples=600)
+    rms = 0.5
+    figures._plot_responses(structure, features, clean, rms, tmp_path, paper=station)
+    floor = 1e-4 if station else 1e-4 * rms / STATION_REFERENCE_RMS
+    assert [(level, pytest.approx(f), w) for level, f, w in drawn] == [
+        (0.1, floor, 136),
+        (0.2, floor, 136),
+    ]
+    assert (tmp_path / "response.png").stat().st_size > 0
+
+
 def test_the_console_shows_the_papers_columns_for_the_station_only():
     train, labels, test, test_labels, centres = _data()
     tables = noise_tables(
