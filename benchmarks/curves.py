@@ -77,8 +77,10 @@ def _fit_npe(data, model, reference_rms):
         copies=10,
         reference_rms=reference_rms,
         window_samples=round(float(model.feature_options["window"]) / model.dt),
+        station=model.structure.kind == "station",
     )
-    return PosteriorClasses(model.partition).fit(log_power_features(records), patterns)
+    features = log_power_features(records, dt=model.dt, **model.feature_options)
+    return PosteriorClasses(model.partition).fit(features, patterns)
 
 
 def main(argv=None):
@@ -128,7 +130,9 @@ def main(argv=None):
             record = clean[i] + std * rng.standard_normal(clean.shape[1])
             centre = model.partition.regions[realize(record, model).class_index].centre
             if npe is not None:
-                mean = npe.posterior_mean(log_power_features(record[None]))[0]
+                mean = npe.posterior_mean(
+                    log_power_features(record[None], dt=model.dt, **model.feature_options)
+                )[0]
                 rows["sbi-mean"].append(
                     time_weighted_error(mean, fine_knots, truth[i], rates[i], space)
                 )

@@ -56,6 +56,7 @@ from benchmarks._peers.records import MORE_SNRS, ROOT_SEED, SETTINGS, draw_recor
 from benchmarks.accuracy import (
     SET_LEVEL,
     Outcome,
+    is_station,
     load_problem,
     make_peer,
     noise_aware_method,
@@ -64,6 +65,7 @@ from benchmarks.accuracy import (
     refinement_method,
     refinement_summary,
     run_method,
+    window_samples,
 )
 from torchreal import train
 from torchreal.evaluation import linearized_bayes_accuracy
@@ -193,6 +195,8 @@ def evaluate(name: str, directory: Path, args: argparse.Namespace) -> dict[str, 
             settings,
             draws=args.draws,
             reference_rms=problem.reference_rms,
+            window_samples=window_samples(model),
+            station=is_station(model),
         )
     }
     probe = clean[:2].astype(np.float32)

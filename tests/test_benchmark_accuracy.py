@@ -18,6 +18,7 @@ from benchmarks._peers.records import (
     stream,
 )
 from tests.lightning.test_training import TINY
+from torchreal.evaluation import STATION_REFERENCE_RMS, proportional_floors
 
 SETTING = {s.key: s for s in SETTINGS}
 
@@ -155,6 +156,28 @@ def test_cleaner_records_come_after_the_tables_and_leave_their_streams():
     assert not np.allclose(noise_100 / noise_100.std(), noise_300 / noise_300.std())
     with pytest.raises(ValueError, match=r"SETTINGS or MORE_SNRS, received \['50'\]"):
         draw_records("uniform", patterns, labels, clean, (Setting("50", snr=50.0),), **options)
+
+
+def test_another_structures_floor_is_as_far_below_its_rms():
+    # The same records 1000 times larger, not the station's: Table 2's floor scales with the
+    # rms (the station's 1e-4 at the ratio to its training rms), so the noise scales with them.
+    clean = 1e3 * _clean(n=2, length=20000)
+    reference_rms = 1.0
+    scaled = draw_records(
+        "centre",
+        np.zeros((2, 4)),
+        np.arange(2),
+        clean,
+        (SETTING["20%/1e-04"],),
+        draws=1,
+        reference_rms=reference_rms,
+        window_samples=136,  # two periods of the records' 1.47 Hz
+        station=False,
+    )
+    late = (scaled.records["20%/1e-04"][0] - clean)[:, -5000:]
+    (floor,) = proportional_floors(reference_rms, station=False, floors=(1e-4,))
+    assert floor == pytest.approx(1e-4 * reference_rms / STATION_REFERENCE_RMS)
+    assert np.std(late) == pytest.approx(floor, rel=0.05)
 
 
 def test_test_records_refuse_an_unknown_protocol():

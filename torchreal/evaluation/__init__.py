@@ -23,6 +23,7 @@ from torchreal.evaluation.tables import (
     PAPER_TABLE2,
     PROPORTIONAL_FLOORS,
     PROPORTIONAL_LEVELS,
+    STATION_REFERENCE_RMS,
     TEST_SETS,
     accuracy,
     bayes_estimate,
@@ -31,6 +32,7 @@ from torchreal.evaluation.tables import (
     noise_tables,
     paper_tables,
     print_tables,
+    proportional_floors,
 )
 
 __all__ = [
@@ -40,6 +42,7 @@ __all__ = [
     "PAPER_TABLE2",
     "PROPORTIONAL_FLOORS",
     "PROPORTIONAL_LEVELS",
+    "STATION_REFERENCE_RMS",
     "TEST_SETS",
     "BayesCheck",
     "HilbertDamping",
@@ -55,6 +58,7 @@ __all__ = [
     "noise_tables",
     "paper_tables",
     "print_tables",
+    "proportional_floors",
     "sampled_bayes_check",
     "write_figures",
 ]
