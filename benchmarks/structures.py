@@ -211,7 +211,7 @@ def evaluate(name: str, directory: Path, args: argparse.Namespace) -> dict[str, 
         notes["sbi-npe"] = "sbi not installed"
     else:
         peer, note = make_peer("sbi-npe", problem, args.sbi_epochs)
-        methods["sbi-npe"] = peer_method("sbi-npe", peer, peer_training_set(problem), note)
+        methods["sbi-npe"] = peer_method("sbi-npe", peer, peer_training_set(problem), note, model)
     outcomes: dict[str, Outcome] = {}
     for row, method in methods.items():
         print(f"[{name}] {row}")
