@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tests._models import reseal
+from tests._models import STATION_SAMPLES, reseal
 from tests._torch_threads import _one_thread  # noqa: F401
 from torchreal.inference import many
 from torchreal.model import ModelDirectoryError, load_model
@@ -112,7 +112,7 @@ def test_bytes_altered_with_their_digest_are_refused_by_the_digest_the_task_carr
     with pytest.raises(ModelDirectoryError, match="not the one the client sent"):
         forged.load(False, real.key)
     result = many._realize_one(
-        forged, "r.npy", np.zeros(NUM_SAMPLES), {"refine": False}, False, real.key
+        forged, "r.npy", np.zeros(STATION_SAMPLES), {"refine": False}, False, real.key
     )
     assert "not the one the client sent" in result["error"]
     assert real.load(False, real.key)[0].digest == load_model(written["dir"]).digest

@@ -19,6 +19,7 @@ from torchreal.sim import (
     connect_scheduler,
     default_window,
 )
+from torchreal.sim.structure import MAX_THREADS
 from torchreal.training.protocol import design_classes, experiment_datasets
 
 __all__ = ["ResponseDataModule"]
@@ -167,7 +168,7 @@ class ResponseDataModule(L.LightningDataModule):
             integer("data.batch_size", batch_size),
             cache_dir,
             integer("data.seed", seed, minimum=0),
-            None if nthread is None else integer("data.nthread", nthread),
+            None if nthread is None else integer("data.nthread", nthread, maximum=MAX_THREADS),
             progress,
             scheduler,
         )

@@ -23,10 +23,13 @@ from torchreal.sim.elements import UnknownKind, add_clamped_elements, segment_sl
 from torchreal.sim.errors import SimulationError
 from torchreal.sim.plan import SimulationPlan
 
-__all__ = ["MAX_STEPS", "Structure", "SimulationError"]
+__all__ = ["MAX_STEPS", "MAX_THREADS", "Structure", "SimulationError"]
 
 MAX_STEPS = 2**24
 """The most integration steps a record may take (the open-loop controls hold one row each)."""
+
+MAX_THREADS = 1024
+"""The most MuJoCo threads a structure takes (each holds a model copy and four rollout rows)."""
 
 
 class Structure:
@@ -88,8 +91,8 @@ class Structure:
         ValueError: a missing joint, sensor or keyframe, a joint that is not a hinge or slide,
             ``keyframe`` and ``initial`` both given, an ``initial`` value that is not finite or
             lies outside its joint's range, or an option out of range (``dt``, ``duration``
-            and ``max_step_ratio`` positive and finite, ``substeps`` and ``nthread`` positive
-            integers, ...), naming the option.
+            and ``max_step_ratio`` positive and finite, ``substeps`` a positive integer,
+            ``nthread`` one in [1, ``MAX_THREADS``], ...), naming the option.
         TypeError: an option of the wrong type, naming it.
     """
 
@@ -133,9 +136,11 @@ class Structure:
         if isinstance(substeps, bool) or int(substeps) != substeps or substeps < 1:
             raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
         if nthread is not None and (
-            isinstance(nthread, bool) or int(nthread) != nthread or nthread < 1
+            isinstance(nthread, bool) or int(nthread) != nthread or not 1 <= nthread <= MAX_THREADS
         ):
-            raise ValueError(f"nthread must be a positive integer or None, received {nthread!r}")
+            raise ValueError(
+                f"nthread must be an integer in [1, {MAX_THREADS}] or None, received {nthread!r}"
+            )
         self.unknown: UnknownKind = unknown
         self.dt = dt
         self.substeps = int(substeps)
