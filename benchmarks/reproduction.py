@@ -299,6 +299,7 @@ def main(argv=None):
                 snrs=SNRS,
                 repeats=10,
                 seed=root,
+                window_samples=WINDOW,
             )
         results["rows"][name] = {"note": note, **tables, "seconds": time.perf_counter() - began}
         cells = " ".join(f"{100 * r['accuracy']:5.1f}" for r in tables["fixed_noise"])

@@ -112,6 +112,13 @@ def test_paths_in_a_users_config_are_relative_to_that_file(tmp_path, monkeypatch
         ["--config", str(configs / "small.yaml"), "--output-dir", "here", "--data.cache_dir", "c"]
     )
     assert cli.config["output_dir"] == "here" and cli.datamodule.settings.cache_dir == "c"
+    # ... also when they spell the file's own values; a --config after them wins, anchored.
+    given = ["--output-dir", "runs/small", "--data.cache_dir", "cache"]
+    cli = _cli(["--config", str(configs / "small.yaml"), *given])
+    assert cli.config["output_dir"] == "runs/small"
+    assert cli.datamodule.settings.cache_dir == "cache"
+    cli = _cli([*given, "--config", str(configs / "small.yaml")])
+    assert cli.config["output_dir"] == str(configs / "runs" / "small")
     cli = _cli(["--config", "quick", "--data.structure", "{station: {duration: 6.0}}"])
     assert cli.config["output_dir"] == "outputs/quick"
     assert cli.datamodule.settings.cache_dir == "outputs/cache"

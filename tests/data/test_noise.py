@@ -73,8 +73,12 @@ def test_bad_noise_arguments():
 
 
 def test_the_window_is_the_callers_and_0_2_s_keyword_still_sets_it():
-    with pytest.raises(TypeError, match="needs window_samples.*default_window"):
-        ProportionalNoise(0.1, 1e-4)
+    with pytest.warns(DeprecationWarning, match="without window_samples.*default_window"):
+        assert ProportionalNoise(0.1, 1e-4).window_samples == 136  # 0.2's, the station's
+    with pytest.raises(ValueError, match="window_samples must be an integer, received nan"):
+        ProportionalNoise(0.1, 1e-4, float("nan"))
+    with pytest.warns(DeprecationWarning), pytest.raises(TypeError, match="window_samples alone"):
+        ProportionalNoise(0.1, 1e-4, 40, window=50)
     with pytest.raises(ValueError, match="window_samples must be at least 1, received 0"):
         ProportionalNoise(0.1, 1e-4, 0)
     with pytest.raises(ValueError, match="window_samples must be an integer, received 2.5"):
@@ -83,7 +87,7 @@ def test_the_window_is_the_callers_and_0_2_s_keyword_still_sets_it():
     with pytest.warns(DeprecationWarning, match="spelled window_samples"):
         assert ProportionalNoise(0.1, 1e-4, window=50).window_samples == 50
     with pytest.warns(DeprecationWarning, match="spelled window_samples"):
-        assert ProportionalNoise(0.1, 1e-4, window_samples=W, window=50).window_samples == W
+        assert ProportionalNoise(0.1, 1e-4, window_samples=50, window=50).window_samples == 50
     short, long = ProportionalNoise(0.1, 0.0, 10), ProportionalNoise(0.1, 0.0, 400)
     assert not torch.allclose(short.std(SIGNAL), long.std(SIGNAL))  # the window matters
 

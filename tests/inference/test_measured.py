@@ -161,3 +161,8 @@ def test_one_column_per_sensor_is_averaged(tmp_path):
 def test_bad_options_are_named(options, message):
     with pytest.raises(ValueError, match=message):
         prepare_record(np.ones(NUM_SAMPLES), dt=DT, num_samples=NUM_SAMPLES, **options)
+
+
+def test_a_long_constant_record_is_refused_naming_it():
+    with pytest.raises(ValueError, match=r"^flat\.csv: the record is constant: no release"):
+        prepare_record(np.full(300, 0.5), dt=0.01, num_samples=100, source="flat.csv")

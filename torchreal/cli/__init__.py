@@ -93,15 +93,16 @@ def _parser() -> argparse.ArgumentParser:
         "--release",
         choices=("auto", "first"),
         default="auto",
-        help="without --start, a record longer than the model starts at its first sample above "
-        "10 %% of its peak (auto, default) or at its first sample (first)",
+        help="without --start, a record longer than the model is searched for its release "
+        "(auto, default: the trigger at 10 %% of the peak, traced back to where the rest before "
+        "it ends) or starts at its first sample (first)",
     )
     realize.add_argument(
         "--detrend",
         choices=("none", "offset", "linear"),
         default="none",
-        help="remove the sensor's offset (mean) or a linear drift, fitted from the record's "
-        "first sample to the window's last (default none)",
+        help="remove the sensor's offset or a linear drift (default none), fitted over the rest "
+        "before the release when the record holds 16 samples of it, else over the window",
     )
     realize.add_argument("--plot", metavar="PNG", help="draw the response and the class's band")
     realize.add_argument("--json", action="store_true", help="print the result as JSON")

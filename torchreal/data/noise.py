@@ -8,6 +8,7 @@ generator, the responses' own device's default generator draws.
 
 from __future__ import annotations
 
+import math
 import warnings
 
 import numpy as np
@@ -113,6 +114,12 @@ class GaussianNoise(NoiseTransform):
         return f"GaussianNoise(std={self.fixed_std}, snr={self.snr})"
 
 
+_STATION_WINDOW_SAMPLES_DEPRECATED = 136
+"""The station's window (two periods of its 1.47 Hz mode at 0.01 s), 0.2's default of
+:class:`ProportionalNoise`; only the deprecated call without ``window_samples`` uses it, and it
+goes in torchreal 0.4."""
+
+
 class ProportionalNoise(NoiseTransform):
     r"""Gaussian noise whose standard deviation follows the signal's envelope (Table 2).
 
@@ -154,15 +161,29 @@ class ProportionalNoise(NoiseTransform):
                 DeprecationWarning,
                 stacklevel=2,
             )
-            if window_samples is None:
-                window_samples = window
+            if window_samples is not None and window_samples != window:
+                raise TypeError(
+                    f"ProportionalNoise got window_samples={window_samples!r} and 0.2's "
+                    f"window={window!r}: give window_samples alone"
+                )
+            window_samples = window
         if window_samples is None:
-            raise TypeError(
-                "ProportionalNoise needs window_samples, the moving rms's samples: the model's "
-                "feature window over dt (LogPowerDecay.window_samples, or round(window / dt) "
-                "with window = torchreal.sim.default_window(structure))"
+            warnings.warn(
+                "ProportionalNoise without window_samples is deprecated and the default goes in "
+                f"torchreal 0.4: the station's {_STATION_WINDOW_SAMPLES_DEPRECATED} samples are "
+                "assumed for now. Pass the model's feature window over dt "
+                "(LogPowerDecay.window_samples, or round(window / dt) with window = "
+                "torchreal.sim.default_window(structure))",
+                DeprecationWarning,
+                stacklevel=2,
             )
-        if isinstance(window_samples, bool) or int(window_samples) != window_samples:
+            window_samples = _STATION_WINDOW_SAMPLES_DEPRECATED
+        if (
+            isinstance(window_samples, bool)
+            or not isinstance(window_samples, int | float | np.integer | np.floating)
+            or not math.isfinite(window_samples)
+            or int(window_samples) != window_samples
+        ):
             raise ValueError(f"window_samples must be an integer, received {window_samples!r}")
         if window_samples < 1:
             raise ValueError(f"window_samples must be at least 1, received {window_samples!r}")

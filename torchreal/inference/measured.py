@@ -349,6 +349,8 @@ def prepare_record(
         first = 0
         if size > num_samples and not exact and release == "auto":
             reference = x[:last] - _trend(x[:last], detrend == "linear")
+            if not np.any(reference != reference[0]):  # find_release would name its own values
+                raise ValueError(f"{source}: the record is constant: no release to find")
             first, how = find_release(reference, trigger=trigger), "found"
     available = last - first
     if available < needed:

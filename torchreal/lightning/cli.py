@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -115,6 +116,26 @@ class TrainCLI(LightningCLI):
         )
         parser.link_arguments("output_dir", "trainer.default_root_dir")
 
+    def parse_arguments(self, parser: Any, args: Any) -> None:  # noqa: D102
+        self._arguments = [str(a) for a in args] if isinstance(args, list | tuple) else None
+        if self._arguments is None and args is None:
+            self._arguments = sys.argv[1:]
+        super().parse_arguments(parser, args)
+
+    def _from_command_line(self, keys: tuple[str, ...]) -> bool:
+        """Whether the command line sets ``keys`` after the last ``--config`` (so it wins)."""
+        arguments = getattr(self, "_arguments", None) or []
+        dotted = ".".join(keys)
+        flags = {f"--{dotted}", f"--{dotted.replace('_', '-')}"}
+        last_config, last_flag = -1, -1
+        for n, argument in enumerate(arguments):
+            name = argument.split("=", 1)[0]
+            if name == "--config":
+                last_config = n
+            elif name in flags:
+                last_flag = n
+        return last_flag > last_config
+
     def _user_configs(self) -> list[tuple[Path, Any]]:
         """The ``--config`` files of the user's, last first, with their contents."""
         files = []
@@ -143,6 +164,8 @@ class TrainCLI(LightningCLI):
                 owner = owner.get(key) if hasattr(owner, "get") else None
             value = owner.get(keys[-1]) if hasattr(owner, "get") else None
             if not isinstance(value, str) or Path(value).expanduser().is_absolute():
+                continue
+            if self._from_command_line(keys):
                 continue
             for path, contents in configs:
                 if _lookup(contents, keys) == value:
