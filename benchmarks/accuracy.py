@@ -68,6 +68,7 @@ from torchreal._io import array_digest, load_npz, save_npz
 from torchreal.evaluation import linearized_bayes_accuracy
 from torchreal.features import log_power_features
 from torchreal.inference import realize, refine
+from torchreal.inference.refinement import envelope_window
 from torchreal.lightning import ResponseDataModule
 from torchreal.model import TrainedModel
 
@@ -277,7 +278,13 @@ def rounds_method(model: TrainedModel, structure: Any, cases: int, draws: int) -
 
 
 def window_samples(model: TrainedModel) -> int:
-    """Table 2's moving-rms window: the model's recorded feature window, in samples."""
+    """Table 2's moving-rms window: the model's recorded feature window, in samples.
+
+    A directory from before the manifest kept the features' options: its structure's default
+    window, as :func:`~torchreal.inference.envelope_window` takes it for refine.
+    """
+    if "window" not in model.feature_options:
+        return envelope_window(model, model.build_structure(nthread=1))
     return round(float(model.feature_options["window"]) / model.dt)
 
 

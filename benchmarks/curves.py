@@ -27,6 +27,7 @@ if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks._peers.paper import add_model_arguments, model_data, model_or_exit, write_json
+from benchmarks.accuracy import window_samples
 from torchreal.features import log_power_features
 from torchreal.inference import realize, refine
 from torchreal.patterns import piecewise_linear
@@ -76,7 +77,7 @@ def _fit_npe(data, model, reference_rms):
         designed.samples,
         copies=10,
         reference_rms=reference_rms,
-        window_samples=round(float(model.feature_options["window"]) / model.dt),
+        window_samples=window_samples(model),
         station=model.structure.kind == "station",
     )
     features = log_power_features(records, dt=model.dt, **model.feature_options)

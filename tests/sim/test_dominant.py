@@ -97,5 +97,5 @@ def test_a_response_that_does_not_oscillate_is_refused_with_what_to_set():
     )
     with pytest.raises(ValueError, match=r"sensors \['qvel:x'\]\).*periods over the 5 s record"):
         dominant_frequency(cart)
-    with pytest.raises(ValueError, match="set data.features.window"):
+    with pytest.raises(ValueError, match="pass the window in seconds instead"):
         default_window(cart)

@@ -42,7 +42,8 @@ WINDOW_PERIODS = 2.0
 def _refuse(structure: Structure, detail: str) -> ValueError:
     return ValueError(
         f"cannot find a dominant mode in the response of {structure!r} (sensors "
-        f"{list(structure.sensors)}): {detail}; set data.features.window (seconds) instead"
+        f"{list(structure.sensors)}): {detail}; pass the window in seconds instead "
+        "(data.features.window in a training config)"
     )
 
 
