@@ -21,6 +21,7 @@ Runs in a few minutes on 2 cores.
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import math
 import tempfile
@@ -30,12 +31,13 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from torchreal._io import atomic_write
 from torchreal.evaluation import equivalent_damping_ratio, hilbert_damping
-from torchreal.features import log_power_features
+from torchreal.features import LogPowerDecay, log_power_features
 from torchreal.inference import refine
 from torchreal.nn import fit_classifier
 from torchreal.patterns import dichotomy
-from torchreal.sim import SpaceStation, StructureDescription, modal_analysis
+from torchreal.sim import SpaceStation, StructureDescription, default_window, modal_analysis
 from torchreal.training import ship_classifier
 
 # refine's simulations: three times its default for 4 knots (the hinge needs more than 60).
@@ -82,17 +84,25 @@ def _descriptions(workdir: Path) -> dict[str, StructureDescription]:
 def _model(directory: Path, description: StructureDescription) -> None:
     """A small model directory: 4 classes of 16 patterns, one exemplar each."""
     structure = description.build(nthread=1)
+    window = default_window(structure)  # two periods of the structure's own dominant mode
     designed = dichotomy(
         structure.parameter_space,
         structure.simulate,
-        features=log_power_features,
+        features=functools.partial(log_power_features, dt=structure.dt, window=window),
         samples_per_region=16,
         max_regions=4,
         seed=0,
     )
     x = torch.from_numpy(designed.responses).float()
     labels = torch.from_numpy(designed.labels)
-    classifier = fit_classifier(x, labels, exemplars_per_class=1, shrinkage=1e-2, noise=0.0)
+    classifier = fit_classifier(
+        x,
+        labels,
+        exemplars_per_class=1,
+        shrinkage=1e-2,
+        noise=0.0,
+        features=LogPowerDecay(dt=structure.dt, window=window),
+    )
     ship_classifier(
         directory,
         classifier,
@@ -178,7 +188,8 @@ def main(argv: list[str] | None = None) -> int:
             ):
                 print(f"{'':>12} W {w:9.4g}  truth {t:.4f}  baseline {b:.4f}  realized {r:.4f}")
     if args.output:
-        Path(args.output).write_text(json.dumps({"rows": rows}, indent=2) + "\n")
+        text = json.dumps({"rows": rows}, indent=2) + "\n"
+        atomic_write(args.output, lambda file: file.write(text.encode()))
     return 0 if all(math.isfinite(r["baseline_error"]) for r in rows) else 1
 
 

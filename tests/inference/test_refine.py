@@ -294,3 +294,11 @@ def test_a_measured_record_is_refined_from_its_release(model, patterns):
     np.testing.assert_allclose(found.values, own.values, rtol=1e-6, atol=1e-9)
     with pytest.raises(ValueError, match=r"expected a record of 800 samples .* from the release"):
         refine(measured, model["loaded"], start=4.0, **options)
+    # The paper's rounds take the record as measured the same way.
+    rounds = dict(rounds=1, samples_per_region=4, max_regions=2, structure=model["structure"])
+    found = refine_rounds(measured, model["loaded"], detrend="offset", **rounds)
+    own = refine_rounds(longer[:NUM_SAMPLES], model["loaded"], **rounds)
+    assert found.initial.record.start == pytest.approx(1.2)
+    np.testing.assert_allclose(found.lower, own.lower) and np.testing.assert_allclose(
+        found.upper, own.upper
+    )

@@ -21,8 +21,8 @@ import torch
 from numpy.typing import ArrayLike, NDArray
 
 from torchreal.features import LogPowerDecay, log_power_features
-from torchreal.inference.realization import Realization, realize
-from torchreal.inference.records import load_response
+from torchreal.inference.measured import Detrend, MeasuredRecord, Release
+from torchreal.inference.realization import Realization, as_record, realize
 from torchreal.model import TrainedModel, as_model
 from torchreal.nn import fit_classifier
 from torchreal.patterns import PiecewiseLinearSpace, Region, dichotomy
@@ -82,6 +82,11 @@ def refine_rounds(
     structure: Structure | None = None,
     copies: int = 4,
     seed: int = 0,
+    start: float | None = None,
+    stop: float | None = None,
+    release: Release = "auto",
+    detrend: Detrend = "none",
+    source_dt: float | None = None,
 ) -> RoundsRefinement:
     """Refine a record's class by the paper's iterative dichotomy, ``rounds`` times.
 
@@ -97,6 +102,12 @@ def refine_rounds(
         structure: the model's structure, if already built.
         copies: noisy copies per simulation for each round's noise-aware fit.
         seed: seed of the dichotomies and of the copies.
+        start: the release, s in the record's time base (records as measured:
+            :mod:`torchreal.inference.measured`, as :func:`~torchreal.inference.realize`).
+        stop: ignore the record after this time, s.
+        release: ``"auto"`` (find the release of a longer record) or ``"first"``.
+        detrend: ``"none"``, ``"offset"`` or ``"linear"``.
+        source_dt: the sampling interval of an array record, default the model's.
 
     Returns:
         RoundsRefinement: the final band, the model's class and the history of the rounds.
@@ -105,12 +116,20 @@ def refine_rounds(
         raise ValueError(f"rounds must be a non-negative integer, received {rounds!r}")
     if not 0 <= margin <= 1:
         raise ValueError(f"margin must lie in [0, 1], received {margin!r}")
-    start = time.perf_counter()
+    began = time.perf_counter()
     model = as_model(model_dir_or_model)
-    if isinstance(response, str | os.PathLike):
-        response = load_response(response, dt=model.dt, num_samples=model.num_samples)
-    initial = realize(response, model)
-    record = torch.as_tensor(np.asarray(response, dtype=np.float64), dtype=torch.float32)
+    prepared = as_record(
+        response,
+        model,
+        start=start,
+        stop=stop,
+        release=release,
+        detrend=detrend,
+        source_dt=source_dt,
+    )
+    initial = realize(prepared, model)  # checks the record; the first stage
+    values = prepared.values if isinstance(prepared, MeasuredRecord) else prepared
+    record = torch.as_tensor(np.asarray(values, dtype=np.float64), dtype=torch.float32)
     structure = model.build_structure() if structure is None else structure
     space = model.partition.space
     options = model.feature_options
@@ -166,7 +185,7 @@ def refine_rounds(
         upper=region.upper.copy(),
         class_index=int(model.partition.classify(centre)[0]),
         simulations=simulations,
-        seconds=time.perf_counter() - start,
+        seconds=time.perf_counter() - began,
         initial=initial,
         history=history,
     )
