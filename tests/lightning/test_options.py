@@ -18,7 +18,7 @@ BAD = [
     ("--data.train_snr", "[-5]", r"data.train_snr\[0\] must be positive"),
     ("--data.batch_size", "0", "data.batch_size must be at least 1"),
     ("--data.seed", "-1", "data.seed must be at least 0"),
-    ("--data.nthread", "0", "data.nthread must be at least 1"),
+    ("--data.nthread", "0", "data.nthread must be in \\[1, 1024\\]"),
     ("--data.structure", "{station: {duration: 1e7}}", "does not fit in memory"),
     ("--data.structure", "{station: {duration: 1e5}}", "need 7.2 GiB for the training set"),
     ("--model.exemplars_per_class", "0", "model.exemplars_per_class must be at least 1"),

@@ -47,7 +47,8 @@ def test_from_mjcf_file(tmp_path):
         ({"duration": 0.001}, "duration must be at least dt"),
         ({"max_step_ratio": float("nan")}, r"max_step_ratio must be a finite number or \+inf"),
         ({"max_step_ratio": 0.0}, "max_step_ratio must be positive"),
-        ({"nthread": 0}, "nthread must be a positive integer or None"),
+        ({"nthread": 0}, r"nthread must be an integer in \[1, 1024\] or None"),
+        ({"nthread": 2**62}, r"nthread must be an integer in \[1, 1024\] or None"),
         ({"substeps": True}, "substeps must be a positive integer"),
     ],
 )
