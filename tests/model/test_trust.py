@@ -436,6 +436,27 @@ def test_two_saves_at_once_take_turns(copy, written, monkeypatch):
     assert sorted(p.name for p in copy.parent.iterdir()) == ["copy"]
 
 
+def test_loads_in_two_threads_at_once_take_turns_at_the_deserializer(written):
+    # torch.export.load keeps one deserializer in a global: two loads at once collided there
+    # ("_CURRENT_DESERIALIZER is already set") before the archive's lock.
+    errors, start = [], threading.Barrier(3, timeout=30)
+
+    def load():
+        start.wait()
+        try:
+            for _ in range(2):
+                load_model(written["dir"])
+        except BaseException as error:  # noqa: BLE001 - reported below
+            errors.append(error)
+
+    threads = [threading.Thread(target=load) for _ in range(3)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join(timeout=300)
+    assert not errors, errors
+
+
 # -- no absolute paths of the checkout -----------------------------------------------------------
 
 _SAVE_FROM_WEIGHTS = """

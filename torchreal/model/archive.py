@@ -25,6 +25,7 @@ import io
 import json
 import logging
 import re
+import threading
 import warnings
 import zipfile
 import zlib
@@ -95,6 +96,12 @@ def export_program(module: nn.Module, num_samples: int, path: Path) -> None:
         atomic_write(path, lambda file: torch.export.save(program, file))
     finally:
         serializer.setLevel(level)
+
+
+_EXPORT_LOAD = threading.Lock()
+"""``torch.export.load`` keeps its deserializer in a global (two at once fail with
+"_CURRENT_DESERIALIZER is already set"): a load_model in one thread and a save_model's
+round-trip check in another take turns."""
 
 
 def save_script(module: nn.Module, path: Path) -> None:
@@ -244,7 +251,7 @@ def load_program(path: Path, data: bytes | None = None) -> torch.export.Exported
     """
     check_archive(path, data)
     try:
-        with warnings.catch_warnings():
+        with _EXPORT_LOAD, warnings.catch_warnings():
             warnings.simplefilter("ignore")
             return torch.export.load(path if data is None else io.BytesIO(data))
     except Exception as error:  # noqa: BLE001 - torch raises many kinds for a bad archive
