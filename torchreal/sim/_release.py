@@ -9,7 +9,8 @@ value each, can be named; a ball or free joint's start is a keyframe's.
 A structure that does not move once released cannot show its unknown. The rule
 (:func:`release_peak`): the experiment is simulated once at the centre of the bounds (the
 midpoint of ``lower`` and ``upper`` at each knot; the lower bound where the upper is
-unbounded), through the prelude and the first tenth of the record; the structure is refused
+unbounded), through the prelude and the first tenth of the record (at most
+:data:`PROBE_MAX_SAMPLES` samples); the structure is refused
 if the unknown's abscissa at its joints (the rate for damping, the deflection from the spring
 reference for stiffness) stays under 1 % of the first knot: released at an equilibrium at rest
 it is exactly zero, while a structure that moves as its knots say reaches them (over the probe,
@@ -34,6 +35,7 @@ from torchreal.sim.plan import SimulationPlan
 
 __all__ = [
     "PROBE_FRACTION",
+    "PROBE_MAX_SAMPLES",
     "RELEASE_FRACTION",
     "check_initial",
     "probe_pattern",
@@ -47,6 +49,10 @@ knot over the probe (see the module's rule)."""
 
 PROBE_FRACTION = 0.1
 """The share of the record the probe simulates after the prelude."""
+
+PROBE_MAX_SAMPLES = 4096
+"""The most samples the probe simulates after the prelude (a record of a million samples is
+refused for its size by the training job, not after a tenth of it was simulated)."""
 
 _KEYS = ("qpos", "qvel")
 
@@ -179,7 +185,7 @@ def release_peak(
     """
     model = copy.copy(plan.model)
     plan.configure(model, pattern)
-    samples = max(1, math.ceil(PROBE_FRACTION * plan.num_samples))
+    samples = max(1, min(math.ceil(PROBE_FRACTION * plan.num_samples), PROBE_MAX_SAMPLES))
     first = int(plan.rows[0])
     nstep = first + samples * substeps
     states, _ = rollout.rollout(

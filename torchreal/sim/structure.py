@@ -284,9 +284,9 @@ class Structure:
         """Refuse a structure that does not move, or barely moves, once released.
 
         One short simulation at the centre of the bounds, the prelude and the first tenth of
-        the record: the unknown's abscissa at its joints (the rate for damping, the deflection
-        for stiffness) must reach 1 % of the first knot (the rule and its reasons:
-        :mod:`torchreal.sim._release`).
+        the record (4096 samples at most): the unknown's abscissa at its joints (the rate for
+        damping, the deflection for stiffness) must reach 1 % of the first knot (the rule and
+        its reasons: :mod:`torchreal.sim._release`).
 
         Returns:
             The abscissa's peak over the probe, rad/s or m/s (rad or m for stiffness).
