@@ -100,8 +100,8 @@ def proportional_floors(
     Example:
         >>> proportional_floors(1.0746e-3, station=True)
         (5e-05, 0.0001)
-        >>> [round(f, 6) for f in proportional_floors(0.75, station=False)]
-        [0.034897, 0.069793]
+        >>> tuple(round(f, 6) for f in proportional_floors(0.75, station=False))
+        (0.034897, 0.069793)
     """
     if station:
         return tuple(float(f) for f in floors)
