@@ -15,6 +15,8 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from torchreal.sim.dominant import deprecated_station_window
+
 __all__ = [
     "ComposeNoise",
     "GaussianNoise",
@@ -114,12 +116,6 @@ class GaussianNoise(NoiseTransform):
         return f"GaussianNoise(std={self.fixed_std}, snr={self.snr})"
 
 
-_STATION_WINDOW_SAMPLES_DEPRECATED = 136
-"""The station's window (two periods of its 1.47 Hz mode at 0.01 s), 0.2's default of
-:class:`ProportionalNoise`; only the deprecated call without ``window_samples`` uses it, and it
-goes in torchreal 0.4."""
-
-
 class ProportionalNoise(NoiseTransform):
     r"""Gaussian noise whose standard deviation follows the signal's envelope (Table 2).
 
@@ -168,16 +164,17 @@ class ProportionalNoise(NoiseTransform):
                 )
             window_samples = window
         if window_samples is None:
+            station_window, station_dt = deprecated_station_window()
+            window_samples = round(station_window / station_dt)
             warnings.warn(
                 "ProportionalNoise without window_samples is deprecated and the default goes in "
-                f"torchreal 0.4: the station's {_STATION_WINDOW_SAMPLES_DEPRECATED} samples are "
+                f"torchreal 0.4: the station's {window_samples} samples are "
                 "assumed for now. Pass the model's feature window over dt "
                 "(LogPowerDecay.window_samples, or round(window / dt) with window = "
                 "torchreal.sim.default_window(structure))",
                 DeprecationWarning,
                 stacklevel=2,
             )
-            window_samples = _STATION_WINDOW_SAMPLES_DEPRECATED
         if (
             isinstance(window_samples, bool)
             or not isinstance(window_samples, int | float | np.integer | np.floating)

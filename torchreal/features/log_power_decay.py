@@ -1,14 +1,14 @@
 r"""Log-power decay features of a vibration response (eqs. 15-16 of Gluck, Dai and Karplus).
 
 The paper samples the angular acceleration every :math:`\Delta t = 0.01` s for 50 s (5000
-samples), sums its square over a window of 1.36 s (two periods of the 1.47 Hz mode), takes the
+samples), sums its square over a window of two periods of the station's dominant mode, takes the
 logarithm, smooths it with a centred moving average (:math:`L = R = 25`) and samples the result at
 256 points. This file is that pipeline as batched tensor ops.
 
 The window belongs to the structure (two periods of its dominant mode:
-``torchreal.sim.default_window(structure)``, 1.36 s for the station, 3.05 s for the appendage),
-so callers pass it. 0.2 defaulted it to the station's 1.36 s; a call without ``window`` still
-gets that value, with a ``DeprecationWarning``, until torchreal 0.4.
+``torchreal.sim.default_window(structure)``), so callers pass it. 0.2 defaulted it to the
+station's; a call without ``window`` still gets the station's window, derived the same way, with
+a ``DeprecationWarning``, until torchreal 0.4.
 """
 
 import warnings
@@ -20,28 +20,23 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from torchreal._checks import _check_floating, _require
+from torchreal.sim.dominant import deprecated_station_window
 
 __all__ = ["LogPowerDecay", "log_power_decay", "log_power_features", "sample_indices"]
-
-_STATION_WINDOW_DEPRECATED = 1.36
-"""The station's window (s), 0.2's default of every feature window; goes in torchreal 0.4.
-
-Only the deprecated no-window calls use it (:func:`_deprecated_window`): the window is the
-structure's, ``torchreal.sim.default_window(structure)``.
-"""
 
 
 def _deprecated_window(caller: str, stacklevel: int) -> float:
     """Warn that ``caller`` was given no window and return the station's (0.2's default)."""
+    window, _ = deprecated_station_window()
     warnings.warn(
         f"{caller} without window is deprecated and the default goes in torchreal 0.4: the "
-        f"station's {_STATION_WINDOW_DEPRECATED} s is assumed for now. Pass the structure's "
+        f"station's {window:g} s is assumed for now. Pass the structure's "
         f"window, torchreal.sim.default_window(structure), or the features recorded in the "
         f"model directory",
         DeprecationWarning,
         stacklevel=stacklevel + 1,
     )
-    return _STATION_WINDOW_DEPRECATED
+    return window
 
 
 def _window_samples(dt: float, window: float) -> int:
@@ -134,8 +129,8 @@ def log_power_decay(
 ) -> Tensor:
     r"""Log-power decay signal of vibration responses, sampled at ``num_points`` points.
 
-    With :math:`W = \operatorname{round}(\text{window} / \Delta t)` samples per window (136 for the
-    paper's 1.36 s at 0.01 s), eq. 15 is the windowed power
+    With :math:`W = \operatorname{round}(\text{window} / \Delta t)` samples per window (the
+    window in seconds is the structure's), eq. 15 is the windowed power
 
     .. math::
 
@@ -168,7 +163,7 @@ def log_power_decay(
         dt: sampling interval in seconds.
         window: power window in seconds, the structure's
             (``torchreal.sim.default_window(structure)``). ``None`` (deprecated, goes in 0.4)
-            warns and takes the station's 1.36 s.
+            warns and takes the station's window.
         left: number of earlier samples L in the moving average.
         right: number of later samples R in the moving average.
         num_points: number of output samples.
@@ -186,8 +181,8 @@ def log_power_decay(
 
     Example:
         >>> t = torch.arange(5000) * 0.01
-        >>> a = torch.exp(-0.1 * t) * torch.sin(2 * torch.pi * 1.47 * t)
-        >>> s = log_power_decay(a, window=1.36)  # the station's: two periods of 1.47 Hz
+        >>> a = torch.exp(-0.1 * t) * torch.sin(2 * torch.pi * 2.0 * t)
+        >>> s = log_power_decay(a, window=1.0)  # two periods of the 2 Hz mode
         >>> s.shape
         torch.Size([256])
         >>> bool((s[1:] < s[:-1]).all())  # decaying power, decreasing features
@@ -260,7 +255,7 @@ def log_power_features(responses: Any, **options: Any) -> np.ndarray:
     structure's, is needed (without it, the deprecated station default warns).
 
     Example:
-        >>> log_power_features(np.random.default_rng(0).normal(size=(2, 5000)), window=1.36).shape
+        >>> log_power_features(np.random.default_rng(0).normal(size=(2, 5000)), window=0.5).shape
         (2, 256)
     """
     x = torch.from_numpy(np.ascontiguousarray(responses, dtype=np.float64))
@@ -282,7 +277,7 @@ class LogPowerDecay(nn.Module):
         dt: sampling interval in seconds.
         window: power window in seconds (rounded to ``round(window / dt)`` samples), the
             structure's (``torchreal.sim.default_window(structure)``). ``None`` (deprecated,
-            goes in 0.4) warns and takes the station's 1.36 s.
+            goes in 0.4) warns and takes the station's window.
         left: earlier samples L of the centred moving average.
         right: later samples R of the centred moving average.
         num_points: number of output features.
@@ -295,9 +290,9 @@ class LogPowerDecay(nn.Module):
         - Output: ``(..., num_points)``.
 
     Example:
-        >>> LogPowerDecay(window=1.36)(torch.randn(3, 5000)).shape
+        >>> LogPowerDecay(window=0.5)(torch.randn(3, 5000)).shape
         torch.Size([3, 256])
-        >>> LogPowerDecay(window=1.36, num_samples=5000)(torch.randn(3, 3000))  # doctest: +ELLIPSIS
+        >>> LogPowerDecay(window=0.5, num_samples=5000)(torch.randn(3, 3000))  # doctest: +ELLIPSIS
         Traceback (most recent call last):
         ...
         ValueError: responses must have 5000 samples every 0.01 s, the record this model ...

@@ -19,6 +19,7 @@ a one-sided decay: such a peak is refused.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -113,3 +114,17 @@ def default_window(structure: Structure, *, periods: float = WINDOW_PERIODS) -> 
     samples = max(1, round(periods / (dominant_frequency(structure) * structure.dt)))
     # Rounded to 12 digits: 136 * 0.01 is 1.3600000000000001 in binary, 1.36 as a config says.
     return round(samples * structure.dt, 12)
+
+
+@functools.cache
+def deprecated_station_window() -> tuple[float, float]:
+    """``(window, dt)`` of the built-in station, derived: 0.2's default of every window.
+
+    Only the deprecated calls without a window take it (the feature layer's and
+    :class:`~torchreal.data.ProportionalNoise`'s); it goes with them in torchreal 0.4. One
+    simulation of the station, once per process.
+    """
+    from torchreal.sim.station import SpaceStation  # the built-in model, only when asked
+
+    station = SpaceStation(nthread=1)
+    return default_window(station), station.dt
