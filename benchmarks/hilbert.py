@@ -111,6 +111,7 @@ def _model(directory: Path, description: StructureDescription) -> None:
         description=description,
         responses=x,
         labels=labels,
+        clean=x,
     )
 
 

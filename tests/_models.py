@@ -67,6 +67,7 @@ def _write(
         description=description,
         responses=x,
         labels=labels,
+        clean=x,
     )
     return designed, classifier, structure
 

@@ -103,6 +103,21 @@ def test_pure_noise_is_rejected(model):
     result = realize(noise, model["dir"])
     assert result.reject
     assert result.distance > result.reject_distance
+    # Its probabilities still rank the classes, but a rejected record has no confidence.
+    assert result.confidence == 0.0 and result.to_dict()["confidence"] == 0.0
+    assert result.probabilities.max() > 0.25
+
+
+def test_a_record_in_another_unit_is_refused(model, centre_responses):
+    response = centre_responses[1]
+    # A gain 10 % off is classified (the log-power features shift by 2 log 1.1 = 0.19).
+    assert realize(1.1 * response, model["dir"]).class_index >= 0
+    assert realize(9.0 * response, model["dir"]).class_index >= 0  # inside the factor 10
+    for factor in (1000.0, 1e-3):  # mm/s against m/s, either way
+        with pytest.raises(
+            ValueError, match=r"more than a factor 10 away, so it is not classified \(another unit"
+        ):
+            realize(factor * response, model["dir"])
 
 
 def test_realize_a_csv_at_twice_the_rate(model, station, tmp_path):

@@ -13,7 +13,12 @@ from tests._torch_threads import _one_thread  # noqa: F401
 from torchreal.cli import main as cli
 from torchreal.data import ProportionalNoise
 from torchreal.inference import TruncatedGaussian, laplace_covariance, refine, refine_rounds
-from torchreal.inference.refinement import _settled, default_budget, envelope_window
+from torchreal.inference.refinement import (
+    _settled,
+    calibrated_threshold,
+    default_budget,
+    envelope_window,
+)
 from torchreal.model import load_model
 from torchreal.patterns import Partition, PiecewiseLinearSpace, SplitTree
 from torchreal.sim import SpaceStation, StructureDescription, default_window
@@ -128,6 +133,32 @@ def test_a_record_the_model_cannot_explain_is_flagged(model, patterns):
     other = SpaceStation(duration=NUM_SAMPLES * 0.01, slew_duration=9.0, nthread=1)
     result = refine(other.simulate(patterns[0]), model["loaded"], structure=model["structure"])
     assert result.converged and result.misfit and result.misfit_ratio > 3.0
+
+
+def test_the_misfit_threshold_is_the_models_calibrated_one(model, patterns):
+    loaded, structure = model["loaded"], model["structure"]
+    recorded = loaded.calibration.misfit_threshold
+    assert recorded is not None and 1.0 < recorded < 1.2
+    assert loaded.calibration.misfit_false_alarm == 0.01
+    clean = structure.simulate(patterns[2])
+    record = clean + 2e-5 * np.random.default_rng(8).standard_normal(clean.size)
+    result = refine(record, loaded, structure=structure)
+    assert result.misfit_threshold == recorded
+    assert result.to_dict()["misfit_threshold"] == recorded
+    # A directory written before the calibration recorded one: measured on the class centres,
+    # as the training job measures it on its responses.
+    old = dataclasses.replace(
+        loaded,
+        calibration=dataclasses.replace(
+            loaded.calibration, misfit_threshold=None, misfit_false_alarm=None
+        ),
+    )
+    measured = calibrated_threshold(old, structure)
+    assert measured == pytest.approx(recorded, abs=0.05)
+    assert refine(record, old, structure=structure).misfit_threshold == measured
+    # A record in another unit is refused before any simulation.
+    with pytest.raises(ValueError, match="more than a factor 10 away"):
+        refine(1000 * record, loaded, structure=structure)
 
 
 def test_the_budget_is_kept(model, patterns):

@@ -4,7 +4,8 @@
 :mod:`~torchreal.evaluation.bayes` estimates the best accuracy any classifier could reach on the
 same records, :mod:`~torchreal.evaluation.figures` draws the job's figures,
 :mod:`~torchreal.evaluation.hilbert` is the model-free Hilbert baseline of damping against
-amplitude, and :mod:`~torchreal.evaluation.equivalent` gives a curve's equivalent damping ratio.
+amplitude, :mod:`~torchreal.evaluation.equivalent` gives a curve's equivalent damping ratio, and
+:mod:`~torchreal.evaluation.misfit` is refine's calibrated misfit test.
 """
 
 from torchreal.evaluation.bayes import (
@@ -16,6 +17,14 @@ from torchreal.evaluation.bayes import (
 from torchreal.evaluation.equivalent import equivalent_damping_ratio, equivalent_viscous_damping
 from torchreal.evaluation.figures import write_figures
 from torchreal.evaluation.hilbert import HilbertDamping, hilbert_damping
+from torchreal.evaluation.misfit import (
+    MISFIT_FALSE_ALARM,
+    MISFIT_SNRS,
+    misfit_ratio,
+    misfit_threshold,
+    noise_weights,
+    spectral_noise_std,
+)
 from torchreal.evaluation.tables import (
     FIXED_SNRS,
     PAPER_STDS,
@@ -37,6 +46,8 @@ from torchreal.evaluation.tables import (
 
 __all__ = [
     "FIXED_SNRS",
+    "MISFIT_FALSE_ALARM",
+    "MISFIT_SNRS",
     "PAPER_STDS",
     "PAPER_TABLE1",
     "PAPER_TABLE2",
@@ -55,10 +66,14 @@ __all__ = [
     "hilbert_damping",
     "linearized_bayes_accuracy",
     "linearized_bayes_correct",
+    "misfit_ratio",
+    "misfit_threshold",
+    "noise_weights",
     "noise_tables",
     "paper_tables",
     "print_tables",
     "proportional_floors",
     "sampled_bayes_check",
+    "spectral_noise_std",
     "write_figures",
 ]

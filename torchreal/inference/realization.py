@@ -24,9 +24,10 @@ projected space is whatever the features give (on the station, far below 1, whic
 :math:`\sigma^2`, the within-class variance per projected dimension, and ``p`` is then the
 posterior under Gaussians of variance :math:`\sigma^2` (default 1: the plain softmax). The
 confidence is :math:`\max_c p_c`. It compares the classes with one another only, so a response
-that fits no class at all can still get a confident answer; the reject flag answers that:
-``d`` beyond the calibrated ``reject_distance``. A record whose scale lies far outside the
-calibration responses' (``rms_min``, ``rms_max``), or with values whose power would overflow, is
+that fits no class at all could still get a confident answer; the reject flag answers that:
+``d`` beyond the calibrated ``reject_distance``, and a rejected response's confidence is 0. A
+record whose rms lies more than a factor 10 outside the calibration responses' (``rms_min``,
+``rms_max``: another unit, another sensor), or with values whose power would overflow, is
 refused with a ``ValueError`` rather than classified. :mod:`torchreal.inference` goes on from the
 class to the curve itself.
 """
@@ -59,9 +60,10 @@ from torchreal.sim.station import ACCELEROMETERS
 __all__ = ["Realization", "plot_realization", "realize"]
 
 # A record whose rms lies more than this factor outside the range of the calibration responses'
-# rms is refused rather than classified: it is in another unit (rad/s^2 against mrad/s^2 is a
-# factor 1000) or from another sensor. Smaller slips are left to the reject flag.
-_SCALE_FACTOR = 1000.0
+# rms is refused rather than classified: it is in another unit (mm/s against m/s is a factor
+# 1000, degrees against radians 57) or from another sensor. A gain a few per cent off, a record
+# trimmed short or noisier than the calibration's, stays well inside it.
+_SCALE_FACTOR = 10.0
 # The largest magnitude whose square, summed over a window, stays finite in float32.
 _LARGEST = 1e18
 
@@ -77,7 +79,9 @@ class Realization:
         upper: ``(K,)`` upper damping torque of class c at the knots, N m.
         scores: ``(C,)`` best-exemplar score of each class, squared projected-feature units.
         probabilities: ``(C,)`` ``softmax(scores / temperature)`` (see the module docstring).
-        confidence: ``max(probabilities)``.
+        confidence: ``max(probabilities)`` for an accepted response; 0 for a rejected one (the
+            probabilities compare the classes with one another, and say nothing of a response
+            that fits none of them).
         distance: distance from the projected features to the nearest exemplar.
         reject_distance: the calibrated threshold on ``distance``.
         reject: ``distance > reject_distance``: the response fits no class well.
@@ -291,6 +295,7 @@ def realize(
     distance = float(torch.cdist(embedded[None], model.exemplars.double()).min())
     region = model.partition.regions[class_index]
     probabilities = torch.softmax(scores / model.calibration.temperature, dim=0)
+    reject = distance > model.calibration.reject_distance
     return Realization(
         class_index=class_index,
         knots=np.array(model.partition.space.knots),
@@ -298,10 +303,10 @@ def realize(
         upper=np.array(region.upper),
         scores=scores.numpy(),
         probabilities=probabilities.numpy(),
-        confidence=float(probabilities.max()),
+        confidence=0.0 if reject else float(probabilities.max()),
         distance=distance,
         reject_distance=model.calibration.reject_distance,
-        reject=distance > model.calibration.reject_distance,
+        reject=reject,
         record=record if isinstance(record, MeasuredRecord) else None,
     )
 

@@ -18,10 +18,10 @@ is the Laplace approximation :math:`N(\hat\theta, s^2 (J^T J)^{-1})` truncated t
 class probabilities.
 
 A record the model cannot explain (another structure, a clipped record) leaves a residual far
-above the noise. The noise level is estimated independently of the fit, from the record's
-second differences (a structural mode sampled well above its frequency, as the station's
-1.47 Hz at 100 Hz, contributes little to them),
-and a residual more than ``misfit_threshold`` times that estimate is flagged as a misfit.
+above the noise. The noise level is measured independently of the fit, from the record's
+spectrum away from the fitted response's modes, and the residual's ratio to it is the misfit
+statistic (:mod:`torchreal.evaluation.misfit`); a ratio above the threshold set from the
+model's own simulations for a 1 % false-alarm rate (``calibration.json``) flags a misfit.
 """
 
 from __future__ import annotations
@@ -35,11 +35,15 @@ from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
-import torch
 from mujoco import minimize
 from numpy.typing import ArrayLike, NDArray
 
-from torchreal.data.noise import local_rms
+from torchreal.evaluation.misfit import (
+    MISFIT_FALSE_ALARM,
+    misfit_ratio,
+    noise_weights,
+)
+from torchreal.evaluation.misfit import misfit_threshold as measure_threshold
 from torchreal.inference.measured import Detrend, MeasuredRecord, Release
 from torchreal.inference.posterior import TruncatedGaussian, laplace_covariance, shortest_interval
 from torchreal.inference.realization import Realization, Response, as_record, realize
@@ -47,7 +51,7 @@ from torchreal.model import TrainedModel, as_model
 from torchreal.patterns import Partition, piecewise_linear
 from torchreal.sim import Structure, default_window
 
-__all__ = ["Refinement", "default_budget", "refine"]
+__all__ = ["Refinement", "calibrated_threshold", "default_budget", "refine"]
 
 NoiseModel = Literal["white", "proportional"]
 # Forward-difference step in the unit box: far above the simulator's rounding (its responses
@@ -80,8 +84,8 @@ class Refinement:
             model (``misfit`` is then False): give it a larger ``max_simulations``.
         misfit: the fit converged with a residual far above the record's noise level: the
             model does not explain this record, and its class and band should not be trusted.
-        misfit_ratio: rms of the residual over the independent noise estimate (about 1 for a
-            record the model explains, up to ``misfit_threshold`` accepted).
+        misfit_ratio: rms of the residual over the noise level measured apart from the fit
+            (about 1 for a record the model explains; :mod:`torchreal.evaluation.misfit`).
         initial: the classifier's answer the fit started from.
         posterior: the truncated Laplace posterior (samples).
         partition: the pattern classes.
@@ -101,6 +105,8 @@ class Refinement:
     initial: Realization
     posterior: TruncatedGaussian
     partition: Partition
+    misfit_threshold: float = math.inf
+    """The ratio above which a converged fit is a misfit (the model's calibrated one)."""
 
     def band(self, level: float = 0.9) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """The ``level`` band of each knot value, ``(lower (K,), upper (K,))``.
@@ -143,6 +149,7 @@ class Refinement:
             "converged": self.converged,
             "misfit": self.misfit,
             "misfit_ratio": self.misfit_ratio,
+            "misfit_threshold": self.misfit_threshold,
         }
 
 
@@ -164,18 +171,25 @@ def envelope_window(model: TrainedModel, structure: Structure) -> int:
 def _weights(
     record: NDArray[np.float64], noise: NoiseModel, window_samples: int
 ) -> NDArray[np.float64]:
-    if noise == "white":
-        return np.full_like(record, 1.0 / math.sqrt(float(np.mean(record**2))))
-    envelope = local_rms(torch.from_numpy(record), window_samples).numpy()
-    return 1.0 / np.maximum(envelope, 1e-3 * envelope.max())
+    return noise_weights(record, noise, window_samples)
 
 
-def _independent_noise(record: NDArray[np.float64], weights: NDArray[np.float64]) -> float:
-    """The weighted noise std from second differences, robustly (median absolute value)."""
-    second = (record[2:] - 2 * record[1:-1] + record[:-2]) * weights[1:-1]
-    # For white noise of std s, a second difference has std s sqrt(6); 0.6745 is the median
-    # absolute value of a unit normal.
-    return float(np.median(np.abs(second)) / 0.6745 / math.sqrt(6.0))
+def calibrated_threshold(model: TrainedModel, structure: Structure) -> float:
+    """The misfit threshold of a model: the one its calibration records, at a 1 % false alarm.
+
+    A directory written before the calibration recorded one gets it measured as the training
+    job measures it (:func:`~torchreal.evaluation.misfit.misfit_threshold`), on the responses
+    of its class centres: C simulations.
+    """
+    recorded = model.calibration.misfit_threshold
+    if recorded is not None:
+        return recorded
+    centres = np.stack([region.centre for region in model.partition.regions])
+    values = piecewise_linear(model.partition.space.knots, centres, structure.knots)
+    clean = np.atleast_2d(structure.simulate(values))
+    return measure_threshold(
+        clean, window_samples=envelope_window(model, structure), false_alarm=MISFIT_FALSE_ALARM
+    )
 
 
 class _Problem:
@@ -258,7 +272,7 @@ def refine(
     max_simulations: int | None = None,
     structure: Structure | None = None,
     knots: ArrayLike | None = None,
-    misfit_threshold: float = 3.0,
+    misfit_threshold: float | None = None,
     samples: int = 8000,
     seed: int = 0,
     tolerance: float = 1e-3,
@@ -289,8 +303,9 @@ def refine(
             knots follow a curve that is not piecewise linear on the model's; the bounds stay
             the structure's curves). The class probabilities then come from each posterior
             curve's values at the model's knots.
-        misfit_threshold: the residual's ratio to the independent noise estimate above which
-            the record is flagged as one the model cannot explain.
+        misfit_threshold: the misfit statistic above which the record is flagged as one the
+            model cannot explain; default the model's, set for a 1 % false-alarm rate on its
+            own simulations (:func:`calibrated_threshold`).
         samples: draws from the posterior for the band and the class probabilities.
         seed: seed of those draws.
         tolerance: stop when a step changes no knot value by more than this fraction of its
@@ -379,7 +394,15 @@ def refine(
     probabilities = posterior.class_probabilities(
         model.partition, None if knots is None else space.knots
     )
-    ratio = math.sqrt(variance) / max(_independent_noise(record, weights), 1e-300)
+    ratio = misfit_ratio(
+        residual,
+        record * weights,
+        num_parameters=z.size,
+        jacobian=jacobian,
+        tolerance=tolerance,
+    )
+    if misfit_threshold is None:
+        misfit_threshold = calibrated_threshold(model, structure)
     scale = 1.0 / weights[0] if noise == "white" else 1.0
     return Refinement(
         knots=np.array(space.knots),
@@ -396,4 +419,5 @@ def refine(
         initial=initial,
         posterior=posterior,
         partition=model.partition,
+        misfit_threshold=float(misfit_threshold),
     )

@@ -33,9 +33,14 @@ class Calibration:
         temperature: :math:`\sigma^2 > 0`, the within-class variance per projected dimension;
             probabilities are ``softmax(scores / temperature)``. Default 1.
         rms_min: the smallest rms of the calibration responses (0: no check).
-        rms_max: the largest (inf: no check). A record whose rms lies more than a factor 1000
+        rms_max: the largest (inf: no check). A record whose rms lies more than a factor 10
             outside ``[rms_min, rms_max]`` is refused as being in another unit or of another
             sensor, rather than classified.
+        misfit_threshold: the misfit statistic above which refine flags a record the model
+            does not explain (:mod:`torchreal.evaluation.misfit`), set on the model's own
+            simulations; None: not recorded (refine measures it on the class centres).
+        misfit_false_alarm: the share of well-specified simulated records above
+            ``misfit_threshold`` (its false-alarm rate); None with it.
     """
 
     dt: float
@@ -45,6 +50,8 @@ class Calibration:
     temperature: float = 1.0
     rms_min: float = 0.0
     rms_max: float = math.inf
+    misfit_threshold: float | None = None
+    misfit_false_alarm: float | None = None
 
     def __post_init__(self) -> None:
         checks = {
@@ -55,6 +62,11 @@ class Calibration:
             "temperature": math.isfinite(self.temperature) and self.temperature > 0,
             "rms_min": math.isfinite(self.rms_min) and self.rms_min >= 0,
             "rms_max": self.rms_max >= self.rms_min,
+            "misfit_threshold": self.misfit_threshold is None
+            or (math.isfinite(self.misfit_threshold) and self.misfit_threshold > 0),
+            "misfit_false_alarm": (self.misfit_false_alarm is None)
+            == (self.misfit_threshold is None)
+            and (self.misfit_false_alarm is None or 0 < self.misfit_false_alarm < 1),
         }
         for name, valid in checks.items():
             if not valid:
@@ -75,6 +87,10 @@ class Calibration:
                 temperature=number("field temperature", data.get("temperature", 1.0)),
                 rms_min=number("field rms_min", data.get("rms_min", 0.0), positive=False),
                 rms_max=_number(data.get("rms_max")),
+                misfit_threshold=_optional("field misfit_threshold", data.get("misfit_threshold")),
+                misfit_false_alarm=_optional(
+                    "field misfit_false_alarm", data.get("misfit_false_alarm")
+                ),
             )
         except KeyError as error:
             raise ValueError(f"missing field {error.args[0]}") from None
@@ -100,6 +116,8 @@ class Calibration:
             "temperature": self.temperature,
             "rms_min": self.rms_min,
             "rms_max": _json_number(self.rms_max),
+            "misfit_threshold": self.misfit_threshold,
+            "misfit_false_alarm": self.misfit_false_alarm,
         }
 
 
@@ -113,3 +131,8 @@ def _number(value: Any) -> float:
     if value is None:
         return math.inf
     return number("field reject_distance or rms_max", value, positive=False)
+
+
+def _optional(name: str, value: Any) -> float | None:
+    """A field that may be absent or ``null`` (not recorded); otherwise a positive number."""
+    return None if value is None else number(name, value)

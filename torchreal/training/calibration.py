@@ -15,6 +15,7 @@ from typing import Any
 
 import torch
 
+from torchreal.evaluation.misfit import MISFIT_FALSE_ALARM, misfit_threshold
 from torchreal.model import Calibration, save_model
 from torchreal.nn import RealizationClassifier
 from torchreal.patterns import Partition
@@ -24,7 +25,12 @@ __all__ = ["calibrate", "ship_classifier"]
 
 
 def calibrate(
-    classifier: RealizationClassifier, responses: torch.Tensor, labels: torch.Tensor
+    classifier: RealizationClassifier,
+    responses: torch.Tensor,
+    labels: torch.Tensor,
+    *,
+    clean: torch.Tensor | None = None,
+    false_alarm: float = MISFIT_FALSE_ALARM,
 ) -> dict[str, float]:
     """Reject threshold, posterior temperature and amplitude range from labelled responses.
 
@@ -34,14 +40,21 @@ def calibrate(
     that makes ``softmax(scores / temperature)`` a Gaussian posterior; see torchreal.realize).
     ``rms_range``: the smallest and largest rms of the responses, so that a record whose scale
     is far outside it (another unit, another sensor) is refused rather than classified.
+    ``misfit_threshold`` (with ``clean``): refine's misfit threshold for a ``false_alarm``
+    rate, set on noisy copies of the clean responses (256 at most, spread over them)
+    (:func:`~torchreal.evaluation.misfit.misfit_threshold`, the features' window for the
+    proportional copies).
 
     Args:
         classifier: the fitted classifier.
         responses: (N, T) labelled responses (clean and noisy copies).
         labels: (N,) their classes.
+        clean: (M, T) clean responses of the structure for the misfit threshold; None: none.
+        false_alarm: the misfit test's false-alarm rate on records the model explains.
 
     Returns:
-        ``{"reject_distance": r, "temperature": t, "rms_min": a, "rms_max": b}``.
+        ``{"reject_distance": r, "temperature": t, "rms_min": a, "rms_max": b}``, with
+        ``misfit_threshold`` and ``misfit_false_alarm`` when ``clean`` is given.
     """
     with torch.no_grad():
         embedded = classifier.embed(responses).double()
@@ -50,12 +63,24 @@ def calibrate(
         own = classifier.similarity.exemplar_labels[None, :] == labels[:, None]
         nearest_own = squared.masked_fill(~own, torch.inf).min(dim=-1).values
         rms = responses.double().pow(2).mean(dim=-1).sqrt()
+        misfit: dict[str, float] = {}
+        if clean is not None:
+            window = int(classifier.features.window_samples)
+            # At most 256 responses, spread over the set: 2048 noisy copies.
+            spread = clean[:: max(1, -(-clean.shape[0] // 256))]
+            misfit = {
+                "misfit_threshold": misfit_threshold(
+                    spread.double().cpu().numpy(), window_samples=window, false_alarm=false_alarm
+                ),
+                "misfit_false_alarm": float(false_alarm),
+            }
         return {
             "reject_distance": 1.5
             * float(torch.quantile(squared.min(dim=-1).values.sqrt(), 0.999)),
             "temperature": float(nearest_own.mean()) / embedded.shape[-1],
             "rms_min": float(rms.min()),
             "rms_max": float(rms.max()),
+            **misfit,
         }
 
 
@@ -68,6 +93,7 @@ def ship_classifier(
     description: StructureDescription,
     responses: torch.Tensor,
     labels: torch.Tensor,
+    clean: torch.Tensor | None = None,
     probe: torch.Tensor | None = None,
     others: Mapping[str, RealizationClassifier] | None = None,
     info: Mapping[str, Any] | None = None,
@@ -83,6 +109,9 @@ def ship_classifier(
         description: that structure's description (kept, so it can be rebuilt).
         responses: (N, T) labelled responses to calibrate on (clean and noisy copies).
         labels: (N,) their classes.
+        clean: (M, T) clean responses of the structure, on which refine's misfit threshold is
+            set (:func:`calibrate`); None: not recorded, refine then sets it on the class
+            centres.
         probe: (M, T) responses on which the written programs must agree with ``classifier``;
             default ``responses``.
         others: other variants, written as ``model_<name>.pt``.
@@ -95,7 +124,7 @@ def ship_classifier(
         dt=structure.dt,
         num_samples=structure.num_samples,
         num_classes=partition.num_classes,
-        **calibrate(classifier, responses, labels),
+        **calibrate(classifier, responses, labels, clean=clean),
     )
     x_label, x_scale, y_label = structure.axis_labels()
     return save_model(

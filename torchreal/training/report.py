@@ -147,6 +147,7 @@ def write_report(
         description=description,
         responses=torch.cat([train.clean, *noisy]),
         labels=train.labels.repeat(3),
+        clean=train.clean,
         probe=test_sets["uniform"][0],
         others={v: classifiers[v] for v in order[1:]},
         info={"variant": recommended},
