@@ -14,6 +14,7 @@ from torchreal.sim import (
     APPENDAGE_MJCF,
     SpaceStation,
     Structure,
+    StructureDescription,
     default_window,
     dominant_frequency,
     modal_analysis,
@@ -99,3 +100,21 @@ def test_a_response_that_does_not_oscillate_is_refused_with_what_to_set():
         dominant_frequency(cart)
     with pytest.raises(ValueError, match="pass the window in seconds instead"):
         default_window(cart)
+
+
+@pytest.mark.parametrize(
+    "config", [{"appendage": {"duration": 20.0}}, {"station": {"duration": 20.0}}]
+)
+def test_a_perturbed_structure_moves_its_dominant_mode_as_its_springs_and_masses(config):
+    """Stiffness x (1 + e) raises the modes by sqrt(1 + e); masses x (1 + e) lower them."""
+    description = StructureDescription.from_config(config)
+    nominal = dominant_frequency(description.build(nthread=1))
+    stiffer = description.perturbed(stiffness=1.05).build(nthread=1)
+    heavier = description.perturbed(inertia=1.05).build(nthread=1)
+    assert stiffer.mj_model.jnt_stiffness == pytest.approx(
+        1.05 * description.build(nthread=1).mj_model.jnt_stiffness
+    )
+    assert dominant_frequency(stiffer) / nominal == pytest.approx(np.sqrt(1.05), rel=2e-3)
+    assert dominant_frequency(heavier) / nominal == pytest.approx(1 / np.sqrt(1.05), rel=2e-3)
+    with pytest.raises(ValueError, match="inertia must be a positive factor, received 0"):
+        description.perturbed(inertia=0)

@@ -119,6 +119,12 @@ def _parser() -> argparse.ArgumentParser:
         help="the record's noise model for --refine (default white)",
     )
     realize.add_argument(
+        "--nuisance",
+        action="store_true",
+        help="--refine fits the record's gain, offset, time shift and a frequency scale too "
+        "(reported under 'nuisance')",
+    )
+    realize.add_argument(
         "--level", type=float, default=0.9, help="the band's probability for --refine (0.9)"
     )
     realize.add_argument(
@@ -237,6 +243,16 @@ def _summary(result: dict, response: str, record: str = "") -> str:
                 f"{c}: {p:.3f}" for c, p in enumerate(refined["probabilities"]) if p >= 0.001
             )
         )
+        nuisance = refined.get("nuisance")
+        if nuisance:
+            units = {"gain": "", "offset": " (record's unit)", "shift": " s", "frequency": ""}
+            lines.append(
+                f"nuisances fitted, {level:g} % band: "
+                + "; ".join(
+                    f"{name} {v['estimate']:.4g} [{v['lower']:.4g}, {v['upper']:.4g}]{units[name]}"
+                    for name, v in nuisance.items()
+                )
+            )
     return "\n".join(lines)
 
 
@@ -279,6 +295,7 @@ def _realize_many(args: argparse.Namespace) -> int:
         noise=args.noise,
         level=args.level,
         max_simulations=args.max_simulations,
+        nuisance=args.nuisance,
         source_dt=args.source_dt,
         jobs=args.jobs,
         scheduler=args.scheduler,  # None: DASK_SCHEDULER_ADDRESS when set
@@ -347,7 +364,13 @@ def _realize(args: argparse.Namespace) -> int:
     if args.refine:
         from torchreal.inference import refine  # on use, as above
 
-        refinement = refine(record, model, noise=args.noise, max_simulations=args.max_simulations)
+        refinement = refine(
+            record,
+            model,
+            noise=args.noise,
+            nuisance=args.nuisance,
+            max_simulations=args.max_simulations,
+        )
         result["refined"] = refinement.to_dict(args.level)
     if args.plot:
         labels = model.manifest.get("labels", {})

@@ -215,6 +215,7 @@ def _realize_one(
                     model,
                     structure=own,
                     noise=options["noise"],
+                    nuisance=options.get("nuisance", False),
                     max_simulations=options["max_simulations"],
                 )
             finally:
@@ -255,6 +256,7 @@ def realize_records(
     stop: float | None = None,
     release: Release = "auto",
     detrend: Detrend = "none",
+    nuisance: bool = False,
 ) -> Iterator[dict[str, Any]]:
     """Realize each record with the model in ``model_dir``; one dict per record, in order.
 
@@ -278,6 +280,8 @@ def realize_records(
         stop: drop each record's samples after this time, s.
         release: without ``start``, ``"auto"`` or ``"first"``.
         detrend: ``"none"``, ``"offset"`` or ``"linear"``.
+        nuisance: refine fits each record's gain, offset, time shift and frequency scale
+            too (:func:`~torchreal.inference.refine`'s ``nuisance``).
 
     Yields:
         ``{"response": name, "model": model_dir, "model_digest": digest, ...}`` with the fields of
@@ -295,6 +299,7 @@ def realize_records(
         "noise": noise,
         "level": level,
         "max_simulations": max_simulations,
+        "nuisance": bool(nuisance),
     }
     reading: dict[str, Any] = {
         "source_dt": source_dt,

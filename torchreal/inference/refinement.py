@@ -45,6 +45,7 @@ from torchreal.evaluation.misfit import (
 )
 from torchreal.evaluation.misfit import misfit_threshold as measure_threshold
 from torchreal.inference.measured import Detrend, MeasuredRecord, Release
+from torchreal.inference.nuisance import FittedNuisances, RecordModel
 from torchreal.inference.posterior import TruncatedGaussian, laplace_covariance, shortest_interval
 from torchreal.inference.realization import Realization, Response, as_record, realize
 from torchreal.model import TrainedModel, as_model
@@ -107,6 +108,8 @@ class Refinement:
     partition: Partition
     misfit_threshold: float = math.inf
     """The ratio above which a converged fit is a misfit (the model's calibrated one)."""
+    nuisance: FittedNuisances | None = None
+    """The record's nuisances fitted with the knot values (``refine(..., nuisance=True)``)."""
 
     def band(self, level: float = 0.9) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """The ``level`` band of each knot value, ``(lower (K,), upper (K,))``.
@@ -150,6 +153,7 @@ class Refinement:
             "misfit": self.misfit,
             "misfit_ratio": self.misfit_ratio,
             "misfit_threshold": self.misfit_threshold,
+            "nuisance": None if self.nuisance is None else self.nuisance.to_dict(level),
         }
 
 
@@ -193,7 +197,11 @@ def calibrated_threshold(model: TrainedModel, structure: Structure) -> float:
 
 
 class _Problem:
-    """The weighted residual in the unit box, counting simulations within a budget."""
+    """The weighted residual in the unit box, counting simulations within a budget.
+
+    The box holds the K knot values and, with a record model, its M nuisances after them;
+    points that differ in their nuisances only share one simulation.
+    """
 
     def __init__(
         self,
@@ -204,24 +212,60 @@ class _Problem:
         upper: NDArray[np.float64],
         budget: int,
         executor: object | None = None,
+        record_model: RecordModel | None = None,
     ) -> None:
         self.structure, self.record, self.weights = structure, record, weights
         self.executor = executor
         self.lower, self.width = lower, upper - lower
+        self.record_model = record_model
+        if record_model is not None:
+            self.weights = weights * record_model.valid
         self.budget, self.simulations = budget, 0
         self.best: tuple[float, NDArray[np.float64], NDArray[np.float64]] | None = None
         self.jacobian: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
+        self._last: dict[bytes, NDArray[np.float64]] = {}
+
+    @property
+    def dim(self) -> int:
+        """K + M."""
+        extra = 0 if self.record_model is None else self.record_model.num_parameters
+        return int(self.width.size) + extra
 
     def theta(self, z: NDArray[np.float64]) -> NDArray[np.float64]:
-        return self.lower + np.clip(z, 0.0, 1.0) * self.width
+        """(..., K + M) or (..., K) unit-box points -> (..., K) knot values."""
+        return self.lower + np.clip(z[..., : self.width.size], 0.0, 1.0) * self.width
+
+    def nuisances(self, z: NDArray[np.float64]) -> NDArray[np.float64]:
+        """(..., K + M) unit-box points -> (..., M) nuisance values."""
+        assert self.record_model is not None
+        low, high = self.record_model.lower, self.record_model.upper
+        return low + np.clip(z[..., self.width.size :], 0.0, 1.0) * (high - low)
+
+    def simulate(self, thetas: NDArray[np.float64]) -> NDArray[np.float64]:
+        """(k, K) knot values -> (k, T) responses, each distinct pattern simulated once."""
+        unique, inverse = np.unique(thetas, axis=0, return_inverse=True)
+        keys = [row.tobytes() for row in unique]
+        new = [n for n, key in enumerate(keys) if key not in self._last]
+        if self.simulations + len(new) > self.budget:
+            raise _Budget
+        if new:
+            self.simulations += len(new)
+            simulated = np.atleast_2d(self.structure.simulate(unique[new], executor=self.executor))
+            # The last batch's patterns, for the nuisances' columns of the next Jacobian.
+            self._last = {keys[n]: row for n, row in zip(new, simulated, strict=True)} | {
+                key: self._last[key] for key in keys if key in self._last
+            }
+        return np.stack([self._last[keys[n]] for n in np.asarray(inverse).reshape(-1)])
 
     def residual(self, z: NDArray[np.float64]) -> NDArray[np.float64]:
-        """(K, k) points in the unit box -> (T, k) weighted residuals."""
-        z = np.asarray(z, dtype=np.float64).reshape(self.width.size, -1)
-        if self.simulations + z.shape[1] > self.budget:
-            raise _Budget
-        self.simulations += z.shape[1]
-        simulated = np.atleast_2d(self.structure.simulate(self.theta(z.T), executor=self.executor))
+        """(K + M, k) points in the unit box -> (T, k) weighted residuals."""
+        z = np.asarray(z, dtype=np.float64).reshape(self.dim, -1)
+        simulated = self.simulate(self.theta(z.T))
+        if self.record_model is not None:
+            values = self.nuisances(z.T)
+            simulated = np.stack(
+                [self.record_model.apply(x, v) for x, v in zip(simulated, values, strict=True)]
+            )
         residuals = ((simulated - self.record) * self.weights).T
         for column in range(z.shape[1]):
             objective = float(residuals[:, column] @ residuals[:, column])
@@ -269,6 +313,7 @@ def refine(
     detrend: Detrend = "none",
     source_dt: float | None = None,
     noise: NoiseModel = "white",
+    nuisance: bool = False,
     max_simulations: int | None = None,
     structure: Structure | None = None,
     knots: ArrayLike | None = None,
@@ -293,6 +338,10 @@ def refine(
         noise: the noise model of the record, ``"white"`` (a fixed std) or
             ``"proportional"`` (a std following the signal's envelope, as in Table 2, its
             moving rms over the model's feature window: ``envelope_window``).
+        nuisance: fit the record's gain, offset, time shift and a frequency scale with the
+            knot values (:mod:`torchreal.inference.nuisance`); their estimates and bands are
+            ``Refinement.nuisance``, and the knot values' band and class probabilities are
+            the posterior's marginal over them.
         max_simulations: the most simulations the fit may use (the budget's end returns the
             best point found, with ``converged`` False); default ``12 (K + 1)`` for K fitted
             knots (60 for the station's 4: a fit takes about 5 K, ``results/curves.json``).
@@ -354,12 +403,31 @@ def refine(
         max_simulations = default_budget(space.dim)
     window = envelope_window(model, structure) if noise == "proportional" else 1
     weights = _weights(record, noise, window)
+    record_model = None
+    if nuisance:
+        # Half the features' window: a period of the dominant mode (two by default).
+        period = 0.5 * envelope_window(model, structure) * model.dt
+        record_model = RecordModel.for_record(record, dt=model.dt, period=period)
     problem = _Problem(
-        structure, record, weights, space.lower, space.upper, int(max_simulations), executor
+        structure,
+        record,
+        weights,
+        space.lower,
+        space.upper,
+        int(max_simulations),
+        executor,
+        record_model,
     )
     centre = model.partition.regions[initial.class_index].centre
     start_values = piecewise_linear(model.partition.space.knots, centre, space.knots)
     z0 = np.clip((start_values - space.lower) / (space.upper - space.lower), 0.0, 1.0)
+    if record_model is not None:
+        try:  # the gain and offset that carry the starting curve's response onto the record
+            first = record_model.initial(problem.simulate(start_values[None])[0], record)
+        except _Budget:
+            raise ValueError(f"max_simulations={max_simulations} leaves none for a fit") from None
+        width = record_model.upper - record_model.lower
+        z0 = np.concatenate([z0, (first - record_model.lower) / width])
     report = io.StringIO()
     with contextlib.suppress(_Budget):  # at the budget's end the best point so far stands
         minimize.least_squares(
@@ -380,10 +448,26 @@ def refine(
         raise ValueError(f"max_simulations={max_simulations} leaves none for a Jacobian")
     # The Jacobian of the last iterate; the fit stopped because the step from it was small.
     jacobian = problem.jacobian[1]
-    dof = max(record.size - z.size, 1)
+    widths = space.upper - space.lower
+    fitted_samples = record.size
+    fitted = None
+    if record_model is not None:
+        fitted_samples = int(record_model.valid.sum())
+        widths = np.concatenate([widths, record_model.upper - record_model.lower])
+    dof = max(fitted_samples - z.size, 1)
     variance = float(residual @ residual) / dof
-    covariance = laplace_covariance(jacobian, variance, space.upper - space.lower)
+    # The Laplace posterior of the whole vector; its knot block is the marginal over the
+    # nuisances, and the knot values' band and class probabilities come from it.
+    full = laplace_covariance(jacobian, variance, widths)
+    covariance = full[: space.dim, : space.dim]
     values = problem.theta(z)
+    if record_model is not None:
+        fitted = FittedNuisances(
+            values=problem.nuisances(z),
+            std=np.sqrt(np.diag(full)[space.dim :]),
+            lower=record_model.lower,
+            upper=record_model.upper,
+        )
     # The fit stops once a step moves no value by more than `tolerance` of its range, so the
     # estimate is known to about that much however small the noise: the band keeps that width
     # (it matters without noise, where s^2 (J^T J)^-1 falls to rounding).
@@ -394,11 +478,12 @@ def refine(
     probabilities = posterior.class_probabilities(
         model.partition, None if knots is None else space.knots
     )
+    inside = slice(None) if record_model is None else record_model.valid
     ratio = misfit_ratio(
-        residual,
-        record * weights,
+        residual[inside],
+        (record * weights)[inside],
         num_parameters=z.size,
-        jacobian=jacobian,
+        jacobian=jacobian[inside],
         tolerance=tolerance,
     )
     if misfit_threshold is None:
@@ -420,4 +505,5 @@ def refine(
         posterior=posterior,
         partition=model.partition,
         misfit_threshold=float(misfit_threshold),
+        nuisance=fitted,
     )

@@ -360,6 +360,29 @@ class StructureDescription:
         except (ValueError, TypeError) as error:
             raise type(error)(f"{where}: {error}") from None
 
+    def perturbed(self, *, stiffness: float = 1.0, inertia: float = 1.0) -> StructureDescription:
+        """This structure with every joint's stiffness and every geom's mass scaled.
+
+        A structure slightly off its model, to test a model against (``benchmarks/
+        robustness.py``): ``stiffness`` scales each joint's spring, ``inertia`` each geom's
+        mass and density, and so each body's mass and inertia. A built-in structure's own
+        options (its actuators, its release) are kept.
+
+        Raises:
+            ValueError: a factor that is not a positive finite number.
+        """
+        for name, factor in (("stiffness", stiffness), ("inertia", inertia)):
+            if not (isinstance(factor, int | float) and np.isfinite(factor) and factor > 0):
+                raise ValueError(f"{name} must be a positive factor, received {factor!r}")
+        spec = mujoco.MjSpec.from_string(self.mjcf)
+        for joint in spec.joints:
+            joint.stiffness = np.asarray(joint.stiffness) * stiffness
+        for geom in spec.geoms:
+            geom.density = geom.density * inertia
+            if np.isfinite(geom.mass):
+                geom.mass = geom.mass * inertia
+        return StructureDescription(self.kind, dict(self.options), spec.to_xml(), self.source)
+
     # -- files ----------------------------------------------------------------------------------
 
     def to_dict(self) -> dict[str, Any]:

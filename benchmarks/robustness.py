@@ -1,0 +1,326 @@
+"""Records from imperfect tests: a structure slightly off, sensor errors, late trigger, pink noise.
+
+For the station and the appendage a small model directory is trained (8 classes of 16
+patterns, one exemplar each, as ``benchmarks/hilbert.py`` builds one), and the same
+``--records`` patterns, drawn uniformly from the space, are simulated under each condition:
+
+- ``well-specified``: the model's own structure, white noise at SNR 30 (and 15);
+- ``stiffness +e %`` / ``inertia +e %``: every joint's stiffness, or every geom's mass and
+  density (so every body's mass and inertia), scaled by ``1 + e`` for e = 1, 2, 5;
+- ``gain +10 %``: the sensor reads 1.1 times the response;
+- ``offset``: a constant of 10 % of the response's rms added, realized as it comes and with
+  ``detrend="offset"``;
+- ``trigger +d s``: the record starts d = 0.05 or 0.1 s after the release;
+- ``pink noise``: noise of power density ``1 / f`` at SNR 30 and 15 instead of white.
+
+Each condition is scored for the first stage (the class of the true pattern) and for refine,
+without and with the record's nuisances (``nuisance=True``: gain, offset, time shift and a
+frequency scale fitted with the knot values, :mod:`torchreal.inference.nuisance`)
+(its class, how often its misfit test fires, its median misfit ratio, how often it ran out of
+its simulation budget: a fit that did not converge is no misfit verdict). The misfit test's
+operating curve follows: the share of well-specified records (SNR 100, 30 and 15) flagged
+(false alarms) and of records of another structure flagged (stiffness x 1.25 and masses
+x 0.8: its modes 25 % higher) against the threshold, and both at the threshold the model
+calibrated for a 1 % false alarm. ``aims`` judges the issue's: refine with the nuisances keeps
+at least 95 % of its well-specified accuracy (SNR 30) with the stiffness 2 % off and with the
+gain 10 % off, and the misfit test detects at least 95 % of the other structure's records.
+
+    python benchmarks/robustness.py [--records 8] [--json results/robustness.json]
+
+About 30 minutes on one core with the defaults; ``--records 2`` for a quick look.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import functools
+import json
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+import torch
+
+from torchreal._io import atomic_write
+from torchreal.features import LogPowerDecay, log_power_features
+from torchreal.inference import realize, refine
+from torchreal.model import load_model
+from torchreal.nn import fit_classifier
+from torchreal.patterns import dichotomy
+from torchreal.sim import StructureDescription, default_window
+from torchreal.training import ship_classifier
+
+STRUCTURES = {
+    "station": {"station": {"duration": 8.0}},
+    "appendage": {"appendage": {"duration": 10.0}},
+}
+THRESHOLDS = np.round(np.arange(0.9, 3.01, 0.05), 2)
+# Another structure: stiffer and lighter, its modes sqrt(1.25 / 0.8) = 1.25 times higher.
+OTHER = {"stiffness": 1.25, "inertia": 0.8}
+
+
+def perturbed(
+    description: StructureDescription, *, stiffness: float = 1.0, inertia: float = 1.0
+) -> StructureDescription:
+    """``description`` with every joint's stiffness and every geom's mass scaled."""
+    return description.perturbed(stiffness=stiffness, inertia=inertia)
+
+
+def _model(directory: Path, description: StructureDescription) -> None:
+    structure = description.build(nthread=1)
+    window = default_window(structure)
+    designed = dichotomy(
+        structure.parameter_space,
+        structure.simulate,
+        features=functools.partial(log_power_features, dt=structure.dt, window=window),
+        samples_per_region=16,
+        max_regions=8,
+        seed=0,
+    )
+    x = torch.from_numpy(designed.responses).float()
+    labels = torch.from_numpy(designed.labels)
+    classifier = fit_classifier(
+        x,
+        labels,
+        exemplars_per_class=1,
+        shrinkage=1e-2,
+        noise=0.0,
+        features=LogPowerDecay(dt=structure.dt, window=window),
+    )
+    ship_classifier(
+        directory,
+        classifier,
+        partition=designed.partition,
+        structure=structure,
+        description=description,
+        responses=x,
+        labels=labels,
+        clean=x,
+    )
+
+
+def _pink(size: int, rng: np.random.Generator) -> np.ndarray:
+    """Unit-variance noise of power density 1 / f (the mean removed)."""
+    spectrum = np.fft.rfft(rng.standard_normal(size))
+    f = np.fft.rfftfreq(size)
+    spectrum[1:] /= np.sqrt(f[1:])
+    spectrum[0] = 0.0
+    noise = np.fft.irfft(spectrum, n=size)
+    return np.asarray(noise / noise.std())
+
+
+Record = Callable[[np.ndarray, np.random.Generator], tuple[np.ndarray, dict[str, Any]]]
+
+
+def _conditions(description: StructureDescription, dt: float) -> dict[str, tuple[Any, Record]]:
+    """``{name: (the description simulated, record from a clean response and a generator)}``."""
+
+    def white(snr: float) -> Record:
+        return lambda c, rng: (c + c.std() / snr * rng.standard_normal(c.size), {})
+
+    def late(seconds: float) -> Record:
+        shift = round(seconds / dt)
+        return lambda c, rng: (white(30.0)(c, rng)[0][shift:], {"source_length": c.size - shift})
+
+    def offset(detrend: str) -> Record:
+        return lambda c, rng: (white(30.0)(c, rng)[0] + 0.1 * c.std(), {"detrend": detrend})
+
+    conditions: dict[str, tuple[Any, Record]] = {
+        "well-specified, SNR 30": (description, white(30.0)),
+        "well-specified, SNR 15": (description, white(15.0)),
+    }
+    for e in (1, 2, 5):
+        conditions[f"stiffness +{e} %"] = (
+            perturbed(description, stiffness=1 + e / 100),
+            white(30.0),
+        )
+    for e in (1, 2, 5):
+        conditions[f"inertia +{e} %"] = (perturbed(description, inertia=1 + e / 100), white(30.0))
+    conditions["gain +10 %"] = (description, lambda c, rng: (1.1 * white(30.0)(c, rng)[0], {}))
+    conditions["offset 10 % rms"] = (description, offset("none"))
+    conditions["offset 10 % rms, removed"] = (description, offset("offset"))
+    for seconds in (0.05, 0.1):
+        conditions[f"trigger +{seconds} s"] = (("late", seconds), late(seconds))
+    for snr in (30.0, 15.0):
+        conditions[f"pink noise, SNR {snr:g}"] = (
+            description,
+            functools.partial(
+                lambda c, rng, snr: (c + c.std() / snr * _pink(c.size, rng), {}), snr=snr
+            ),
+        )
+    return conditions
+
+
+def _longer(description: StructureDescription, seconds: float) -> StructureDescription:
+    options = dict(description.options)
+    options["duration"] = float(options["duration"]) + seconds
+    return dataclasses.replace(description, options=options)
+
+
+def _refined(fits: list[Any], truth: list[int]) -> dict[str, Any]:
+    """Refine's scores over records: its class, misfit flags and ratio, convergence."""
+    if not fits:
+        return {"accuracy": 0.0, "misfit_rate": None, "median_misfit_ratio": None}
+    return {
+        "accuracy": float(np.mean([f.class_index == c for f, c in zip(fits, truth, strict=True)])),
+        "misfit_rate": float(np.mean([f.misfit for f in fits])),
+        "median_misfit_ratio": float(np.median([f.misfit_ratio for f in fits])),
+        "not_converged": float(np.mean([not f.converged for f in fits])),
+    }
+
+
+def _score(model: Any, patterns: np.ndarray, responses: np.ndarray, record: Record, seed: int):
+    rng = np.random.default_rng(seed)
+    truth = model.partition.classify(patterns)
+    first, fits, nuisance, kept, refused = [], [], [], [], 0
+    for pattern_class, clean in zip(truth, responses, strict=True):
+        values, options = record(clean, rng)
+        options = dict(options)
+        options.pop("source_length", None)
+        try:
+            answer = realize(values, model, **options)
+        except ValueError:
+            refused += 1
+            first.append(False)
+            continue
+        first.append(answer.class_index == pattern_class)
+        kept.append(int(pattern_class))
+        fits.append(refine(values, model, **options))
+        nuisance.append(refine(values, model, nuisance=True, **options))
+    plain, fitted = _refined(fits, kept), _refined(nuisance, kept)
+    share = len(kept) / len(truth)  # a refused record counts as wrong
+    return {
+        "first_stage": float(np.mean(first)),
+        "refine": plain["accuracy"] * share,
+        "refine_nuisance": fitted["accuracy"] * share,
+        "misfit_rate": plain["misfit_rate"],
+        "misfit_rate_nuisance": fitted["misfit_rate"],
+        "median_misfit_ratio": plain["median_misfit_ratio"],
+        "median_misfit_ratio_nuisance": fitted["median_misfit_ratio"],
+        "not_converged": plain.get("not_converged"),
+        "not_converged_nuisance": fitted.get("not_converged"),
+        "refused": refused,
+    }
+
+
+def _ratios(
+    model: Any, responses: np.ndarray, snrs: tuple[float, ...], seed: int, nuisance: bool
+) -> list[float]:
+    rng = np.random.default_rng(seed)
+    ratios = []
+    for snr in snrs:
+        for clean in responses:
+            record = clean + clean.std() / snr * rng.standard_normal(clean.size)
+            ratios.append(refine(record, model, nuisance=nuisance).misfit_ratio)
+    return ratios
+
+
+def _curve(well: list[float], wrong: list[float], threshold: float) -> dict[str, Any]:
+    return {
+        "false_alarm_at_calibrated": float(np.mean(np.asarray(well) > threshold)),
+        "detection_at_calibrated": float(np.mean(np.asarray(wrong) > threshold)),
+        "well_specified_ratios": well,
+        "other_structure_ratios": wrong,
+        "curve": {
+            "threshold": THRESHOLDS.tolist(),
+            "false_alarm": [float(np.mean(np.asarray(well) > t)) for t in THRESHOLDS],
+            "detection": [float(np.mean(np.asarray(wrong) > t)) for t in THRESHOLDS],
+        },
+    }
+
+
+def run_structure(name: str, records: int, workdir: Path) -> dict[str, Any]:
+    began = time.perf_counter()
+    description = StructureDescription.from_config(STRUCTURES[name])
+    directory = workdir / name
+    _model(directory, description)
+    model = load_model(directory)
+    structure = description.build(nthread=1)
+    patterns = structure.parameter_space.sample(records, np.random.default_rng(2026))
+    rows = {}
+    simulated: dict[Any, np.ndarray] = {}
+    for n, (condition, (source, record)) in enumerate(
+        _conditions(description, structure.dt).items()
+    ):
+        key = source if isinstance(source, tuple) else source.mjcf
+        if key not in simulated:
+            built = (
+                _longer(description, source[1]) if isinstance(source, tuple) else source
+            ).build(nthread=1)
+            simulated[key] = np.atleast_2d(built.simulate(patterns))
+        rows[condition] = _score(model, patterns, simulated[key], record, seed=n)
+        print(f"{name:>10}  {condition:<26}  {json.dumps(rows[condition])}", flush=True)
+    clean = simulated[description.mjcf]
+    other = np.atleast_2d(perturbed(description, **OTHER).build(nthread=1).simulate(patterns))
+    snrs = (100.0, 30.0, 15.0)
+    threshold = model.calibration.misfit_threshold
+    misfit = {
+        "calibrated_threshold": threshold,
+        "snrs": list(snrs),
+        "other_structure": OTHER,
+    }
+    for label, nuisance in (("refine", False), ("refine_nuisance", True)):
+        well = _ratios(model, clean, snrs, seed=100, nuisance=nuisance)
+        wrong = _ratios(model, other, snrs, seed=200, nuisance=nuisance)
+        misfit[label] = _curve(well, wrong, threshold)
+        print(
+            f"{name:>10}  misfit test ({label}): false alarms "
+            f"{100 * misfit[label]['false_alarm_at_calibrated']:.1f} %, other structure "
+            f"detected {100 * misfit[label]['detection_at_calibrated']:.1f} %",
+            flush=True,
+        )
+    well = rows["well-specified, SNR 30"]["refine_nuisance"]
+    kept = {
+        condition: rows[condition]["refine_nuisance"] / well if well else None
+        for condition in ("stiffness +2 %", "gain +10 %")
+    }
+    aims = {
+        "refine_nuisance_kept": kept,
+        "keeps_95_percent": all(k is not None and k >= 0.95 for k in kept.values()),
+        "detects_95_percent_at_1_percent": misfit["refine_nuisance"]["detection_at_calibrated"]
+        >= 0.95,
+    }
+    return {
+        "num_classes": model.num_classes,
+        "records": records,
+        "conditions": rows,
+        "misfit": misfit,
+        "aims": aims,
+        "seconds": time.perf_counter() - began,
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--records", type=int, default=8, help="patterns per condition")
+    parser.add_argument("--json", type=Path, help="write the results here")
+    parser.add_argument(
+        "--structures", nargs="+", default=list(STRUCTURES), choices=list(STRUCTURES)
+    )
+    args = parser.parse_args(argv)
+    if args.records < 1:
+        parser.error(f"--records must be at least 1, received {args.records}")
+    torch.set_num_threads(1)
+    began = time.perf_counter()
+    with tempfile.TemporaryDirectory() as workdir:
+        results = {
+            name: run_structure(name, args.records, Path(workdir)) for name in args.structures
+        }
+    output = {
+        "structures": results,
+        "versions": {"torch": torch.__version__, "mujoco": mujoco.__version__},
+        "wall_seconds": time.perf_counter() - began,
+    }
+    if args.json is not None:
+        text = json.dumps(output, indent=2) + "\n"
+        atomic_write(args.json, lambda file: file.write(text.encode()))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
