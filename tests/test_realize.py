@@ -152,6 +152,11 @@ def test_cli_prints_a_summary(model, response_csv, capsys):
     assert "class: 3 of 4" in out
     assert "verdict: accepted" in out
     assert "damping band at the knots" in out
+    assert (
+        "gimbal rate (mrad/s)" in out
+        and "lower (N m)" in out
+        and "rad/s)" not in out.replace("mrad/s)", "")
+    )
 
 
 def test_cli_json_and_plot(model, response_csv, tmp_path, capsys):

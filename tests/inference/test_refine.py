@@ -256,9 +256,20 @@ def test_the_cli_adds_the_refined_fields(model, patterns, tmp_path, capsys):
     keys |= {"lower", "upper", "level", "simulations", "seconds", "converged", "misfit"}
     assert keys <= set(refined) and refined["level"] == 0.8 and refined["converged"] is True
     np.testing.assert_allclose(refined["estimate"], patterns[3], rtol=1e-3)
+    # The dominant mode's damping ratio against the gimbal's rate amplitude, in rad/s.
+    ratio = refined["damping_ratio"]
+    assert ratio["unit"] == "rad/s" and ratio["level"] == 0.8 and len(ratio["amplitude"]) == 24
+    assert ratio["amplitude"][-1] == pytest.approx(refined["knots"][-1])
+    assert np.all(np.array(ratio["lower"]) <= np.array(ratio["upper"]))
     assert cli([*argv, "--plot", str(tmp_path / "refined.png")]) == 0
     out = capsys.readouterr().out
     assert "fitted curve at the knots, 90 % band" in out and "converged, residual" in out
+    # The station's labels: the gimbal rate in mrad/s, the torque in N m.
+    assert "gimbal rate (mrad/s)" in out and "estimate (N m)" in out and "m/s)" not in out
+    table = out.split("gimbal rate amplitude (mrad/s)")[1].splitlines()[1:7]
+    amplitudes = [float(line.split()[0]) for line in table]
+    assert amplitudes[0] == pytest.approx(1e3 * 0.05 * refined["knots"][0], rel=1e-3)
+    assert amplitudes[-1] == pytest.approx(1e3 * refined["knots"][-1], rel=1e-3)
     assert cli([*argv, "--max-simulations", "5"]) == 0  # one Jacobian, then no step
     assert "NOT CONVERGED - the budget of 5 simulations ran out" in capsys.readouterr().out
     assert (tmp_path / "refined.png").stat().st_size > 10_000

@@ -199,7 +199,25 @@ def _verdict(refined: dict) -> str:
     return f"converged, residual {refined['misfit_ratio']:.2f} x the noise"
 
 
-def _summary(result: dict, response: str, record: str = "") -> str:
+def _axes(labels: dict[str, Any]) -> tuple[str, float, str, str]:
+    """The knots' label and scale, the unknown's kind and unit, from the manifest's ``labels``.
+
+    A directory written before the manifest kept them reads as the station's first models did:
+    the rate in rad/s, the damping torque in N m.
+    """
+    x_label = str(labels.get("x", "rate (rad/s)"))
+    y_label = str(labels.get("y", "damping torque (N m)"))
+    opening, closing = y_label.rfind("("), y_label.rfind(")")
+    unit = y_label[opening + 1 : closing] if 0 <= opening < closing else y_label
+    kind = y_label.split()[0] if y_label.split() else "damping"
+    return x_label, float(labels.get("x_scale", 1.0)), kind, unit
+
+
+def _summary(
+    result: dict, response: str, record: str = "", labels: dict[str, Any] | None = None
+) -> str:
+    x_label, x_scale, kind, unit = _axes(labels or {})
+    width = max(14, len(x_label))
     lines = [
         f"response: {response}",
         *([record] if record else []),
@@ -209,11 +227,11 @@ def _summary(result: dict, response: str, record: str = "") -> str:
         f"(reject above {result['reject_distance']:.4g})",
         "verdict: "
         + ("REJECTED - the response fits no class well" if result["reject"] else "accepted"),
-        "damping band at the knots:",
-        f"  {'rate (rad/s)':>14}  {'lower (N m)':>12}  {'upper (N m)':>12}",
+        f"{kind} band at the knots:",
+        f"  {x_label:>{width}}  {f'lower ({unit})':>14}  {f'upper ({unit})':>14}",
     ]
     for rate, low, high in zip(result["knots"], result["lower"], result["upper"], strict=True):
-        lines.append(f"  {rate:>14.4g}  {low:>12.4g}  {high:>12.4g}")
+        lines.append(f"  {x_scale * rate:>{width}.4g}  {low:>14.4g}  {high:>14.4g}")
     lines.append(
         "class probabilities: "
         + ", ".join(f"{c}: {p:.3f}" for c, p in enumerate(result["probabilities"]))
@@ -224,20 +242,66 @@ def _summary(result: dict, response: str, record: str = "") -> str:
         lines += [
             f"refined: class {refined['class_index']}, {refined['simulations']} simulations in "
             f"{refined['seconds']:.1f} s; " + _verdict(refined),
+            f"noise level estimated from the residual: {refined['noise_std']:.4g}",
             f"fitted curve at the knots, {level:g} % band:",
-            f"  {'rate (rad/s)':>14}  {'estimate':>12}  {'lower':>12}  {'upper':>12}",
+            f"  {x_label:>{width}}  {f'estimate ({unit})':>16}  {f'lower ({unit})':>14}  "
+            f"{f'upper ({unit})':>14}",
         ]
         for rate, value, low, high in zip(
             refined["knots"], refined["estimate"], refined["lower"], refined["upper"], strict=True
         ):
-            lines.append(f"  {rate:>14.4g}  {value:>12.4g}  {low:>12.4g}  {high:>12.4g}")
+            lines.append(
+                f"  {x_scale * rate:>{width}.4g}  {value:>16.4g}  {low:>14.4g}  {high:>14.4g}"
+            )
         lines.append(
             "refined probabilities: "
             + ", ".join(
                 f"{c}: {p:.3f}" for c, p in enumerate(refined["probabilities"]) if p >= 0.001
             )
         )
+        lines += _amplitude_table(refined, x_label, x_scale)
     return "\n".join(lines)
+
+
+def _amplitude_label(x_label: str) -> str:
+    """The amplitude's label: ``slide rate (m/s)`` reads ``slide rate amplitude (m/s)``."""
+    opening = x_label.rfind("(")
+    if opening <= 0:
+        return f"{x_label} amplitude"
+    return f"{x_label[:opening].rstrip()} amplitude {x_label[opening:]}"
+
+
+def _amplitude_table(refined: dict, x_label: str, x_scale: float, rows: int = 6) -> list[str]:
+    """The dominant mode's damping ratio (%) at a few amplitudes, with bands (and frequency)."""
+    if "damping_ratio_error" in refined:
+        reason = refined["damping_ratio_error"]
+        return [f"damping ratio against amplitude: not available ({reason})"]
+    ratio, frequency = refined.get("damping_ratio"), refined.get("frequency")
+    if ratio is None or frequency is None:
+        return []
+    stiffness = ratio["unknown"] == "stiffness"  # the frequency then changes with amplitude
+    amplitude = ratio["amplitude"]
+    header = _amplitude_label(x_label)
+    width = max(14, len(header))
+    where = "at the reference stiffness" if stiffness else "at every amplitude"
+    lines = [
+        f"equivalent damping ratio of mode {ratio['mode']} ({ratio['mode_frequency_hz']:.4g} Hz "
+        f"{where}), {100 * ratio['level']:g} % band:",
+        f"  {header:>{width}}  {'ratio (%)':>10}  {'lower (%)':>10}  {'upper (%)':>10}"
+        + (f"  {'frequency (Hz)':>14}  {'lower (Hz)':>10}  {'upper (Hz)':>10}" * stiffness),
+    ]
+    for i in sorted({round(i * (len(amplitude) - 1) / (rows - 1)) for i in range(rows)}):
+        line = (
+            f"  {x_scale * amplitude[i]:>{width}.4g}  {100 * ratio['estimate'][i]:>10.4g}  "
+            f"{100 * ratio['lower'][i]:>10.4g}  {100 * ratio['upper'][i]:>10.4g}"
+        )
+        if stiffness:
+            line += (
+                f"  {frequency['estimate'][i]:>14.4g}  {frequency['lower'][i]:>10.4g}  "
+                f"{frequency['upper'][i]:>10.4g}"
+            )
+        lines.append(line)
+    return lines
 
 
 def _curve(refinement: Any, level: float) -> tuple[Any, Any, Any, Any]:
@@ -343,24 +407,61 @@ def _realize(args: argparse.Namespace) -> int:
     response = record.values
     realization = realize(record, model)
     result = realization.to_dict()
-    refinement = None
+    labels = model.manifest.get("labels", {})
+    refinement = structure = equivalent = None
     if args.refine:
         from torchreal.inference import refine  # on use, as above
+        from torchreal.inference.amplitude import equivalent_mode
 
-        refinement = refine(record, model, noise=args.noise, max_simulations=args.max_simulations)
+        structure = model.build_structure()
+        refinement = refine(
+            record,
+            model,
+            noise=args.noise,
+            max_simulations=args.max_simulations,
+            structure=structure,
+        )
         result["refined"] = refinement.to_dict(args.level)
+        try:
+            equivalent = equivalent_mode(
+                structure,
+                refinement.knots,
+                refinement.values,
+                refinement.posterior.samples,
+                level=args.level,
+            )
+        except ValueError as error:  # no flexible or no dominant mode: the fit still stands
+            result["refined"]["damping_ratio_error"] = str(error)
+        else:
+            result["refined"] |= equivalent.to_dict()
     if args.plot:
-        labels = model.manifest.get("labels", {})
+        x_label, x_scale, _, _ = _axes(labels)
+        extra: dict[str, Any] = {}
+        if refinement is not None and structure is not None:
+            extra["curve"] = _curve(refinement, args.level)
+            extra["fitted"] = structure.simulate(refinement.values)
+        if equivalent is not None:
+            extra["damping_ratio"] = (
+                equivalent.amplitude,
+                equivalent.damping_ratio,
+                equivalent.damping_ratio_lower,
+                equivalent.damping_ratio_upper,
+            )
+            extra["amplitude_label"] = _amplitude_label(x_label)
+            extra["damping_ratio_title"] = (
+                f"equivalent damping ratio of mode {equivalent.mode} "
+                f"({equivalent.mode_frequency:.3g} Hz), {100 * args.level:g} % band"
+            )
         path = plot_realization(
             realization,
             response,
             args.plot,
             partition=model.partition,
             dt=calibration.dt,
-            x_label=labels.get("x", "rate (rad/s)"),
-            x_scale=float(labels.get("x_scale", 1.0)),
+            x_label=x_label,
+            x_scale=x_scale,
             y_label=labels.get("y", "damping torque (N m)"),
-            curve=None if refinement is None else _curve(refinement, args.level),
+            **extra,
         )
         result["plot"] = str(path)
     if args.json:
@@ -369,7 +470,7 @@ def _realize(args: argparse.Namespace) -> int:
     else:
         reject = result["reject_distance"]
         result["reject_distance"] = float(reject) if isinstance(reject, str) else reject
-        print(_summary(result, args.response, record.describe()))
+        print(_summary(result, args.response, record.describe(), labels))
         if args.plot:
             print(f"plot: {result['plot']}")
         print(f"model digest: {model.digest} (pin it with --expect-digest)")

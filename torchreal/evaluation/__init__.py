@@ -4,7 +4,8 @@
 :mod:`~torchreal.evaluation.bayes` estimates the best accuracy any classifier could reach on the
 same records, :mod:`~torchreal.evaluation.figures` draws the job's figures,
 :mod:`~torchreal.evaluation.hilbert` is the model-free Hilbert baseline of damping against
-amplitude, and :mod:`~torchreal.evaluation.equivalent` gives a curve's equivalent damping ratio.
+amplitude, and :mod:`~torchreal.evaluation.equivalent` gives a curve's equivalent damping ratio
+(and a stiffness curve's frequency).
 """
 
 from torchreal.evaluation.bayes import (
@@ -13,7 +14,12 @@ from torchreal.evaluation.bayes import (
     linearized_bayes_correct,
     sampled_bayes_check,
 )
-from torchreal.evaluation.equivalent import equivalent_damping_ratio, equivalent_viscous_damping
+from torchreal.evaluation.equivalent import (
+    equivalent_damping_ratio,
+    equivalent_frequency,
+    equivalent_stiffness,
+    equivalent_viscous_damping,
+)
 from torchreal.evaluation.figures import write_figures
 from torchreal.evaluation.hilbert import HilbertDamping, hilbert_damping
 from torchreal.evaluation.tables import (
@@ -49,6 +55,8 @@ __all__ = [
     "accuracy",
     "bayes_estimate",
     "equivalent_damping_ratio",
+    "equivalent_frequency",
+    "equivalent_stiffness",
     "equivalent_viscous_damping",
     "evaluate",
     "format_tables",

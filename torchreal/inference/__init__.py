@@ -6,9 +6,12 @@ offset and drift, sensors),
 :mod:`~torchreal.inference.realization` classifies one with a model directory,
 :mod:`~torchreal.inference.refinement` fits the curve with the simulator in the loop
 (:mod:`~torchreal.inference.posterior` its band, :mod:`~torchreal.inference.rounds` the paper's
-iterative refinement), and :mod:`~torchreal.inference.many` realizes many records in parallel.
+iterative refinement, :mod:`~torchreal.inference.amplitude` the dominant mode's damping ratio
+and frequency against amplitude), and :mod:`~torchreal.inference.many` realizes many records in
+parallel.
 """
 
+from torchreal.inference.amplitude import EquivalentMode, equivalent_mode
 from torchreal.inference.many import RECORD_SUFFIXES, find_records, realize_records
 from torchreal.inference.measured import (
     MeasuredRecord,
@@ -29,6 +32,7 @@ from torchreal.inference.rounds import RoundsRefinement, refine_rounds
 
 __all__ = [
     "RECORD_SUFFIXES",
+    "EquivalentMode",
     "MeasuredRecord",
     "Realization",
     "Refinement",
@@ -36,6 +40,7 @@ __all__ = [
     "TruncatedGaussian",
     "find_records",
     "find_release",
+    "equivalent_mode",
     "laplace_covariance",
     "load_record",
     "load_response",

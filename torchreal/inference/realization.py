@@ -42,6 +42,7 @@ from typing import Any
 import numpy as np
 import torch
 from numpy.typing import ArrayLike, NDArray
+from scipy.signal import hilbert
 
 from torchreal._plotting import save_figure, subplots
 from torchreal.inference.measured import (
@@ -319,6 +320,10 @@ def plot_realization(
     response_label: str = "response",
     curve: tuple[ArrayLike, ArrayLike, ArrayLike, ArrayLike] | None = None,
     curve_label: str = "fitted curve",
+    fitted: ArrayLike | None = None,
+    damping_ratio: tuple[ArrayLike, ArrayLike, ArrayLike, ArrayLike] | None = None,
+    amplitude_label: str | None = None,
+    damping_ratio_title: str = "equivalent damping ratio of the dominant mode",
 ) -> Path:
     """Draw the response over time and its class's band of damping curves; save a PNG.
 
@@ -341,6 +346,17 @@ def plot_realization(
             band (rates in rad/s) drawn over the class's band, such as
             :meth:`torchreal.inference.Refinement.curve` gives.
         curve_label: the legend's name for it.
+        fitted: ``(T,)`` the refined simulation (the structure simulated with the fitted
+            values): a second row then overlays it on the response with both envelopes (the
+            magnitude of the analytic signal, ``scipy.signal.hilbert``) and draws the
+            residual, response minus simulation.
+        damping_ratio: ``(amplitudes (M,), estimate (M,), lower (M,), upper (M,))``, the
+            equivalent damping ratio (a fraction, drawn in per cent) against amplitude and its
+            band (amplitudes in rad/s, scaled by ``x_scale``), such as
+            :func:`torchreal.inference.amplitude.equivalent_mode` gives: drawn in the second
+            row's right panel, on a logarithmic amplitude axis.
+        amplitude_label: its abscissa's label; default ``x_label``'s "amplitude".
+        damping_ratio_title: that panel's title (name the mode and its frequency).
 
     Returns:
         Path: ``path``.
@@ -351,9 +367,27 @@ def plot_realization(
     else:
         space = PiecewiseLinearSpace(realization.knots, realization.lower, realization.upper)
     rates = np.linspace(0.0, 1.05 * space.knots[-1], 200)
-    fig, (left, right) = subplots(1, 2, figsize=(11, 3.8))
-    left.plot(dt * np.arange(y.size), y, lw=0.6, color="C0")
+    second_row = fitted is not None or damping_ratio is not None
+    fig, axes = subplots(
+        2 if second_row else 1, 2, figsize=(11, 7.4 if second_row else 3.8), squeeze=False
+    )
+    (left, right), lower_row = axes[0], (axes[1] if second_row else None)
+    time = dt * np.arange(y.size, dtype=np.float64)
+    left.plot(time, y, lw=0.6, color="C0", label="record")
     left.set(xlabel="time (s)", ylabel=response_label, title="measured response")
+    if lower_row is not None:
+        _draw_second_row(
+            lower_row,
+            left,
+            time,
+            y,
+            fitted=fitted,
+            damping_ratio=damping_ratio,
+            response_label=response_label,
+            amplitude_label=amplitude_label or f"{x_label} amplitude",
+            x_scale=x_scale,
+            title=damping_ratio_title,
+        )
     if partition is not None:
         bounds = space.curve(space.lower, rates), space.curve(space.upper, rates)
         right.fill_between(x_scale * rates, *bounds, color="0.9", label="admissible region")
@@ -382,3 +416,53 @@ def plot_realization(
     right.legend(loc="upper left", fontsize=8)
     fig.tight_layout()
     return save_figure(fig, path)
+
+
+def _draw_second_row(
+    row: Any,
+    top: Any,
+    time: NDArray[np.float64],
+    record: NDArray[np.float64],
+    *,
+    fitted: ArrayLike | None,
+    damping_ratio: tuple[ArrayLike, ArrayLike, ArrayLike, ArrayLike] | None,
+    response_label: str,
+    amplitude_label: str,
+    x_scale: float,
+    title: str,
+) -> None:
+    """The refined simulation over the record, the residual and the damping ratio's panel."""
+    residual, ratio = row
+    if fitted is not None:
+        simulated = np.asarray(fitted, dtype=np.float64).ravel()
+        if simulated.shape != record.shape:
+            raise ValueError(
+                f"fitted must have the record's shape {record.shape}, received {simulated.shape}"
+            )
+        top.plot(time, simulated, lw=0.6, color="C1", label="refined simulation")
+        for series, color, name in ((record, "C0", "record"), (simulated, "C1", "simulation")):
+            envelope = np.abs(hilbert(series - series.mean())) + series.mean()
+            top.plot(time, envelope, lw=1.0, ls="--", color=color, label=f"{name} envelope")
+        top.legend(loc="upper right", fontsize=7)
+        misfit = record - simulated
+        residual.plot(time, misfit, lw=0.6, color="C3")
+        rms = float(np.sqrt(np.mean(misfit**2)))
+        residual.set(
+            xlabel="time (s)",
+            ylabel=response_label,
+            title=f"residual, record - simulation (rms {rms:.3g})",
+        )
+    else:
+        residual.set_axis_off()
+    if damping_ratio is not None:
+        at, estimate, lowest, highest = (np.asarray(c, dtype=np.float64) for c in damping_ratio)
+        ratio.fill_between(
+            x_scale * at, 100 * lowest, 100 * highest, color="C0", alpha=0.35, label="band"
+        )
+        ratio.plot(x_scale * at, 100 * estimate, color="C0", lw=1.5, label="fitted curve")
+        ratio.set_xscale("log")
+        ratio.set(xlabel=amplitude_label, ylabel="damping ratio (%)", title=title)
+        ratio.title.set_fontsize(9)
+        ratio.legend(loc="best", fontsize=8)
+    else:
+        ratio.set_axis_off()

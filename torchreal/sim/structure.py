@@ -270,13 +270,24 @@ class Structure:
 
         For instance ``("root rate (rad/s)", 1.0, "damping torque (N m)")``.
         """
+        abscissa, value = self.units()
+        name = self.joints[0] if len(self.joints) == 1 else "joint"
+        load = "force" if value == "N" else "torque"
+        if self.unknown == "damping":
+            return f"{name} rate ({abscissa})", 1.0, f"damping {load} ({value})"
+        return f"{name} deflection ({abscissa})", 1.0, f"stiffness {load} ({value})"
+
+    def units(self) -> tuple[str, str]:
+        """The SI units of the unknown's abscissa and of its value, by joint type and unknown.
+
+        ``("rad/s", "N m")`` for the damping of a hinge, ``("m/s", "N")`` for a slide joint's;
+        ``("rad", "N m")`` and ``("m", "N")`` for a stiffness. The knots and the curve's
+        values are in these units, whatever scale :meth:`axis_labels` draws them at.
+        """
         joint = self._joint_id(self.joints[0])
         slide = self.mj_model.jnt_type[joint] == mujoco.mjtJoint.mjJNT_SLIDE
-        name = self.joints[0] if len(self.joints) == 1 else "joint"
-        length, load = ("m", "force (N)") if slide else ("rad", "torque (N m)")
-        if self.unknown == "damping":
-            return f"{name} rate ({length}/s)", 1.0, f"damping {load}"
-        return f"{name} deflection ({length})", 1.0, f"stiffness {load}"
+        length, load = ("m", "N") if slide else ("rad", "N m")
+        return (f"{length}/s" if self.unknown == "damping" else length), load
 
     # -- validation -----------------------------------------------------------------------------
 

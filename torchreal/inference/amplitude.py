@@ -1,0 +1,225 @@
+r"""What a structural-dynamics user reads off a realized curve: its mode against amplitude.
+
+A realized curve (:func:`~torchreal.inference.refine`'s) is turned into the equivalent linear
+properties of the structure's dominant mode at each amplitude of the unknown's abscissa, by
+harmonic balance (:mod:`torchreal.evaluation.equivalent`):
+
+- a damping curve gives the equivalent damping ratio :math:`\zeta_{eq}(W)` against the rate
+  amplitude W; the mode's frequency is the undamped one of the structure without the unknown,
+  the same at every amplitude;
+- a stiffness curve gives the frequency :math:`f_{eq}(X)` against the deflection amplitude X,
+  and the damping ratio the structure's own modal damping then has, :math:`\zeta_{eq}(X)`.
+
+The band at each amplitude is the shortest interval holding ``level`` of the same quantity over
+the posterior's sampled curves (the samples of the fit's
+:class:`~torchreal.inference.TruncatedGaussian`), as :meth:`~torchreal.inference.Refinement.curve`
+bands the curve itself. The dominant mode is the one
+nearest the frequency of the largest peak of the structure's response
+(:func:`~torchreal.sim.dominant_frequency`, the mode every window is taken from).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from torchreal.evaluation.equivalent import (
+    equivalent_damping_ratio,
+    equivalent_frequency,
+    equivalent_stiffness,
+)
+from torchreal.inference.posterior import shortest_interval
+from torchreal.sim import ModalAnalysis, Structure, dominant_frequency, modal_analysis
+
+__all__ = ["EquivalentMode", "default_amplitudes", "equivalent_mode"]
+
+FIRST_KNOT_FRACTION = 0.05
+"""The default amplitudes start at this fraction of the first knot."""
+
+
+def default_amplitudes(knots: ArrayLike, count: int = 24) -> NDArray[np.float64]:
+    """``count`` amplitudes, geometrically spaced from 5 % of the first knot to the last.
+
+    Args:
+        knots: ``(K,)`` the curve's knots, increasing and positive.
+        count: how many amplitudes, at least 2.
+
+    Returns:
+        ``(count,)`` amplitudes, in the knots' unit.
+
+    Example:
+        >>> default_amplitudes([0.2, 1.0], count=3).round(6)
+        array([0.01, 0.1 , 1.  ])
+    """
+    x = np.asarray(knots, dtype=np.float64)
+    if x.ndim != 1 or x.size == 0 or not x[0] > 0:
+        raise ValueError(f"knots must be (K,) and positive, received {x.tolist()}")
+    if isinstance(count, bool) or int(count) != count or count < 2:
+        raise ValueError(f"count must be an integer >= 2, received {count!r}")
+    return np.geomspace(FIRST_KNOT_FRACTION * x[0], x[-1], int(count))
+
+
+@dataclass(frozen=True)
+class EquivalentMode:
+    """The dominant mode's equivalent damping ratio and frequency against amplitude, with bands.
+
+    Each array is ``(M,)``, at the amplitudes ``amplitude``.
+
+    Attributes:
+        unknown: ``"damping"`` (amplitudes of the rate) or ``"stiffness"`` (of the deflection).
+        unit: the amplitudes' unit, SI: ``"rad/s"`` or ``"m/s"``, ``"rad"`` or ``"m"``
+            (:meth:`~torchreal.sim.Structure.units`).
+        mode: the mode's index in the structure's modal analysis.
+        mode_frequency: its undamped frequency, Hz: without the unknown (damping), or with the
+            reference spring the frequencies are taken about (stiffness).
+        level: the bands' probability.
+        amplitude: the amplitudes W (or X), ``unit``.
+        damping_ratio: the equivalent damping ratio of the fitted curve (a fraction).
+        damping_ratio_lower: its band's lower end.
+        damping_ratio_upper: its band's upper end.
+        frequency: the equivalent undamped frequency, Hz (``mode_frequency`` for damping).
+        frequency_lower: its band's lower end, Hz.
+        frequency_upper: its band's upper end, Hz.
+    """
+
+    unknown: str
+    unit: str
+    mode: int
+    mode_frequency: float
+    level: float
+    amplitude: NDArray[np.float64]
+    damping_ratio: NDArray[np.float64]
+    damping_ratio_lower: NDArray[np.float64]
+    damping_ratio_upper: NDArray[np.float64]
+    frequency: NDArray[np.float64]
+    frequency_lower: NDArray[np.float64]
+    frequency_upper: NDArray[np.float64]
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready: ``{"damping_ratio": {...}, "frequency": {...}}``.
+
+        Each holds ``unknown``, ``amplitude``, ``estimate``, ``lower``, ``upper`` (lists),
+        ``level``, ``unit`` (the amplitudes'), ``mode`` and ``mode_frequency_hz``; ``frequency``'s
+        values are in Hz. ``torchreal realize --refine --json`` adds both to ``refined``.
+        """
+        common = {
+            "unknown": self.unknown,
+            "amplitude": self.amplitude.tolist(),
+            "unit": self.unit,
+            "level": self.level,
+            "mode": self.mode,
+            "mode_frequency_hz": self.mode_frequency,
+        }
+        return {
+            "damping_ratio": {
+                **common,
+                "estimate": self.damping_ratio.tolist(),
+                "lower": self.damping_ratio_lower.tolist(),
+                "upper": self.damping_ratio_upper.tolist(),
+            },
+            "frequency": {
+                **common,
+                "estimate": self.frequency.tolist(),
+                "lower": self.frequency_lower.tolist(),
+                "upper": self.frequency_upper.tolist(),
+            },
+        }
+
+
+def _dominant_mode(structure: Structure, modes: ModalAnalysis) -> int:
+    if modes.frequencies.size == 0:
+        raise ValueError(f"{structure!r} has no flexible mode about its initial state")
+    return modes.nearest(dominant_frequency(structure))
+
+
+def equivalent_mode(
+    structure: Structure,
+    knots: ArrayLike,
+    values: ArrayLike,
+    samples: ArrayLike,
+    *,
+    level: float = 0.9,
+    amplitudes: ArrayLike | None = None,
+    mode: int | None = None,
+) -> EquivalentMode:
+    r"""The dominant mode's damping ratio and frequency against amplitude of a realized curve.
+
+    For a fit ``r`` of :func:`~torchreal.inference.refine`: ``equivalent_mode(structure,
+    r.knots, r.values, r.posterior.samples)``.
+
+    Args:
+        structure: the model's structure (``model.build_structure()``), whose unknown and
+            joints the curve belongs to.
+        knots: ``(K,)`` the curve's knots, :meth:`~torchreal.sim.Structure.units` (rad/s or
+            m/s for damping, rad or m for stiffness).
+        values: ``(K,)`` the fitted curve's values there (N m or N).
+        samples: ``(S, K)`` curves drawn from its posterior, for the bands.
+        level: the bands' probability, in (0, 1).
+        amplitudes: ``(M,)`` positive amplitudes of the unknown's abscissa at its joints, the
+            knots' unit; default :func:`default_amplitudes` (24, from 5 % of the first knot
+            to the last).
+        mode: the mode's index in :func:`~torchreal.sim.modal_analysis`'s; default the
+            dominant one (see the module docstring: one simulation).
+
+    Returns:
+        EquivalentMode: the estimate and the band of each, at each amplitude.
+
+    Raises:
+        ValueError: ``level`` outside (0, 1), mismatched shapes, knots or amplitudes not
+            positive, a mode the analysis lacks, or no dominant mode
+            (:func:`~torchreal.sim.dominant_frequency`).
+    """
+    if not 0 < level < 1:
+        raise ValueError(f"level must lie in (0, 1), received {level!r}")
+    knots = np.asarray(knots, dtype=np.float64)
+    values = np.asarray(values, dtype=np.float64)
+    samples = np.asarray(samples, dtype=np.float64)
+    if values.shape != knots.shape or samples.ndim != 2 or samples.shape[1:] != knots.shape:
+        raise ValueError(
+            f"knots (K,), values (K,) and samples (S, K) must agree, received shapes "
+            f"{knots.shape}, {values.shape}, {samples.shape}"
+        )
+    at = default_amplitudes(knots) if amplitudes is None else np.asarray(amplitudes, float)
+    if at.ndim != 1 or at.size == 0 or not np.all(at > 0):
+        raise ValueError(f"amplitudes must be (M,) positive, received {at.tolist()}")
+    if structure.unknown == "damping":
+        modes = modal_analysis(structure)  # without the unknown: the structure's own damping
+        index = _dominant_mode(structure, modes) if mode is None else mode
+        ratio = equivalent_damping_ratio(knots, values, at, modes, mode=index)
+        ratios = equivalent_damping_ratio(knots, samples, at, modes, mode=index)
+        natural = float(modes.frequencies[index])
+        frequency = np.full_like(at, natural)
+        frequencies = np.broadcast_to(frequency, ratios.shape)
+    else:
+        # About the fitted curve's median secant stiffness over the amplitudes, where the
+        # first-order frequency shift is smallest (exact there, and for one degree of freedom).
+        reference = float(np.median(equivalent_stiffness(knots, values, at)))
+        modes = modal_analysis(structure, reference)
+        index = _dominant_mode(structure, modes) if mode is None else mode
+        frequency, ratio = equivalent_frequency(
+            knots, values, at, modes, mode=index, linear_coefficient=reference
+        )
+        frequencies, ratios = equivalent_frequency(
+            knots, samples, at, modes, mode=index, linear_coefficient=reference
+        )
+        natural = float(modes.frequencies[index])
+    ratio_band = shortest_interval(ratios, level)
+    frequency_band = shortest_interval(frequencies, level)
+    abscissa, _ = structure.units()
+    return EquivalentMode(
+        unknown=structure.unknown,
+        unit=abscissa,
+        mode=int(index),
+        mode_frequency=natural,
+        level=float(level),
+        amplitude=at,
+        damping_ratio=ratio,
+        damping_ratio_lower=ratio_band[0],
+        damping_ratio_upper=ratio_band[1],
+        frequency=frequency,
+        frequency_lower=frequency_band[0],
+        frequency_upper=frequency_band[1],
+    )
