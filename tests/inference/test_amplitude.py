@@ -129,6 +129,8 @@ def test_a_spring_moves_the_frequency_as_the_modal_analysis_and_the_simulation_d
     samples = values * (1 + 0.01 * np.random.default_rng(2).standard_normal((2000, 1)))
     found = equivalent_mode(structure, knots, values, samples)
     assert found.unknown == "stiffness" and found.unit == "m"
+    assert found.to_dict()["frequency"]["unit"] == "m"
+    np.testing.assert_allclose(found.to_dict()["frequency"]["estimate"], found.frequency)
     # One degree of freedom: the frequency with the secant spring is the linear structure's
     # with that spring, exactly, as is its damping ratio.
     for i in (0, 10, 23):
@@ -139,6 +141,20 @@ def test_a_spring_moves_the_frequency_as_the_modal_analysis_and_the_simulation_d
     assert found.frequency[-1] > 1.2 * found.frequency[0]  # 1.77 Hz against 1.42 Hz
     assert np.all(found.frequency_lower < found.frequency)
     assert np.all(found.frequency < found.frequency_upper)
+    # An estimate on a bound (no spring below the first knot), its samples piled against it:
+    # the bands still hold the estimate (one-sided), the frequency's and the ratio's, to the
+    # sample nearest the bound (measured: 4e-6 of it). (On a refined curve whose first knot
+    # sat on its bound, a band taken of the frequency's own samples started 15 % above it.)
+    on_bound = values * np.array([0.0, 1.0, 1.0])
+    rng = np.random.default_rng(3)
+    piled = on_bound + np.abs(rng.normal(0.0, 0.5, (4000, 3))) * np.array([1.0, 0.0, 0.0])
+    banded = equivalent_mode(structure, knots, on_bound, piled)
+    slack = 1 + 1e-4
+    assert np.all(banded.frequency_lower <= slack * banded.frequency)
+    assert np.all(banded.frequency <= banded.frequency_upper)
+    assert np.all(banded.damping_ratio_lower <= banded.damping_ratio)
+    assert np.all(banded.damping_ratio <= slack * banded.damping_ratio_upper)
+    assert banded.frequency_upper[0] > 1.01 * banded.frequency[0]  # a band, not a point
     # Against the simulated decays, released from three deflections (the structure's own
     # damping is light: each decays little): the Hilbert frequency at the amplitude each rings
     # at is harmonic balance's (measured: 0.1 % at most).
@@ -190,3 +206,31 @@ def test_the_cli_reports_a_slide_joints_damping_ratio_in_its_units(slider_model,
     assert "release at 0.5 s" in out and "offset removed 0.02" in out
     assert "converged, residual" in out
     assert png.stat().st_size > 30_000  # four panels
+
+
+def test_the_cli_reports_a_springs_frequency_against_its_deflection(tmp_path, capsys):
+    directory = tmp_path / "spring"
+    _, _, structure = write_model_dir(directory, _slider("stiffness"), regions=2, samples=8)
+    values = np.array([40.0, 100.0, 80.0]) * structure.knots
+    np.save(tmp_path / "record.npy", structure.simulate(values))
+    png = tmp_path / "spring.png"
+    argv = ["realize", str(tmp_path / "record.npy"), "--model", str(directory), "--refine"]
+    assert cli([*argv, "--max-simulations", "12", "--plot", str(png)]) == 0
+    out = capsys.readouterr().out
+    assert "stiffness band at the knots" in out and "slide deflection (m)" in out
+    assert "estimate (N)" in out and "N m" not in out and "rad" not in out
+    assert "at the reference stiffness" in out and "frequency (Hz)" in out
+    # The report is the fitted curve's, whatever the fit found (from a small model's class
+    # centre, within 12 simulations, on this light, long ring-down).
+    fitted_rows = out.split("fitted curve at the knots")[1].splitlines()[2:5]
+    fitted = np.array([float(row.split()[1]) for row in fitted_rows])
+    expected = equivalent_mode(structure, structure.knots, fitted, fitted[None])
+    rows = out.split("slide deflection amplitude (m)")[1].splitlines()[1:7]
+    # Each row: the amplitude, the ratio's three columns (%), the frequency's three (Hz).
+    table = np.array([[float(v) for v in row.split()] for row in rows])
+    assert table[0, 0] == pytest.approx(0.05 * structure.knots[0], rel=1e-3)
+    assert table[-1, 0] == pytest.approx(structure.knots[-1], rel=1e-3)
+    picked = np.searchsorted(expected.amplitude, 0.999 * table[:, 0])
+    np.testing.assert_allclose(table[:, 4], expected.frequency[picked], rtol=2e-3)
+    np.testing.assert_allclose(table[:, 1], 100 * expected.damping_ratio[picked], rtol=2e-3)
+    assert png.stat().st_size > 30_000

@@ -448,6 +448,13 @@ def _realize(args: argparse.Namespace) -> int:
                 equivalent.damping_ratio_upper,
             )
             extra["amplitude_label"] = _amplitude_label(x_label)
+            if equivalent.unknown == "stiffness":  # the frequency changes with amplitude
+                extra["frequency"] = (
+                    equivalent.amplitude,
+                    equivalent.frequency,
+                    equivalent.frequency_lower,
+                    equivalent.frequency_upper,
+                )
             extra["damping_ratio_title"] = (
                 f"equivalent damping ratio of mode {equivalent.mode} "
                 f"({equivalent.mode_frequency:.3g} Hz), {100 * args.level:g} % band"

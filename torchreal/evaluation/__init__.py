@@ -19,6 +19,7 @@ from torchreal.evaluation.equivalent import (
     equivalent_frequency,
     equivalent_stiffness,
     equivalent_viscous_damping,
+    mode_with_spring,
 )
 from torchreal.evaluation.figures import write_figures
 from torchreal.evaluation.hilbert import HilbertDamping, hilbert_damping
@@ -63,6 +64,7 @@ __all__ = [
     "hilbert_damping",
     "linearized_bayes_accuracy",
     "linearized_bayes_correct",
+    "mode_with_spring",
     "noise_tables",
     "paper_tables",
     "print_tables",

@@ -61,6 +61,7 @@ __all__ = [
     "equivalent_frequency",
     "equivalent_stiffness",
     "equivalent_viscous_damping",
+    "mode_with_spring",
 ]
 
 
@@ -218,10 +219,40 @@ def equivalent_frequency(
         >>> f.round(12), zeta.round(12)
         (array([2.]), array([0.01]))
     """
+    k_eq = equivalent_stiffness(knots, values, deflection_amplitudes)
+    return mode_with_spring(k_eq, modes, mode=mode, linear_coefficient=linear_coefficient)
+
+
+def mode_with_spring(
+    stiffness: ArrayLike,
+    modes: ModalAnalysis,
+    *,
+    mode: int = 0,
+    linear_coefficient: float = 0.0,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    r"""The frequency and damping ratio of one mode with a linear spring k at the unknown's joints.
+
+    :math:`\omega^2 = \omega_r^2 + (k - k_r)\,p_r` and :math:`\zeta = \zeta_r\,\omega_r/\omega`
+    (the module docstring); both are monotone in k, so an interval of k maps to theirs.
+
+    Args:
+        stiffness: ``(...)`` spring coefficients k, N m/rad (N/m), such as
+            :func:`equivalent_stiffness` gives.
+        modes: :func:`~torchreal.sim.modal_analysis` with ``linear_coefficient``.
+        mode: which mode.
+        linear_coefficient: :math:`k_r`, the slope ``modes`` was taken at.
+
+    Returns:
+        ``(frequency, damping_ratio)``, each of ``stiffness``'s shape, Hz and a ratio; NaN
+        where :math:`\omega^2 \le 0`.
+
+    Raises:
+        ValueError: a mode the analysis lacks.
+    """
     if not 0 <= mode < modes.frequencies.size:
         raise ValueError(f"mode must lie in [0, {modes.frequencies.size}), received {mode!r}")
     omega = 2 * math.pi * float(modes.frequencies[mode])
-    k_eq = equivalent_stiffness(knots, values, deflection_amplitudes)
-    square = omega**2 + (k_eq - linear_coefficient) * float(modes.unknown_participation[mode])
+    k = np.asarray(stiffness, dtype=np.float64)
+    square = omega**2 + (k - linear_coefficient) * float(modes.unknown_participation[mode])
     omega_eq = np.sqrt(np.where(square > 0, square, np.nan))
     return omega_eq / (2 * math.pi), float(modes.damping_ratios[mode]) * omega / omega_eq

@@ -13,7 +13,10 @@ harmonic balance (:mod:`torchreal.evaluation.equivalent`):
 The band at each amplitude is the shortest interval holding ``level`` of the same quantity over
 the posterior's sampled curves (the samples of the fit's
 :class:`~torchreal.inference.TruncatedGaussian`), as :meth:`~torchreal.inference.Refinement.curve`
-bands the curve itself. The dominant mode is the one
+bands the curve itself. A fit with a knot on a bound has its posterior's mass on one side of
+that value: where such a knot weighs in, the band of a quantity that mixes it with other knots
+may leave the estimate outside it, as the band of the curve between knots may (the estimate is
+the fit's, the band the posterior's). The dominant mode is the one
 nearest the frequency of the largest peak of the structure's response
 (:func:`~torchreal.sim.dominant_frequency`, the mode every window is taken from).
 """
@@ -28,8 +31,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from torchreal.evaluation.equivalent import (
     equivalent_damping_ratio,
-    equivalent_frequency,
     equivalent_stiffness,
+    mode_with_spring,
 )
 from torchreal.inference.posterior import shortest_interval
 from torchreal.sim import ModalAnalysis, Structure, dominant_frequency, modal_analysis
@@ -189,25 +192,31 @@ def equivalent_mode(
         modes = modal_analysis(structure)  # without the unknown: the structure's own damping
         index = _dominant_mode(structure, modes) if mode is None else mode
         ratio = equivalent_damping_ratio(knots, values, at, modes, mode=index)
-        ratios = equivalent_damping_ratio(knots, samples, at, modes, mode=index)
+        # zeta is affine (increasing) in the curve's values: its band is the samples'.
+        ratio_band = shortest_interval(
+            equivalent_damping_ratio(knots, samples, at, modes, mode=index), level
+        )
         natural = float(modes.frequencies[index])
         frequency = np.full_like(at, natural)
-        frequencies = np.broadcast_to(frequency, ratios.shape)
+        frequency_band = (frequency, frequency.copy())
     else:
         # About the fitted curve's median secant stiffness over the amplitudes, where the
         # first-order frequency shift is smallest (exact there, and for one degree of freedom).
         reference = float(np.median(equivalent_stiffness(knots, values, at)))
         modes = modal_analysis(structure, reference)
         index = _dominant_mode(structure, modes) if mode is None else mode
-        frequency, ratio = equivalent_frequency(
-            knots, values, at, modes, mode=index, linear_coefficient=reference
-        )
-        frequencies, ratios = equivalent_frequency(
-            knots, samples, at, modes, mode=index, linear_coefficient=reference
-        )
+
+        def shifted(k: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+            return mode_with_spring(k, modes, mode=index, linear_coefficient=reference)
+
+        frequency, ratio = shifted(equivalent_stiffness(knots, values, at))
+        # The band of the secant stiffness, linear in the values, mapped through the monotone
+        # frequency and ratio: a band taken of those directly would leave an estimate on a
+        # bound outside it (the square root spreads the samples piled against the bound).
+        low, high = shortest_interval(equivalent_stiffness(knots, samples, at), level)
+        (f_low, zeta_high), (f_high, zeta_low) = shifted(low), shifted(high)
+        frequency_band, ratio_band = (f_low, f_high), (zeta_low, zeta_high)
         natural = float(modes.frequencies[index])
-    ratio_band = shortest_interval(ratios, level)
-    frequency_band = shortest_interval(frequencies, level)
     abscissa, _ = structure.units()
     return EquivalentMode(
         unknown=structure.unknown,

@@ -324,6 +324,7 @@ def plot_realization(
     damping_ratio: tuple[ArrayLike, ArrayLike, ArrayLike, ArrayLike] | None = None,
     amplitude_label: str | None = None,
     damping_ratio_title: str = "equivalent damping ratio of the dominant mode",
+    frequency: tuple[ArrayLike, ArrayLike, ArrayLike, ArrayLike] | None = None,
 ) -> Path:
     """Draw the response over time and its class's band of damping curves; save a PNG.
 
@@ -357,6 +358,9 @@ def plot_realization(
             row's right panel, on a logarithmic amplitude axis.
         amplitude_label: its abscissa's label; default ``x_label``'s "amplitude".
         damping_ratio_title: that panel's title (name the mode and its frequency).
+        frequency: ``(amplitudes (M,), estimate (M,), lower (M,), upper (M,))``, the mode's
+            frequency (Hz) against amplitude and its band, drawn on the same panel against a
+            second axis (a stiffness curve's: ``EquivalentMode.frequency``).
 
     Returns:
         Path: ``path``.
@@ -387,6 +391,7 @@ def plot_realization(
             amplitude_label=amplitude_label or f"{x_label} amplitude",
             x_scale=x_scale,
             title=damping_ratio_title,
+            frequency=frequency,
         )
     if partition is not None:
         bounds = space.curve(space.lower, rates), space.curve(space.upper, rates)
@@ -430,6 +435,7 @@ def _draw_second_row(
     amplitude_label: str,
     x_scale: float,
     title: str,
+    frequency: tuple[ArrayLike, ArrayLike, ArrayLike, ArrayLike] | None = None,
 ) -> None:
     """The refined simulation over the record, the residual and the damping ratio's panel."""
     residual, ratio = row
@@ -463,6 +469,13 @@ def _draw_second_row(
         ratio.set_xscale("log")
         ratio.set(xlabel=amplitude_label, ylabel="damping ratio (%)", title=title)
         ratio.title.set_fontsize(9)
-        ratio.legend(loc="best", fontsize=8)
+        ratio.legend(loc="upper left", fontsize=8)
+        if frequency is not None:
+            at, estimate, lowest, highest = (np.asarray(c, dtype=np.float64) for c in frequency)
+            hertz = ratio.twinx()
+            hertz.fill_between(x_scale * at, lowest, highest, color="C2", alpha=0.3)
+            hertz.plot(x_scale * at, estimate, color="C2", lw=1.5, label="frequency")
+            hertz.set_ylabel("frequency (Hz)", color="C2")
+            hertz.legend(loc="upper right", fontsize=8)
     else:
         ratio.set_axis_off()
