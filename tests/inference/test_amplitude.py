@@ -196,6 +196,14 @@ def test_the_cli_reports_a_slide_joints_damping_ratio_in_its_units(slider_model,
     assert np.all(np.array(ratio["estimate"]) <= np.array(ratio["upper"]))
     assert ratio["mode_frequency_hz"] == pytest.approx(np.sqrt(40.0) / (2 * np.pi), rel=1e-3)
     assert refined["frequency"]["estimate"] == [ratio["mode_frequency_hz"]] * 24
+    # Many records: each JSON line carries the same fields.
+    copy = tmp_path / "copy.npy"
+    copy.write_bytes((tmp_path / "record.npy").read_bytes())
+    assert cli([*argv[:2], str(copy), *argv[2:], "--json", "--quiet"]) == 0
+    lines = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
+    assert len(lines) == 2
+    for line in lines:
+        np.testing.assert_allclose(line["refined"]["damping_ratio"]["estimate"], ratio["estimate"])
     png = tmp_path / "report.png"
     assert cli([*argv, "--plot", str(png)]) == 0
     out = capsys.readouterr().out

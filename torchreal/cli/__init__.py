@@ -411,7 +411,7 @@ def _realize(args: argparse.Namespace) -> int:
     refinement = structure = equivalent = None
     if args.refine:
         from torchreal.inference import refine  # on use, as above
-        from torchreal.inference.amplitude import equivalent_mode
+        from torchreal.inference.amplitude import refined_fields
 
         structure = model.build_structure()
         refinement = refine(
@@ -421,19 +421,7 @@ def _realize(args: argparse.Namespace) -> int:
             max_simulations=args.max_simulations,
             structure=structure,
         )
-        result["refined"] = refinement.to_dict(args.level)
-        try:
-            equivalent = equivalent_mode(
-                structure,
-                refinement.knots,
-                refinement.values,
-                refinement.posterior.samples,
-                level=args.level,
-            )
-        except ValueError as error:  # no flexible or no dominant mode: the fit still stands
-            result["refined"]["damping_ratio_error"] = str(error)
-        else:
-            result["refined"] |= equivalent.to_dict()
+        result["refined"], equivalent = refined_fields(refinement, structure, args.level)
     if args.plot:
         x_label, x_scale, _, _ = _axes(labels)
         extra: dict[str, Any] = {}

@@ -35,6 +35,7 @@ from torchreal.evaluation.equivalent import (
     mode_with_spring,
 )
 from torchreal.inference.posterior import shortest_interval
+from torchreal.inference.refinement import Refinement
 from torchreal.sim import ModalAnalysis, Structure, dominant_frequency, modal_analysis
 
 __all__ = ["EquivalentMode", "default_amplitudes", "equivalent_mode"]
@@ -232,3 +233,31 @@ def equivalent_mode(
         frequency_lower=frequency_band[0],
         frequency_upper=frequency_band[1],
     )
+
+
+def refined_fields(
+    refinement: Refinement, structure: Structure, level: float = 0.9
+) -> tuple[dict[str, Any], EquivalentMode | None]:
+    """``torchreal realize --refine --json``'s ``refined``: the fit's fields and its mode's.
+
+    :meth:`Refinement.to_dict <torchreal.inference.Refinement.to_dict>` with
+    :meth:`EquivalentMode.to_dict`'s ``damping_ratio`` and ``frequency`` added; a structure
+    without a flexible or a dominant mode gets ``damping_ratio_error`` (the reason) instead,
+    the fit's fields standing.
+
+    Returns:
+        ``(fields, mode)``: the JSON-ready fields and the :class:`EquivalentMode` (None where
+        ``damping_ratio_error`` says why not).
+    """
+    fields = refinement.to_dict(level)
+    try:
+        mode = equivalent_mode(
+            structure,
+            refinement.knots,
+            refinement.values,
+            refinement.posterior.samples,
+            level=level,
+        )
+    except ValueError as error:  # no flexible or no dominant mode: the fit still stands
+        return fields | {"damping_ratio_error": str(error)}, None
+    return fields | mode.to_dict(), mode

@@ -31,6 +31,7 @@ from typing import Any
 import torch
 
 from torchreal._progress import progress_bar
+from torchreal.inference.amplitude import refined_fields
 from torchreal.inference.measured import Detrend, MeasuredRecord, Release, load_record
 from torchreal.inference.realization import realize, sensor_count
 from torchreal.inference.refinement import refine
@@ -217,9 +218,9 @@ def _realize_one(
                     noise=options["noise"],
                     max_simulations=options["max_simulations"],
                 )
+                result["refined"], _ = refined_fields(refined, own, options["level"])
             finally:
                 own.close()
-            result["refined"] = refined.to_dict(options["level"])
         return result
     except Exception as error:  # noqa: BLE001 - one record's failure, whatever it is, is its own
         return {"response": name, "error": _message(error)}
