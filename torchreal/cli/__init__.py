@@ -242,7 +242,6 @@ def _summary(
         lines += [
             f"refined: class {refined['class_index']}, {refined['simulations']} simulations in "
             f"{refined['seconds']:.1f} s; " + _verdict(refined),
-            f"noise level estimated from the residual: {refined['noise_std']:.4g}",
             f"fitted curve at the knots, {level:g} % band:",
             f"  {x_label:>{width}}  {f'estimate ({unit})':>16}  {f'lower ({unit})':>14}  "
             f"{f'upper ({unit})':>14}",

@@ -16,9 +16,10 @@ the posterior's sampled curves (the samples of the fit's
 bands the curve itself. A fit with a knot on a bound has its posterior's mass on one side of
 that value: where such a knot weighs in, the band of a quantity that mixes it with other knots
 may leave the estimate outside it, as the band of the curve between knots may (the estimate is
-the fit's, the band the posterior's). The dominant mode is the one
-nearest the frequency of the largest peak of the structure's response
-(:func:`~torchreal.sim.dominant_frequency`, the mode every window is taken from).
+the fit's, the band the posterior's).
+
+The dominant mode is the one nearest the frequency of the largest peak of the structure's
+response (:func:`~torchreal.sim.dominant_frequency`, the mode every window is taken from).
 """
 
 from __future__ import annotations
@@ -244,6 +245,11 @@ def refined_fields(
     :meth:`EquivalentMode.to_dict`'s ``damping_ratio`` and ``frequency`` added; a structure
     without a flexible or a dominant mode gets ``damping_ratio_error`` (the reason) instead,
     the fit's fields standing.
+
+    Args:
+        refinement: the fit.
+        structure: the structure it was fitted on.
+        level: the bands' probability, the fit's and the mode's.
 
     Returns:
         ``(fields, mode)``: the JSON-ready fields and the :class:`EquivalentMode` (None where

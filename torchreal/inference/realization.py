@@ -73,9 +73,12 @@ class Realization:
 
     Attributes:
         class_index: the winning class c (the classifier's maxnet).
-        knots: ``(K,)`` knot rates, rad/s.
-        lower: ``(K,)`` lower damping torque of class c at the knots, N m.
-        upper: ``(K,)`` upper damping torque of class c at the knots, N m.
+        knots: ``(K,)`` knot abscissae, in the structure's units
+            (:meth:`~torchreal.sim.Structure.units`: rad/s for a hinge's damping, m/s for a
+            slide joint's).
+        lower: ``(K,)`` lower value of the unknown for class c at the knots (N m for a
+            torque, N for a force).
+        upper: ``(K,)`` upper value at the knots, the same unit.
         scores: ``(C,)`` best-exemplar score of each class, squared projected-feature units.
         probabilities: ``(C,)`` ``softmax(scores / temperature)`` (see the module docstring).
         confidence: ``max(probabilities)``.
