@@ -4,8 +4,9 @@
 :mod:`~torchreal.evaluation.bayes` estimates the best accuracy any classifier could reach on the
 same records, :mod:`~torchreal.evaluation.figures` draws the job's figures,
 :mod:`~torchreal.evaluation.hilbert` is the model-free Hilbert baseline of damping against
-amplitude, :mod:`~torchreal.evaluation.equivalent` gives a curve's equivalent damping ratio, and
-:mod:`~torchreal.evaluation.misfit` is refine's calibrated misfit test.
+amplitude, :mod:`~torchreal.evaluation.equivalent` gives a curve's equivalent damping ratio
+(and a stiffness curve's frequency), and :mod:`~torchreal.evaluation.misfit` is refine's
+calibrated misfit test.
 """
 
 from torchreal.evaluation.bayes import (
@@ -14,7 +15,13 @@ from torchreal.evaluation.bayes import (
     linearized_bayes_correct,
     sampled_bayes_check,
 )
-from torchreal.evaluation.equivalent import equivalent_damping_ratio, equivalent_viscous_damping
+from torchreal.evaluation.equivalent import (
+    equivalent_damping_ratio,
+    equivalent_frequency,
+    equivalent_stiffness,
+    equivalent_viscous_damping,
+    mode_with_spring,
+)
 from torchreal.evaluation.figures import write_figures
 from torchreal.evaluation.hilbert import HilbertDamping, hilbert_damping
 from torchreal.evaluation.misfit import (
@@ -60,6 +67,8 @@ __all__ = [
     "accuracy",
     "bayes_estimate",
     "equivalent_damping_ratio",
+    "equivalent_frequency",
+    "equivalent_stiffness",
     "equivalent_viscous_damping",
     "evaluate",
     "format_tables",
@@ -69,6 +78,7 @@ __all__ = [
     "misfit_ratio",
     "misfit_threshold",
     "noise_weights",
+    "mode_with_spring",
     "noise_tables",
     "paper_tables",
     "print_tables",
