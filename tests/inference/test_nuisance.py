@@ -132,5 +132,11 @@ def test_the_command_line_reports_the_nuisances(model, tmp_path, capsys):
     assert cli([*argv, "--json"]) == 0
     result = json.loads(capsys.readouterr().out)
     assert result["refined"]["nuisance"]["gain"]["estimate"] == pytest.approx(1.2, abs=0.01)
-    assert cli(argv) == 0
-    assert "nuisances fitted, 90 % band: gain 1.2" in capsys.readouterr().out
+    assert cli([*argv, "--plot", str(tmp_path / "fit.png")]) == 0
+    out = capsys.readouterr().out
+    assert "nuisances fitted, 90 % band: gain 1.2" in out and (tmp_path / "fit.png").stat().st_size
+    fitted = FittedNuisances(
+        values=np.array([1.2, 0.0, 0.0, 1.0]), std=np.zeros(4), lower=np.zeros(4), upper=np.ones(4)
+    )
+    np.testing.assert_allclose(fitted.predict(signal / 1.2, DT), signal)
+    assert fitted.summary() == "gain 1.2, offset 0, shift 0 s, frequency x 1"

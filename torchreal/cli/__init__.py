@@ -445,6 +445,9 @@ def _realize(args: argparse.Namespace) -> int:
         if refinement is not None and structure is not None:
             extra["curve"] = _curve(refinement, args.level)
             extra["fitted"] = structure.simulate(refinement.values)
+            if refinement.nuisance is not None:  # the record the fit predicts, as fitted
+                extra["fitted"] = refinement.nuisance.predict(extra["fitted"], model.dt)
+                extra["notes"] = "nuisances: " + refinement.nuisance.summary()
         if equivalent is not None:
             extra["damping_ratio"] = (
                 equivalent.amplitude,

@@ -106,13 +106,7 @@ class RecordModel:
 
     def apply(self, simulated: NDArray[np.float64], values: NDArray[np.float64]) -> NDArray[Any]:
         """The record the model predicts: (T,) from the simulation (T,) and the values (M,)."""
-        gain, offset, shift, frequency = (float(v) for v in values)
-        t = self.dt * np.arange(simulated.size)
-        if shift == 0.0 and frequency == 1.0:
-            moved = simulated
-        else:
-            moved = CubicSpline(t, simulated)(frequency * t + shift)
-        return np.asarray(gain * moved + offset, dtype=np.float64)
+        return _predict(simulated, values, self.dt)
 
 
 @dataclass(frozen=True)
@@ -141,6 +135,22 @@ class FittedNuisances:
             np.clip(self.values + half, self.lower, self.upper),
         )
 
+    def predict(self, simulated: NDArray[np.float64], dt: float) -> NDArray[np.float64]:
+        """The record the fit predicts, (T,), from the simulation at the fitted knot values (T,).
+
+        Past the ends of the simulated record a shift or scale moves it to, the spline's
+        extrapolation: the samples the fit left out (``RecordModel.valid``).
+        """
+        return _predict(simulated, self.values, dt)
+
+    def summary(self) -> str:
+        """One line: ``gain 1.1, offset 0.002, shift 0.05 s, frequency x 1.01``."""
+        gain, offset, shift, frequency = (float(v) for v in self.values)
+        return (
+            f"gain {gain:.4g}, offset {offset:.3g}, shift {shift:.3g} s, "
+            f"frequency x {frequency:.4g}"
+        )
+
     def __getitem__(self, name: str) -> float:
         """The estimate of ``name`` (one of :data:`NUISANCES`)."""
         return float(self.values[NUISANCES.index(name)])
@@ -158,3 +168,15 @@ class FittedNuisances:
             }
             for m, name in enumerate(NUISANCES)
         }
+
+
+def _predict(
+    simulated: NDArray[np.float64], values: NDArray[np.float64], dt: float
+) -> NDArray[np.float64]:
+    gain, offset, shift, frequency = (float(v) for v in values)
+    t = dt * np.arange(simulated.size)
+    if shift == 0.0 and frequency == 1.0:
+        moved = simulated
+    else:
+        moved = CubicSpline(t, simulated)(frequency * t + shift)
+    return np.asarray(gain * moved + offset, dtype=np.float64)

@@ -333,6 +333,7 @@ def plot_realization(
     amplitude_label: str | None = None,
     damping_ratio_title: str = "equivalent damping ratio of the dominant mode",
     frequency: tuple[ArrayLike, ArrayLike, ArrayLike, ArrayLike] | None = None,
+    notes: str | None = None,
 ) -> Path:
     """Draw the response over time and its class's band of damping curves; save a PNG.
 
@@ -369,6 +370,7 @@ def plot_realization(
         frequency: ``(amplitudes (M,), estimate (M,), lower (M,), upper (M,))``, the mode's
             frequency (Hz) against amplitude and its band, drawn on the same panel against a
             second axis (a stiffness curve's: ``EquivalentMode.frequency``).
+        notes: a line under the residual panel's title (the fitted nuisances).
 
     Returns:
         Path: ``path``.
@@ -400,6 +402,7 @@ def plot_realization(
             x_scale=x_scale,
             title=damping_ratio_title,
             frequency=frequency,
+            notes=notes,
         )
     if partition is not None:
         bounds = space.curve(space.lower, rates), space.curve(space.upper, rates)
@@ -444,6 +447,7 @@ def _draw_second_row(
     x_scale: float,
     title: str,
     frequency: tuple[ArrayLike, ArrayLike, ArrayLike, ArrayLike] | None = None,
+    notes: str | None = None,
 ) -> None:
     """The refined simulation over the record, the residual and the damping ratio's panel."""
     residual, ratio = row
@@ -464,7 +468,8 @@ def _draw_second_row(
         residual.set(
             xlabel="time (s)",
             ylabel=response_label,
-            title=f"residual, record - simulation (rms {rms:.3g})",
+            title=f"residual, record - simulation (rms {rms:.3g})"
+            + ("" if notes is None else f"\n{notes}"),
         )
     else:
         residual.set_axis_off()
