@@ -410,6 +410,55 @@ def knots_markdown(knots: Mapping[str, Any], runs: Mapping[str, Mapping[str, Any
     return "\n".join(lines) + "\n\n" + "\n".join(table)
 
 
+ROBUSTNESS_HEADLINE = (
+    "well-specified, SNR 30",
+    "stiffness +2 %",
+    "inertia +2 %",
+    "gain +10 %",
+    "offset 10 % rms",
+    "trigger +0.1 s",
+    "pink noise, SNR 15",
+)
+"""The conditions the README's robustness table shows (the docs show them all)."""
+
+
+def robustness_markdown(results: Mapping[str, Any], *, conditions: Any = None) -> str:
+    """``benchmarks/robustness.py``'s JSON: percent correct per condition and structure.
+
+    Each cell reads first stage / refine / refine with the nuisances; the last row gives the
+    misfit test (with the nuisances) at its calibrated threshold: the false alarms on
+    well-specified records and the share of another structure's records detected.
+
+    Args:
+        results: the JSON.
+        conditions: the rows; default every condition of the first structure.
+    """
+    structures = results["structures"]
+    names = list(structures)
+    rows = conditions or list(next(iter(structures.values()))["conditions"])
+    header = ["condition", *(f"{name}: first / refine / + nuisances" for name in names)]
+    lines = [_line(header), _line(["---"] * len(header))]
+    for condition in rows:
+        cells = []
+        for name in names:
+            row = structures[name]["conditions"][condition]
+            cells.append(
+                " / ".join(
+                    _cell(row[key], 0) for key in ("first_stage", "refine", "refine_nuisance")
+                )
+            )
+        lines.append(_line([condition, *cells]))
+    misfit = []
+    for name in names:
+        test = structures[name]["misfit"]["refine_nuisance"]
+        misfit.append(
+            f"{_cell(test['false_alarm_at_calibrated'], 0)} % false alarms, "
+            f"{_cell(test['detection_at_calibrated'], 0)} % detected"
+        )
+    lines.append(_line(["misfit test, 1 % setting", *misfit]))
+    return "\n".join(lines)
+
+
 def replace_block(text: str, name: str, content: str) -> str:
     """``text`` with the block named ``name`` replaced by ``content``.
 

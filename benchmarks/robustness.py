@@ -26,6 +26,7 @@ at least 95 % of its well-specified accuracy (SNR 30) with the stiffness 2 % off
 gain 10 % off, and the misfit test detects at least 95 % of the other structure's records.
 
     python benchmarks/robustness.py [--records 8] [--json results/robustness.json]
+        [--plot results/robustness.png]
 
 About 30 minutes on one core with the defaults; ``--records 2`` for a quick look.
 """
@@ -234,6 +235,26 @@ def _curve(well: list[float], wrong: list[float], threshold: float) -> dict[str,
     }
 
 
+def judge(rows: dict[str, Any], misfit: dict[str, Any]) -> dict[str, Any]:
+    """The issue's aims on one structure's numbers.
+
+    Refine with the nuisances keeps at least 95 % of its well-specified accuracy (SNR 30) with
+    the stiffness 2 % off and with the gain 10 % off; the misfit test (with the nuisances)
+    detects at least 95 % of the other structure's records at its calibrated threshold.
+    """
+    well = rows["well-specified, SNR 30"]["refine_nuisance"]
+    kept = {
+        condition: rows[condition]["refine_nuisance"] / well if well else None
+        for condition in ("stiffness +2 %", "gain +10 %")
+    }
+    detected = misfit["refine_nuisance"]["detection_at_calibrated"]
+    return {
+        "refine_nuisance_kept": kept,
+        "keeps_95_percent": all(k is not None and k >= 0.95 for k in kept.values()),
+        "detects_95_percent_at_1_percent": detected >= 0.95,
+    }
+
+
 def run_structure(name: str, records: int, workdir: Path) -> dict[str, Any]:
     began = time.perf_counter()
     description = StructureDescription.from_config(STRUCTURES[name])
@@ -274,17 +295,7 @@ def run_structure(name: str, records: int, workdir: Path) -> dict[str, Any]:
             f"detected {100 * misfit[label]['detection_at_calibrated']:.1f} %",
             flush=True,
         )
-    well = rows["well-specified, SNR 30"]["refine_nuisance"]
-    kept = {
-        condition: rows[condition]["refine_nuisance"] / well if well else None
-        for condition in ("stiffness +2 %", "gain +10 %")
-    }
-    aims = {
-        "refine_nuisance_kept": kept,
-        "keeps_95_percent": all(k is not None and k >= 0.95 for k in kept.values()),
-        "detects_95_percent_at_1_percent": misfit["refine_nuisance"]["detection_at_calibrated"]
-        >= 0.95,
-    }
+    aims = judge(rows, misfit)
     return {
         "num_classes": model.num_classes,
         "records": records,
@@ -295,6 +306,58 @@ def run_structure(name: str, records: int, workdir: Path) -> dict[str, Any]:
     }
 
 
+def plot_results(output: dict[str, Any], path: Path) -> Path:
+    """Refine's accuracy per condition, and the misfit test's operating curves; a PNG."""
+    from torchreal._plotting import save_figure, subplots
+
+    structures = output["structures"]
+    fig, axes = subplots(len(structures), 2, figsize=(12, 3.6 * len(structures)), squeeze=False)
+    for (bars, curves), (name, result) in zip(axes, structures.items(), strict=True):
+        conditions = list(result["conditions"])
+        y = np.arange(len(conditions))
+        for offset, (key, label) in zip(
+            (-0.27, 0.0, 0.27),
+            (
+                ("first_stage", "first stage"),
+                ("refine", "refine"),
+                ("refine_nuisance", "refine + nuisances"),
+            ),
+            strict=True,
+        ):
+            values = [100 * result["conditions"][c][key] for c in conditions]
+            bars.barh(y + offset, values, height=0.27, label=label)
+        bars.set_yticks(y, conditions, fontsize=7)
+        bars.invert_yaxis()
+        bars.set(xlabel="percent correct", xlim=(0, 100), title=f"{name}: the class")
+        bars.legend(fontsize=7, loc="lower right")
+        misfit = result["misfit"]
+        for key, style in (("refine", "--"), ("refine_nuisance", "-")):
+            curve = misfit[key]["curve"]
+            curves.plot(
+                curve["threshold"],
+                100 * np.asarray(curve["false_alarm"]),
+                style,
+                color="C3",
+                label=f"false alarms ({key})",
+            )
+            curves.plot(
+                curve["threshold"],
+                100 * np.asarray(curve["detection"]),
+                style,
+                color="C0",
+                label=f"other structure detected ({key})",
+            )
+        curves.axvline(misfit["calibrated_threshold"], color="0.4", lw=0.8)
+        curves.set(
+            xlabel="misfit threshold",
+            ylabel="percent of records flagged",
+            title=f"{name}: the misfit test (grey: the calibrated 1 % threshold)",
+        )
+        curves.legend(fontsize=7)
+    fig.tight_layout()
+    return save_figure(fig, path)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--records", type=int, default=8, help="patterns per condition")
@@ -302,7 +365,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--structures", nargs="+", default=list(STRUCTURES), choices=list(STRUCTURES)
     )
+    parser.add_argument("--plot", type=Path, help="draw the results as a PNG here")
+    parser.add_argument(
+        "--from-json", type=Path, help="draw the results of an earlier run (with --plot)"
+    )
     args = parser.parse_args(argv)
+    if args.from_json is not None:
+        if args.plot is None:
+            parser.error("--from-json draws a figure: give --plot")
+        plot_results(json.loads(args.from_json.read_text()), args.plot)
+        return 0
     if args.records < 1:
         parser.error(f"--records must be at least 1, received {args.records}")
     torch.set_num_threads(1)
@@ -319,6 +391,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.json is not None:
         text = json.dumps(output, indent=2) + "\n"
         atomic_write(args.json, lambda file: file.write(text.encode()))
+    if args.plot is not None:
+        plot_results(output, args.plot)
     return 0
 
 

@@ -22,6 +22,7 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 from benchmarks._tables import (  # noqa: E402
+    ROBUSTNESS_HEADLINE,
     accuracy_markdown,
     bayes_check_markdown,
     costs_markdown,
@@ -33,6 +34,7 @@ from benchmarks._tables import (  # noqa: E402
     refinement_markdown,
     replace_block,
     reproduction_markdown,
+    robustness_markdown,
     scaling_markdown,
     structures_detail_markdown,
     structures_markdown,
@@ -61,6 +63,10 @@ BLOCKS = {
     "README.md": {
         "headline": ("results/accuracy.json", headline_markdown),
         "structures": ("results/structures.json", structures_markdown),
+        "robustness": (
+            "results/robustness.json",
+            lambda r: robustness_markdown(r, conditions=ROBUSTNESS_HEADLINE),
+        ),
     },
     "docs/reproduction.md": {
         "paper": ("results/paper.json", lambda r: markdown_tables(r, paper=True)),
@@ -88,6 +94,7 @@ BLOCKS = {
         "curves": ("results/curves.json", curves_markdown),
         "refinement": ("results/refinement.json", refinement_markdown),
         "structures-detail": ("results/structures.json", structures_detail_markdown),
+        "robustness-all": ("results/robustness.json", robustness_markdown),
         "structures-options": (
             ("results/structures.json", "results/structures_train_snrs.json"),
             lambda default, wider: structures_options_markdown(

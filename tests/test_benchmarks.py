@@ -8,7 +8,7 @@ import pytest
 # The benchmarks that load a trained model directory.
 MODEL_BENCHMARKS = ("accuracy", "bayes_check", "curves", "refinement")
 # The benchmarks that train their own model directories (checked below, not with --model).
-TRAINING_BENCHMARKS = ("structures",)
+TRAINING_BENCHMARKS = ("robustness", "structures")
 
 
 @pytest.mark.parametrize("name", MODEL_BENCHMARKS)
@@ -176,3 +176,60 @@ def test_the_suite_runs_with_other_training_options_render_side_by_side():
     table = structures_options_markdown(runs).splitlines()
     assert table[2] == "| slider | default | 100.0 | 87.5 | 90.0 | 85.0 | 80.0 | 2.5 |"
     assert table[3] == "| slider | wider | 50.0 | 75.0 | 90.0 | 85.0 | 80.0 | 40.0 |"
+
+
+# -- benchmarks/robustness.py: records from imperfect tests -----------------------------------
+
+
+def _conditions(**accuracies):
+    base = {"first_stage": 0.5, "refine": 0.9, "refine_nuisance": 1.0}
+    names = {"well": "well-specified, SNR 30", "stiff": "stiffness +2 %", "gain": "gain +10 %"}
+    return {names[k]: base | {"refine_nuisance": v} for k, v in accuracies.items()}
+
+
+def test_the_robustness_aims_are_judged_on_the_numbers():
+    from benchmarks.robustness import judge
+
+    detected = {"refine_nuisance": {"detection_at_calibrated": 0.96}}
+    held = judge(_conditions(well=0.8, stiff=0.76, gain=0.8), detected)
+    assert held["keeps_95_percent"] and held["detects_95_percent_at_1_percent"]
+    assert held["refine_nuisance_kept"]["stiffness +2 %"] == pytest.approx(0.95)
+    missed = judge(
+        _conditions(well=0.8, stiff=0.75, gain=0.8),
+        {"refine_nuisance": {"detection_at_calibrated": 0.9}},
+    )
+    assert not missed["keeps_95_percent"] and not missed["detects_95_percent_at_1_percent"]
+
+
+def test_the_robustness_results_render_with_their_aims():
+    import json
+
+    from benchmarks._tables import ROBUSTNESS_HEADLINE, robustness_markdown
+    from benchmarks.robustness import judge
+
+    results = json.loads(
+        (Path(__file__).resolve().parents[1] / "results/robustness.json").read_text()
+    )
+    assert set(results["structures"]) == {"station", "appendage"}
+    for entry in results["structures"].values():
+        assert entry["aims"] == judge(entry["conditions"], entry["misfit"])
+    table = robustness_markdown(results, conditions=ROBUSTNESS_HEADLINE)
+    assert len(table.splitlines()) == 2 + len(ROBUSTNESS_HEADLINE) + 1
+    station = results["structures"]["station"]["conditions"]["stiffness +2 %"]
+    cells = " / ".join(
+        f"{100 * station[k]:.0f}" for k in ("first_stage", "refine", "refine_nuisance")
+    )
+    assert f"| stiffness +2 % | {cells} |" in table
+
+
+@pytest.mark.slow
+def test_the_robustness_benchmark_runs_end_to_end(tmp_path):
+    from benchmarks import robustness
+
+    output, plot = tmp_path / "robustness.json", tmp_path / "robustness.png"
+    argv = ["--records", "1", "--structures", "station", "--json", str(output)]
+    assert robustness.main([*argv, "--plot", str(plot)]) == 0
+    results = __import__("json").loads(output.read_text())["structures"]["station"]
+    assert set(results["conditions"]) >= {"stiffness +2 %", "trigger +0.1 s", "pink noise, SNR 15"}
+    assert results["misfit"]["refine_nuisance"]["curve"]["threshold"][0] == 0.9
+    assert plot.stat().st_size > 0
