@@ -24,6 +24,7 @@ from torch import Tensor
 
 from torchreal._config import choice, integer, number, numbers
 from torchreal.data import GaussianNoise, RandomNoise
+from torchreal.data.augment import RecordAugmentation
 from torchreal.features import LogPowerDecay
 from torchreal.nn import FisherProjection, HammingSimilarity, MaxNet, RealizationClassifier
 from torchreal.training import DEFAULT_SHRINKAGE, VARIANTS, fit_variants
@@ -58,6 +59,11 @@ class RealizationModule(L.LightningModule):
         train_levels: proportional noise levels of its copies (Table 2), with ``train_floor``.
         train_floor: their minimum noise level.
         copies: noisy copies per training response and noise setting, for the Fisher fit.
+        augment: ranges of a measured record's nuisances added to the noise-aware copies:
+            ``{gain: [0.9, 1.1], offset: [-0.05, 0.05], shift: [0, 0.1], frequency: [0.98,
+            1.02]}`` (offset a fraction of the rms, shift in s; any subset;
+            :class:`~torchreal.data.augment.RecordAugmentation`); the model directory's
+            manifest records them.
         recommended: the variant shipped as ``model.pt``.
         seed: seed of the noise copies and the exemplar initialisation.
     """
@@ -76,6 +82,7 @@ class RealizationModule(L.LightningModule):
         copies: int = 4,
         recommended: str = "noise_aware",
         seed: int = 0,
+        augment: dict[str, Any] | None = None,
     ) -> None:
         super().__init__()
         self.save_hyperparameters()
@@ -108,6 +115,7 @@ class RealizationModule(L.LightningModule):
             ),
             train_floor=number("model.train_floor", train_floor),
             copies=integer("model.copies", copies),
+            augment=_augment("model.augment", augment),
             recommended=choice("model.recommended", recommended, VARIANTS),
             seed=integer("model.seed", seed, minimum=0),
         )
@@ -135,7 +143,8 @@ class RealizationModule(L.LightningModule):
         if features is None and len(self.classifiers):
             features = self.classifier(VARIANTS[0]).features
         window = None if features is None else int(features.window_samples)
-        return self.settings.noise(self.reference_rms, window_samples=window)
+        dt = None if features is None else float(features.dt)
+        return self.settings.noise(self.reference_rms, window_samples=window, dt=dt)
 
     def fit_classifiers(
         self,
@@ -316,3 +325,14 @@ class RealizationModule(L.LightningModule):
             self.classifiers[variant] = RealizationClassifier(
                 features, projection, similarity, MaxNet()
             )
+
+
+def _augment(name: str, options: Any) -> dict[str, Any] | None:
+    """The ``augment`` ranges, checked now: a bad range fails before anything is simulated."""
+    if not options:
+        return None
+    try:
+        RecordAugmentation.from_config(options, dt=1.0)
+    except ValueError as error:
+        raise ValueError(str(error).replace("augment", name, 1)) from None
+    return dict(options)

@@ -25,6 +25,7 @@ import torch
 from torch.utils.data import DataLoader
 
 from torchreal.data import RandomNoise, SimulatedResponses
+from torchreal.data.augment import RecordAugmentation
 from torchreal.features import LogPowerDecay
 from torchreal.nn import RealizationClassifier
 from torchreal.patterns import Dichotomy
@@ -65,6 +66,9 @@ class TrainingOptions:
         train_levels: proportional noise levels of its copies, with ``train_floor``.
         train_floor: their minimum noise level, in the response's unit.
         copies: noisy copies per training response and noise setting.
+        augment: ranges of a measured record's nuisances added to the copies (``gain``,
+            ``offset`` as a fraction of the rms, ``shift`` in s, ``frequency``; see
+            :class:`~torchreal.data.augment.RecordAugmentation`); None: none.
         recommended: the variant shipped as ``model.pt2``.
         seed: seed of the copies, the exemplars' spread and the shuffling.
         epochs: LVQ epochs.
@@ -81,6 +85,7 @@ class TrainingOptions:
     train_levels: tuple[float, ...] = ()
     train_floor: float = 1e-4
     copies: int = 4
+    augment: Mapping[str, Any] | None = None
     recommended: str = "noise_aware"
     seed: int = 0
     epochs: int = 20
@@ -97,11 +102,18 @@ class TrainingOptions:
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"{name} must be at least 1, received {getattr(self, name)!r}")
 
-    def noise(self, reference_rms: float, *, window_samples: int | None = None) -> RandomNoise:
+    def noise(
+        self,
+        reference_rms: float,
+        *,
+        window_samples: int | None = None,
+        dt: float | None = None,
+    ) -> RandomNoise:
         """The noise-aware variant's noise at the training set's overall rms.
 
         ``window_samples``: the proportional levels' moving-rms window, the features' window
-        in samples (needed with ``train_levels``).
+        in samples (needed with ``train_levels``); ``dt``: the responses' sampling interval
+        (needed with ``augment``).
         """
         return training_noise(
             reference_rms,
@@ -109,6 +121,8 @@ class TrainingOptions:
             self.train_levels,
             self.train_floor,
             window_samples=window_samples,
+            augment=self.augment,
+            dt=dt,
         )
 
     def protocol(self) -> dict[str, Any]:
@@ -118,7 +132,11 @@ class TrainingOptions:
             "snrs": ["inf" if math.isinf(s) else s for s in snrs],
             "levels": list(self.train_levels),
             "floor": self.train_floor if self.train_levels else None,
+            "augment": None if not self.augment else self._augment_ranges(),
         }
+
+    def _augment_ranges(self) -> dict[str, list[float]]:
+        return RecordAugmentation.from_config(self.augment or {}, dt=1.0).to_dict()
 
 
 @dataclass(frozen=True)
@@ -200,7 +218,8 @@ def fit(
     clean = train.clean.to(torch.float32)
     reference_rms = float(clean.pow(2).mean().sqrt())
     window = None if features is None else features.window_samples
-    noise = options.noise(reference_rms, window_samples=window)
+    dt = None if features is None else features.dt  # augment needs the features' dt
+    noise = options.noise(reference_rms, window_samples=window, dt=dt)
     classifiers = fit_variants(
         clean,
         train.labels,

@@ -150,7 +150,8 @@ def write_report(
         clean=train.clean,
         probe=test_sets["uniform"][0],
         others={v: classifiers[v] for v in order[1:]},
-        info={"variant": recommended},
+        # What the noise-aware copies held (the nuisances' ranges too), beside the model.
+        info={"variant": recommended, "training_noise": dict(training_noise or {})},
     )
     _write_json(out / "results.json", results)
     if plots:

@@ -15,6 +15,7 @@ from collections.abc import Mapping, Sequence
 import torch
 from torch import Tensor
 
+from torchreal.data.augment import RecordAugmentation
 from torchreal.data.noise import GaussianNoise, NoiseTransform, ProportionalNoise, RandomNoise
 from torchreal.features import LogPowerDecay
 from torchreal.nn import RealizationClassifier, fit_classifier
@@ -42,8 +43,15 @@ def training_noise(
     floor: float = 1e-4,
     *,
     window_samples: int | None = None,
+    augment: Mapping[str, Sequence[float] | float] | None = None,
+    dt: float | None = None,
 ) -> RandomNoise:
     """The noise-aware variant's noise: one setting per copy, clean (SNR inf) included.
+
+    With ``augment``, each setting first adds a measured record's nuisances drawn over the
+    ranges it gives (:class:`~torchreal.data.augment.RecordAugmentation`: ``gain``,
+    ``offset``, ``shift``, ``frequency``), so that the Fisher projection learns to look past
+    them.
 
     Args:
         reference_rms: the training set's overall rms; white noise at SNR s has std rms / s.
@@ -52,9 +60,12 @@ def training_noise(
         floor: their minimum noise level, in the response's unit.
         window_samples: the proportional noise's moving-rms window, samples: the features'
             (``LogPowerDecay.window_samples``); needed with ``levels``.
+        augment: the nuisances' ranges; None: none.
+        dt: the responses' sampling interval, s; needed with ``augment``.
 
     Raises:
-        ValueError: ``levels`` without ``window_samples``.
+        ValueError: ``levels`` without ``window_samples``, ``augment`` without ``dt``, or a
+            bad range.
     """
     snrs = DEFAULT_TRAIN_SNRS if snrs is None else tuple(snrs)
     settings: list[NoiseTransform] = [
@@ -66,6 +77,10 @@ def training_noise(
             "features' window in samples"
         )
     settings += [ProportionalNoise(level, floor, window_samples) for level in levels]
+    if augment:
+        if dt is None:
+            raise ValueError("training_noise: augment needs dt, the responses' sampling interval")
+        settings = [RecordAugmentation.from_config(augment, dt=dt, noise=s) for s in settings]
     return RandomNoise(*settings)
 
 
