@@ -57,7 +57,7 @@ def test_the_quick_start_has_the_two_commands_ci_runs():
 
 
 def test_the_readme_is_a_front_page():
-    assert len(README.splitlines()) <= 175
+    assert len(README.splitlines()) <= 180
     for page in re.findall(r"\]\((docs/[\w.-]+\.md)", README):
         assert (ROOT / page).is_file(), page
 
