@@ -459,6 +459,39 @@ def robustness_markdown(results: Mapping[str, Any], *, conditions: Any = None) -
     return "\n".join(lines)
 
 
+def softening_markdown(results: Mapping[str, Any]) -> str:
+    """``benchmarks/softening.py``'s JSON: the damping ratio against amplitude, per objective."""
+    header = ["rate amplitude (m/s)", "truth %", "time-domain fit %", "envelope fit %"]
+    lines = [_line(header), _line(["---"] * len(header))]
+    rows = zip(
+        results["amplitude"],
+        results["truth"],
+        results["time"]["damping_ratio"],
+        results["envelope"]["damping_ratio"],
+        strict=True,
+    )
+    for n, (amplitude, truth, time, envelope) in enumerate(rows):
+        if n % 2:  # every other amplitude: the table stays short
+            continue
+        lines.append(
+            _line(
+                [
+                    f"{amplitude:.3g}",
+                    f"{100 * truth:.3f}",
+                    f"{100 * time:.3f}",
+                    f"{100 * envelope:.3f}",
+                ]
+            )
+        )
+    summary = [
+        f"{objective}: largest error {100 * results[objective]['largest_relative_error']:.1f} %, "
+        f"misfit ratio {results[objective]['misfit_ratio']:.2f}"
+        f"{' (flagged)' if results[objective]['misfit'] else ''}"
+        for objective in ("time", "envelope")
+    ]
+    return "\n".join(lines) + "\n\n" + "; ".join(summary) + "."
+
+
 def replace_block(text: str, name: str, content: str) -> str:
     """``text`` with the block named ``name`` replaced by ``content``.
 

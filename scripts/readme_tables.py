@@ -36,6 +36,7 @@ from benchmarks._tables import (  # noqa: E402
     reproduction_markdown,
     robustness_markdown,
     scaling_markdown,
+    softening_markdown,
     structures_detail_markdown,
     structures_markdown,
     structures_options_markdown,
@@ -95,6 +96,7 @@ BLOCKS = {
         "refinement": ("results/refinement.json", refinement_markdown),
         "structures-detail": ("results/structures.json", structures_detail_markdown),
         "robustness-all": ("results/robustness.json", robustness_markdown),
+        "softening": ("results/softening.json", softening_markdown),
         "structures-options": (
             ("results/structures.json", "results/structures_train_snrs.json"),
             lambda default, wider: structures_options_markdown(

@@ -8,7 +8,7 @@ import pytest
 # The benchmarks that load a trained model directory.
 MODEL_BENCHMARKS = ("accuracy", "bayes_check", "curves", "refinement")
 # The benchmarks that train their own model directories (checked below, not with --model).
-TRAINING_BENCHMARKS = ("robustness", "structures")
+TRAINING_BENCHMARKS = ("robustness", "softening", "structures")
 
 
 @pytest.mark.parametrize("name", MODEL_BENCHMARKS)

@@ -119,6 +119,13 @@ def _parser() -> argparse.ArgumentParser:
         help="the record's noise model for --refine (default white)",
     )
     realize.add_argument(
+        "--objective",
+        choices=("time", "envelope"),
+        default="time",
+        help="what --refine fits: the time series (default) or its log-envelope, blind to the "
+        "phase (a model whose frequency drifts from the record's)",
+    )
+    realize.add_argument(
         "--nuisance",
         action="store_true",
         help="--refine fits the record's gain, offset, time shift and a frequency scale too "
@@ -359,6 +366,7 @@ def _realize_many(args: argparse.Namespace) -> int:
         level=args.level,
         max_simulations=args.max_simulations,
         nuisance=args.nuisance,
+        objective=args.objective,
         source_dt=args.source_dt,
         jobs=args.jobs,
         scheduler=args.scheduler,  # None: DASK_SCHEDULER_ADDRESS when set
@@ -435,6 +443,7 @@ def _realize(args: argparse.Namespace) -> int:
             model,
             noise=args.noise,
             nuisance=args.nuisance,
+            objective=args.objective,
             max_simulations=args.max_simulations,
             structure=structure,
         )

@@ -217,6 +217,7 @@ def _realize_one(
                     structure=own,
                     noise=options["noise"],
                     nuisance=options.get("nuisance", False),
+                    objective=options.get("objective", "time"),
                     max_simulations=options["max_simulations"],
                 )
                 result["refined"], _ = refined_fields(refined, own, options["level"])
@@ -258,6 +259,7 @@ def realize_records(
     release: Release = "auto",
     detrend: Detrend = "none",
     nuisance: bool = False,
+    objective: str = "time",
 ) -> Iterator[dict[str, Any]]:
     """Realize each record with the model in ``model_dir``; one dict per record, in order.
 
@@ -283,6 +285,7 @@ def realize_records(
         detrend: ``"none"``, ``"offset"`` or ``"linear"``.
         nuisance: refine fits each record's gain, offset, time shift and frequency scale
             too (:func:`~torchreal.inference.refine`'s ``nuisance``).
+        objective: what refine fits, ``"time"`` or ``"envelope"`` (refine's ``objective``).
 
     Yields:
         ``{"response": name, "model": model_dir, "model_digest": digest, ...}`` with the fields of
@@ -301,6 +304,7 @@ def realize_records(
         "level": level,
         "max_simulations": max_simulations,
         "nuisance": bool(nuisance),
+        "objective": objective,
     }
     reading: dict[str, Any] = {
         "source_dt": source_dt,

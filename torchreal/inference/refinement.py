@@ -35,13 +35,17 @@ from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
+import torch
 from mujoco import minimize
 from numpy.typing import ArrayLike, NDArray
+from scipy import stats
 
+from torchreal.data.noise import local_rms
 from torchreal.evaluation.misfit import (
     MISFIT_FALSE_ALARM,
     misfit_ratio,
     noise_weights,
+    spectral_noise_std,
 )
 from torchreal.evaluation.misfit import misfit_threshold as measure_threshold
 from torchreal.inference.measured import Detrend, MeasuredRecord, Release
@@ -55,6 +59,7 @@ from torchreal.sim import Structure, default_window
 __all__ = ["Refinement", "calibrated_threshold", "default_budget", "refine"]
 
 NoiseModel = Literal["white", "proportional"]
+Objective = Literal["time", "envelope"]
 # Forward-difference step in the unit box: far above the simulator's rounding (its responses
 # are deterministic to the last bit) and small beside the curvature of the response.
 _STEP = 1e-5
@@ -110,6 +115,8 @@ class Refinement:
     """The ratio above which a converged fit is a misfit (the model's calibrated one)."""
     nuisance: FittedNuisances | None = None
     """The record's nuisances fitted with the knot values (``refine(..., nuisance=True)``)."""
+    objective: str = "time"
+    """What was fitted: ``"time"`` (the time series) or ``"envelope"`` (its log-envelope)."""
 
     def band(self, level: float = 0.9) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """The ``level`` band of each knot value, ``(lower (K,), upper (K,))``.
@@ -154,6 +161,7 @@ class Refinement:
             "misfit_ratio": self.misfit_ratio,
             "misfit_threshold": self.misfit_threshold,
             "nuisance": None if self.nuisance is None else self.nuisance.to_dict(level),
+            "objective": self.objective,
         }
 
 
@@ -196,6 +204,38 @@ def calibrated_threshold(model: TrainedModel, structure: Structure) -> float:
     )
 
 
+class _Envelope:
+    r"""The phase-insensitive objective: the log of the moving rms, one point per window.
+
+    With the record's white-noise std s and a window of W samples, the log of a moving rms e
+    has std about :math:`s / (e \sqrt W)` (the power's cross term), so each point is weighted
+    by :math:`e \sqrt W / s`; points one window apart do not overlap and are independent. Only
+    the points where the record's moving rms exceeds 3 s enter (the decay above its noise), and
+    the model's moving rms there is :math:`\sqrt{e_x^2 + s^2}` (the noise's power added).
+    """
+
+    def __init__(self, record: NDArray[np.float64], window: int, noise: float) -> None:
+        self.window = max(2, int(window))
+        envelope = self.envelope(record[None])[0]
+        noise = max(noise, 1e-9 * math.sqrt(float(np.mean(record**2))))
+        centres = np.arange(self.window // 2, record.size - self.window // 2, self.window)
+        self.points = centres[envelope[centres] > 3.0 * noise]
+        self.target = np.log(envelope[self.points])
+        self.weights = envelope[self.points] * math.sqrt(self.window) / noise
+        self.noise = noise
+
+    def envelope(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
+        """(k, T) responses -> (k, T) their moving rms over the window."""
+        return np.asarray(local_rms(torch.from_numpy(np.ascontiguousarray(x)), self.window))
+
+    def residual(self, simulated: NDArray[np.float64]) -> NDArray[np.float64]:
+        """(k, T) responses -> (k, n) weighted log-envelope residuals at the points."""
+        envelope = self.envelope(simulated)[:, self.points]
+        # The record's moving rms holds the noise's power too: the model's is sqrt(e^2 + s^2),
+        # which also keeps the logarithm of a response that decayed away finite.
+        return (0.5 * np.log(envelope**2 + self.noise**2) - self.target) * self.weights
+
+
 class _Problem:
     """The weighted residual in the unit box, counting simulations within a budget.
 
@@ -213,8 +253,10 @@ class _Problem:
         budget: int,
         executor: object | None = None,
         record_model: RecordModel | None = None,
+        envelope: _Envelope | None = None,
     ) -> None:
         self.structure, self.record, self.weights = structure, record, weights
+        self.envelope = envelope
         self.executor = executor
         self.lower, self.width = lower, upper - lower
         self.record_model = record_model
@@ -258,7 +300,7 @@ class _Problem:
         return np.stack([self._last[keys[n]] for n in np.asarray(inverse).reshape(-1)])
 
     def residual(self, z: NDArray[np.float64]) -> NDArray[np.float64]:
-        """(K + M, k) points in the unit box -> (T, k) weighted residuals."""
+        """(K + M, k) points in the unit box -> (T, k) weighted residuals (n, k: envelope)."""
         z = np.asarray(z, dtype=np.float64).reshape(self.dim, -1)
         simulated = self.simulate(self.theta(z.T))
         if self.record_model is not None:
@@ -266,7 +308,10 @@ class _Problem:
             simulated = np.stack(
                 [self.record_model.apply(x, v) for x, v in zip(simulated, values, strict=True)]
             )
-        residuals = ((simulated - self.record) * self.weights).T
+        if self.envelope is not None:
+            residuals = self.envelope.residual(simulated).T
+        else:
+            residuals = ((simulated - self.record) * self.weights).T
         for column in range(z.shape[1]):
             objective = float(residuals[:, column] @ residuals[:, column])
             if self.best is None or objective < self.best[0]:
@@ -314,6 +359,7 @@ def refine(
     source_dt: float | None = None,
     noise: NoiseModel = "white",
     nuisance: bool = False,
+    objective: Objective = "time",
     max_simulations: int | None = None,
     structure: Structure | None = None,
     knots: ArrayLike | None = None,
@@ -342,6 +388,13 @@ def refine(
             knot values (:mod:`torchreal.inference.nuisance`); their estimates and bands are
             ``Refinement.nuisance``, and the knot values' band and class probabilities are
             the posterior's marginal over them.
+        objective: ``"time"``: the weighted time series, as above; ``"envelope"``: the log of
+            the moving rms over half the model's feature window (a period of the dominant
+            mode by default), one point a window, each weighted by its noise: blind to the
+            phase, so a model whose frequency drifts from the record's (a softening joint
+            fitted with a linear spring) is fitted on the decay alone. It starts from the
+            class centre whose envelope is nearest the record's (C simulations more), and
+            its misfit threshold is the chi-square one, ``sqrt(chi2_{0.99}(n - K) / (n - K))``.
         max_simulations: the most simulations the fit may use (the budget's end returns the
             best point found, with ``converged`` False); default ``12 (K + 1)`` for K fitted
             knots (60 for the station's 4: a fit takes about 5 K, ``results/curves.json``).
@@ -373,6 +426,10 @@ def refine(
     """
     if noise not in ("white", "proportional"):
         raise ValueError(f"noise must be 'white' or 'proportional', received {noise!r}")
+    if objective not in ("time", "envelope"):
+        raise ValueError(f"objective must be 'time' or 'envelope', received {objective!r}")
+    if objective == "envelope" and noise != "white":
+        raise ValueError("objective='envelope' weighs its points by a white noise: noise='white'")
     if max_simulations is not None and (
         isinstance(max_simulations, bool)
         or int(max_simulations) != max_simulations
@@ -421,6 +478,33 @@ def refine(
     centre = model.partition.regions[initial.class_index].centre
     start_values = piecewise_linear(model.partition.space.knots, centre, space.knots)
     z0 = np.clip((start_values - space.lower) / (space.upper - space.lower), 0.0, 1.0)
+    if objective == "envelope":
+        try:  # the record's noise, read off its spectrum away from the starting curve's modes
+            start = problem.simulate(start_values[None])[0]
+        except _Budget:
+            raise ValueError(f"max_simulations={max_simulations} leaves none for a fit") from None
+        # One period of the dominant mode (half the features' window): a moving rms over
+        # whole periods is blind to the phase.
+        problem.envelope = _Envelope(
+            record, envelope_window(model, structure) // 2, spectral_noise_std(record, start)
+        )
+        needed = 2 * (problem.dim + 1)
+        if problem.envelope.points.size < needed:
+            raise ValueError(
+                f"objective='envelope' needs {needed} windows of the decay above the noise, "
+                f"the record gives {problem.envelope.points.size} (windows of "
+                f"{problem.envelope.window} samples): fit it with objective='time'"
+            )
+        # A decay far slower or faster than the record's leaves the log-envelope flat in the
+        # knot values: start from the class centre whose envelope is nearest (C simulations).
+        centres = np.stack([region.centre for region in model.partition.regions])
+        candidates = piecewise_linear(model.partition.space.knots, centres, space.knots)
+        try:
+            misfits = problem.envelope.residual(problem.simulate(candidates))
+        except _Budget:
+            raise ValueError(f"max_simulations={max_simulations} leaves none for a fit") from None
+        start_values = candidates[int(np.argmin((misfits**2).sum(axis=1)))]
+        z0 = np.clip((start_values - space.lower) / (space.upper - space.lower), 0.0, 1.0)
     if record_model is not None:
         try:  # the gain and offset that carry the starting curve's response onto the record
             first = record_model.initial(problem.simulate(start_values[None])[0], record)
@@ -454,6 +538,8 @@ def refine(
     if record_model is not None:
         fitted_samples = int(record_model.valid.sum())
         widths = np.concatenate([widths, record_model.upper - record_model.lower])
+    if problem.envelope is not None:
+        fitted_samples = int(problem.envelope.points.size)
     dof = max(fitted_samples - z.size, 1)
     variance = float(residual @ residual) / dof
     # The Laplace posterior of the whole vector; its knot block is the marginal over the
@@ -478,17 +564,24 @@ def refine(
     probabilities = posterior.class_probabilities(
         model.partition, None if knots is None else space.knots
     )
-    inside = slice(None) if record_model is None else record_model.valid
-    ratio = misfit_ratio(
-        residual[inside],
-        (record * weights)[inside],
-        num_parameters=z.size,
-        jacobian=jacobian[inside],
-        tolerance=tolerance,
-    )
-    if misfit_threshold is None:
-        misfit_threshold = calibrated_threshold(model, structure)
-    scale = 1.0 / weights[0] if noise == "white" else 1.0
+    if problem.envelope is not None:
+        # The residual is in units of its own noise: its rms is the statistic, chi-distributed.
+        ratio = math.sqrt(variance)
+        if misfit_threshold is None:
+            misfit_threshold = math.sqrt(stats.chi2.ppf(1.0 - MISFIT_FALSE_ALARM, dof) / dof)
+        scale = problem.envelope.noise
+    else:
+        inside = slice(None) if record_model is None else record_model.valid
+        ratio = misfit_ratio(
+            residual[inside],
+            (record * weights)[inside],
+            num_parameters=z.size,
+            jacobian=jacobian[inside],
+            tolerance=tolerance,
+        )
+        if misfit_threshold is None:
+            misfit_threshold = calibrated_threshold(model, structure)
+        scale = 1.0 / weights[0] if noise == "white" else 1.0
     return Refinement(
         knots=np.array(space.knots),
         values=values,
@@ -506,4 +599,5 @@ def refine(
         partition=model.partition,
         misfit_threshold=float(misfit_threshold),
         nuisance=fitted,
+        objective=objective,
     )

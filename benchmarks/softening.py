@@ -1,0 +1,222 @@
+"""A softening joint realized with a linear spring: refine's time-domain and envelope objectives.
+
+The structure: one mass on a slide joint, released from a deflection of 20 mm, whose spring
+softens with amplitude (its secant stiffness 10 % lower at the release than at rest, 5 Hz at
+rest) and whose damper is linear (a damping ratio of 1 % at rest). The model a user would
+write: the same mass on a linear spring at the ring-down's mid-amplitude frequency, the damper
+unknown (4 knots up to the release's rate). A record of the truth with white noise at
+``--snr`` is refined with ``objective="time"`` and ``objective="envelope"``; each realized curve
+gives the damping ratio against rate amplitude (:func:`torchreal.inference.equivalent_mode`),
+compared with the truth's, :math:`\\zeta(W) = c / (2 m \\omega(W))` with :math:`\\omega(W)^2 =
+k_{eq}(X) / m` at the deflection amplitude X of rate amplitude :math:`W = \\omega X`
+(harmonic balance, :func:`torchreal.evaluation.equivalent_stiffness`).
+
+    python benchmarks/softening.py [--snr 30] [--json results/softening.json]
+
+A minute or two on one core.
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import json
+import math
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from torchreal._io import atomic_write
+from torchreal.evaluation import equivalent_stiffness
+from torchreal.features import LogPowerDecay, log_power_features
+from torchreal.inference import equivalent_mode, refine
+from torchreal.model import load_model
+from torchreal.nn import fit_classifier
+from torchreal.patterns import dichotomy
+from torchreal.sim import StructureDescription, default_window
+from torchreal.training import ship_classifier
+
+MASS = 1.0  # kg
+F0 = 5.0  # Hz at rest
+K0 = MASS * (2 * math.pi * F0) ** 2  # N/m
+X0 = 0.02  # m, the release
+SOFTENING = 0.1  # the secant stiffness' fall at X0
+ZETA0 = 0.01  # the damper's ratio at rest
+C = 2 * MASS * 2 * math.pi * F0 * ZETA0  # N s/m
+DT = 0.002
+DURATION = 10.0
+
+XML = """
+<mujoco model="{name}">
+  <option timestep="{dt}" integrator="RK4" gravity="0 0 0"/>
+  <worldbody>
+    <body name="mass">
+      <joint name="slide" type="slide" axis="1 0 0" stiffness="{k}" damping="{c}"/>
+      <geom type="box" size="0.05 0.05 0.05" mass="{m}"/>
+    </body>
+  </worldbody>
+  <keyframe><key name="released" qpos="{x0}"/></keyframe>
+</mujoco>
+"""
+
+
+def spring_force(x: np.ndarray) -> np.ndarray:
+    """The softening spring, N: k0 x (1 - s (x / X0)^2), its secant 1 - s at the release."""
+    return K0 * x * (1.0 - SOFTENING * (x / X0) ** 2)
+
+
+def truth(workdir: Path) -> tuple[Any, np.ndarray]:
+    """The truth's structure (its spring the unknown, set to the softening curve) and values."""
+    path = workdir / "truth.xml"
+    path.write_text(XML.format(name="truth", dt=DT, k=0.0, c=C, m=MASS, x0=X0))
+    knots = X0 * np.linspace(0.1, 1.2, 12)
+    description = StructureDescription.from_config(
+        {
+            "mjcf": str(path),
+            "joints": ["slide"],
+            "sensors": ["qvel:slide"],
+            "knots": knots.tolist(),
+            "lower": 0.5 * K0,
+            "upper": 1.5 * K0,
+            "keyframe": "released",
+            "duration": DURATION,
+            "dt": DT,
+            "unknown": "stiffness",
+        }
+    )
+    return description.build(nthread=1), spring_force(knots)
+
+
+def frequency_at(deflection: np.ndarray) -> np.ndarray:
+    """The truth's angular frequency at deflection amplitude X, rad/s (harmonic balance)."""
+    grid = X0 * np.linspace(0.01, 1.2, 400)
+    k_eq = equivalent_stiffness(grid, spring_force(grid), deflection)
+    return np.sqrt(k_eq / MASS)
+
+
+def model_description(workdir: Path) -> StructureDescription:
+    """The user's model: a linear spring at the mid-amplitude frequency, the damper unknown."""
+    k = MASS * frequency_at(np.array([0.5 * X0]))[0] ** 2
+    path = workdir / "model.xml"
+    path.write_text(XML.format(name="model", dt=DT, k=k, c=0.0, m=MASS, x0=X0))
+    peak = 2 * math.pi * F0 * X0
+    return StructureDescription.from_config(
+        {
+            "mjcf": str(path),
+            "joints": ["slide"],
+            "sensors": ["qvel:slide"],
+            "knots": (peak * np.array([0.15, 0.35, 0.6, 1.0])).tolist(),
+            "lower": 0.0,
+            "upper": 3.0 * C,
+            "keyframe": "released",
+            "duration": DURATION,
+            "dt": DT,
+            "unknown": "damping",
+        }
+    )
+
+
+def train(directory: Path, description: StructureDescription) -> None:
+    """A small model directory: 4 classes of 16 patterns, one exemplar each."""
+    structure = description.build(nthread=1)
+    window = default_window(structure)
+    designed = dichotomy(
+        structure.parameter_space,
+        structure.simulate,
+        features=functools.partial(log_power_features, dt=structure.dt, window=window),
+        samples_per_region=16,
+        max_regions=4,
+        seed=0,
+    )
+    x = torch.from_numpy(designed.responses).float()
+    labels = torch.from_numpy(designed.labels)
+    classifier = fit_classifier(
+        x,
+        labels,
+        exemplars_per_class=1,
+        shrinkage=1e-2,
+        noise=0.0,
+        features=LogPowerDecay(dt=structure.dt, window=window),
+    )
+    ship_classifier(
+        directory,
+        classifier,
+        partition=designed.partition,
+        structure=structure,
+        description=description,
+        responses=x,
+        labels=labels,
+        clean=x,
+    )
+
+
+def run(snr: float, workdir: Path) -> dict[str, Any]:
+    true_structure, true_values = truth(workdir)
+    clean = true_structure.simulate(true_values)
+    rng = np.random.default_rng(2026)
+    record = clean + clean.std() / snr * rng.standard_normal(clean.size)
+    description = model_description(workdir)
+    directory = workdir / "model"
+    train(directory, description)
+    model = load_model(directory)
+    structure = model.build_structure()
+    # Rate amplitudes over the decay: from the release's down to a tenth of it.
+    deflections = X0 * np.geomspace(0.1, 0.95, 12)
+    omega = frequency_at(deflections)
+    rates = omega * deflections
+    zeta_true = C / (2 * MASS * omega)
+    rows: dict[str, Any] = {
+        "amplitude": rates.tolist(),
+        "truth": zeta_true.tolist(),
+    }
+    for objective in ("time", "envelope"):
+        began = time.perf_counter()
+        fit = refine(record, model, structure=structure, objective=objective, max_simulations=120)
+        mode = equivalent_mode(
+            structure, fit.knots, fit.values, fit.posterior.samples, amplitudes=rates
+        )
+        error = np.abs(mode.damping_ratio / zeta_true - 1.0)
+        rows[objective] = {
+            "damping_ratio": mode.damping_ratio.tolist(),
+            "lower": mode.damping_ratio_lower.tolist(),
+            "upper": mode.damping_ratio_upper.tolist(),
+            "largest_relative_error": float(error.max()),
+            "median_relative_error": float(np.median(error)),
+            "misfit_ratio": fit.misfit_ratio,
+            "misfit": fit.misfit,
+            "converged": fit.converged,
+            "simulations": fit.simulations,
+            "seconds": time.perf_counter() - began,
+        }
+        print(
+            f"{objective:>9}: damping ratio error median {100 * np.median(error):.1f} %, "
+            f"largest {100 * error.max():.1f} %; misfit ratio {fit.misfit_ratio:.2f}"
+            f"{' (MISFIT)' if fit.misfit else ''}, {fit.simulations} simulations",
+            flush=True,
+        )
+    return rows
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--snr", type=float, default=30.0, help="the record's SNR (30)")
+    parser.add_argument("--json", type=Path, help="write the results here")
+    args = parser.parse_args(argv)
+    if not args.snr > 0:
+        parser.error(f"--snr must be positive, received {args.snr}")
+    torch.set_num_threads(1)
+    with tempfile.TemporaryDirectory() as workdir:
+        rows = run(args.snr, Path(workdir))
+    output = {"snr": args.snr, "softening": SOFTENING, "zeta0": ZETA0, "f0_hz": F0, **rows}
+    if args.json is not None:
+        text = json.dumps(output, indent=2) + "\n"
+        atomic_write(args.json, lambda file: file.write(text.encode()))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
