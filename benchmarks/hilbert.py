@@ -21,9 +21,9 @@ Runs in a few minutes on 2 cores.
 from __future__ import annotations
 
 import argparse
-import functools
 import json
 import math
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -31,14 +31,15 @@ from pathlib import Path
 import numpy as np
 import torch
 
+# Run as a script, only benchmarks/ is on the path; the helpers live in benchmarks._models.
+if __package__ in (None, ""):
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from benchmarks._models import write_small_model
 from torchreal._io import atomic_write
 from torchreal.evaluation import equivalent_damping_ratio, hilbert_damping
-from torchreal.features import LogPowerDecay, log_power_features
 from torchreal.inference import refine
-from torchreal.nn import fit_classifier
-from torchreal.patterns import dichotomy
-from torchreal.sim import SpaceStation, StructureDescription, default_window, modal_analysis
-from torchreal.training import ship_classifier
+from torchreal.sim import SpaceStation, StructureDescription, modal_analysis
 
 # refine's simulations: three times its default for 4 knots (the hinge needs more than 60).
 _BUDGET = 180
@@ -83,36 +84,7 @@ def _descriptions(workdir: Path) -> dict[str, StructureDescription]:
 
 def _model(directory: Path, description: StructureDescription) -> None:
     """A small model directory: 4 classes of 16 patterns, one exemplar each."""
-    structure = description.build(nthread=1)
-    window = default_window(structure)  # two periods of the structure's own dominant mode
-    designed = dichotomy(
-        structure.parameter_space,
-        structure.simulate,
-        features=functools.partial(log_power_features, dt=structure.dt, window=window),
-        samples_per_region=16,
-        max_regions=4,
-        seed=0,
-    )
-    x = torch.from_numpy(designed.responses).float()
-    labels = torch.from_numpy(designed.labels)
-    classifier = fit_classifier(
-        x,
-        labels,
-        exemplars_per_class=1,
-        shrinkage=1e-2,
-        noise=0.0,
-        features=LogPowerDecay(dt=structure.dt, window=window),
-    )
-    ship_classifier(
-        directory,
-        classifier,
-        partition=designed.partition,
-        structure=structure,
-        description=description,
-        responses=x,
-        labels=labels,
-        clean=x,
-    )
+    write_small_model(directory, description, regions=4, samples=16)
 
 
 def _row(name: str, description: StructureDescription, workdir: Path, snr: float) -> dict:

@@ -37,6 +37,7 @@ import argparse
 import dataclasses
 import functools
 import json
+import sys
 import tempfile
 import time
 from collections.abc import Callable
@@ -47,14 +48,15 @@ import mujoco
 import numpy as np
 import torch
 
+# Run as a script, only benchmarks/ is on the path; the helpers live in benchmarks._models.
+if __package__ in (None, ""):
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from benchmarks._models import write_small_model
 from torchreal._io import atomic_write
-from torchreal.features import LogPowerDecay, log_power_features
 from torchreal.inference import realize, refine
 from torchreal.model import load_model
-from torchreal.nn import fit_classifier
-from torchreal.patterns import dichotomy
-from torchreal.sim import StructureDescription, default_window
-from torchreal.training import ship_classifier
+from torchreal.sim import StructureDescription
 
 STRUCTURES = {
     "station": {"station": {"duration": 8.0}},
@@ -73,36 +75,8 @@ def perturbed(
 
 
 def _model(directory: Path, description: StructureDescription) -> None:
-    structure = description.build(nthread=1)
-    window = default_window(structure)
-    designed = dichotomy(
-        structure.parameter_space,
-        structure.simulate,
-        features=functools.partial(log_power_features, dt=structure.dt, window=window),
-        samples_per_region=16,
-        max_regions=8,
-        seed=0,
-    )
-    x = torch.from_numpy(designed.responses).float()
-    labels = torch.from_numpy(designed.labels)
-    classifier = fit_classifier(
-        x,
-        labels,
-        exemplars_per_class=1,
-        shrinkage=1e-2,
-        noise=0.0,
-        features=LogPowerDecay(dt=structure.dt, window=window),
-    )
-    ship_classifier(
-        directory,
-        classifier,
-        partition=designed.partition,
-        structure=structure,
-        description=description,
-        responses=x,
-        labels=labels,
-        clean=x,
-    )
+    """A small model directory: 8 classes of 16 patterns, one exemplar each."""
+    write_small_model(directory, description, regions=8, samples=16)
 
 
 def _pink(size: int, rng: np.random.Generator) -> np.ndarray:

@@ -19,9 +19,9 @@ A minute or two on one core.
 from __future__ import annotations
 
 import argparse
-import functools
 import json
 import math
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -30,15 +30,16 @@ from typing import Any
 import numpy as np
 import torch
 
+# Run as a script, only benchmarks/ is on the path; the helpers live in benchmarks._models.
+if __package__ in (None, ""):
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from benchmarks._models import write_small_model
 from torchreal._io import atomic_write
 from torchreal.evaluation import equivalent_stiffness
-from torchreal.features import LogPowerDecay, log_power_features
 from torchreal.inference import equivalent_mode, refine
 from torchreal.model import load_model
-from torchreal.nn import fit_classifier
-from torchreal.patterns import dichotomy
-from torchreal.sim import StructureDescription, default_window
-from torchreal.training import ship_classifier
+from torchreal.sim import StructureDescription
 
 MASS = 1.0  # kg
 F0 = 5.0  # Hz at rest
@@ -122,36 +123,7 @@ def model_description(workdir: Path) -> StructureDescription:
 
 def train(directory: Path, description: StructureDescription) -> None:
     """A small model directory: 4 classes of 16 patterns, one exemplar each."""
-    structure = description.build(nthread=1)
-    window = default_window(structure)
-    designed = dichotomy(
-        structure.parameter_space,
-        structure.simulate,
-        features=functools.partial(log_power_features, dt=structure.dt, window=window),
-        samples_per_region=16,
-        max_regions=4,
-        seed=0,
-    )
-    x = torch.from_numpy(designed.responses).float()
-    labels = torch.from_numpy(designed.labels)
-    classifier = fit_classifier(
-        x,
-        labels,
-        exemplars_per_class=1,
-        shrinkage=1e-2,
-        noise=0.0,
-        features=LogPowerDecay(dt=structure.dt, window=window),
-    )
-    ship_classifier(
-        directory,
-        classifier,
-        partition=designed.partition,
-        structure=structure,
-        description=description,
-        responses=x,
-        labels=labels,
-        clean=x,
-    )
+    write_small_model(directory, description, regions=4, samples=16)
 
 
 def run(snr: float, workdir: Path) -> dict[str, Any]:

@@ -1,6 +1,5 @@
 """A real model directory, written the way the training job writes one, from a small dichotomy."""
 
-import functools
 import hashlib
 import json
 import shutil
@@ -10,11 +9,9 @@ from typing import Any
 
 import torch
 
-from torchreal.features import LogPowerDecay, log_power_features
-from torchreal.nn import fit_classifier
-from torchreal.patterns import Dichotomy, dichotomy
-from torchreal.sim import Structure, StructureDescription, default_window
-from torchreal.training import ship_classifier
+from benchmarks._models import write_small_model
+from torchreal.patterns import Dichotomy
+from torchreal.sim import Structure, StructureDescription
 
 STATION_SAMPLES = 800
 """The record length of the model tests' station: 8 s, enough for the 256-point log-power decay."""
@@ -43,33 +40,7 @@ def write_model_dir(
 def _write(
     directory: Path, description: StructureDescription, *, regions: int, samples: int
 ) -> tuple[Dichotomy, torch.nn.Module, Structure]:
-    structure = description.build(nthread=2)
-    window = default_window(structure)  # the structure's, as the training job takes it
-    designed = dichotomy(
-        structure.parameter_space,
-        structure.simulate,
-        features=functools.partial(log_power_features, dt=structure.dt, window=window),
-        samples_per_region=samples,
-        max_regions=regions,
-        seed=0,
-    )
-    x = torch.from_numpy(designed.responses).float()
-    labels = torch.from_numpy(designed.labels)
-    features = LogPowerDecay(dt=structure.dt, window=window)
-    classifier = fit_classifier(
-        x, labels, exemplars_per_class=1, shrinkage=1e-2, noise=0.0, features=features
-    )
-    ship_classifier(  # calibrated and saved as the training job does
-        directory,
-        classifier,
-        partition=designed.partition,
-        structure=structure,
-        description=description,
-        responses=x,
-        labels=labels,
-        clean=x,
-    )
-    return designed, classifier, structure
+    return write_small_model(directory, description, regions=regions, samples=samples, nthread=2)
 
 
 def station_model(tmp_path_factory: Any) -> dict[str, Any]:
