@@ -63,6 +63,7 @@ MODEL_KEYS = [
     "copies",
     "recommended",
     "seed",
+    "fisher_cells",
 ]
 FUZZ = settings(
     max_examples=40,

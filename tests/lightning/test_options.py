@@ -35,6 +35,7 @@ BAD = [
     ("--model.copies", "0", "model.copies must be at least 1"),
     ("--model.recommended", "best", "model.recommended must be one of"),
     ("--model.seed", "-1", "model.seed must be at least 0"),
+    ("--model.fisher_cells", "0", "model.fisher_cells must be at least 1"),
     ("--repeats", "-1", "repeats must be at least 1"),
     ("--data.num_test", "3.5", "num_test"),  # the parser's own type check
     # Lightning's -1 is an endless run; the job trains a fixed number of epochs

@@ -60,6 +60,10 @@ class RealizationModule(L.LightningModule):
         copies: noisy copies per training response and noise setting, for the Fisher fit.
         recommended: the variant shipped as ``model.pt``.
         seed: seed of the noise copies and the exemplar initialisation.
+        fisher_cells: fit the projections on the grid cells of the partition's cuts, each
+            knot's range also cut into this many equal parts, with ``exemplars_per_class``
+            exemplars per cell (:func:`~torchreal.patterns.grid_cells`); ``None`` (the
+            default, the paper's way) fits them on the classes.
     """
 
     def __init__(
@@ -76,6 +80,7 @@ class RealizationModule(L.LightningModule):
         copies: int = 4,
         recommended: str = "noise_aware",
         seed: int = 0,
+        fisher_cells: int | None = None,
     ) -> None:
         super().__init__()
         self.save_hyperparameters()
@@ -110,6 +115,9 @@ class RealizationModule(L.LightningModule):
             copies=integer("model.copies", copies),
             recommended=choice("model.recommended", recommended, VARIANTS),
             seed=integer("model.seed", seed, minimum=0),
+            fisher_cells=(
+                None if fisher_cells is None else integer("model.fisher_cells", fisher_cells)
+            ),
         )
         self.automatic_optimization = False
         self.shrinkage = dict(self.settings.shrinkage)
@@ -143,8 +151,12 @@ class RealizationModule(L.LightningModule):
         labels: Tensor,
         num_classes: int,
         features: LogPowerDecay | None = None,
+        subclasses: Tensor | None = None,
     ) -> None:
-        """Fit both variants' projections and initial exemplars on the training set (N, T)."""
+        """Fit both variants' projections and initial exemplars on the training set (N, T).
+
+        ``subclasses``: (N,) the cells the projections are fit on (``fisher_cells``), or None.
+        """
         h = self.settings
         responses = responses.to(torch.float32)
         self.reference_rms = float(responses.pow(2).mean().sqrt())
@@ -159,6 +171,7 @@ class RealizationModule(L.LightningModule):
             shrinkage=self.shrinkage,
             copies=h.copies,
             seed=h.seed,
+            subclasses=subclasses,
         )
         for variant, classifier in fitted.items():
             self.classifiers[variant] = classifier
@@ -172,7 +185,11 @@ class RealizationModule(L.LightningModule):
             raise RuntimeError("RealizationModule needs a ResponseDataModule to fit")
         train = data.datasets["train"]
         self.fit_classifiers(
-            train.clean, train.labels, data.partition.num_classes, features=data.features
+            train.clean,
+            train.labels,
+            data.partition.num_classes,
+            features=data.features,
+            subclasses=self.settings.subclasses(data.partition, train.patterns),
         )
 
     # -- training --------------------------------------------------------------------------------

@@ -28,6 +28,7 @@ def fit_classifier(
     features: LogPowerDecay | None = None,
     noise: float = 0.01,
     generator: torch.Generator | None = None,
+    subclasses: Tensor | None = None,
 ) -> RealizationClassifier:
     """A classifier ready for LVQ training, fit to responses (N, T) with classes (N,).
 
@@ -35,6 +36,12 @@ def fit_classifier(
     (:meth:`FisherProjection.fit`, ``shrinkage`` of the within-class scatter), and the projected
     features give the initial exemplars, class means plus ``noise`` (:func:`init_exemplars`).
     Train the exemplars afterwards with :class:`torchreal.optim.LVQ`.
+
+    With ``subclasses``, finer labels inside the classes (each subclass in one class: the
+    cells of :func:`torchreal.patterns.grid_cells`), the projection separates the subclasses
+    (m up to S - 1) and ``exemplars_per_class`` exemplars start at each subclass's mean, each
+    labelled by its subclass's class: the layers are the same, with more directions and more
+    exemplars where a class is large or oddly shaped.
 
     Args:
         responses: (N, T) training responses.
@@ -50,6 +57,12 @@ def fit_classifier(
             and takes ``LogPowerDecay`` with the station's 1.36 s window.
         noise: spread of the initial exemplars, in feature standard deviations.
         generator: source of that noise.
+        subclasses: (N,) int64 subclass of each response, in ``[0, S)``, every subclass
+            holding responses of one class only; ``None`` fits on the classes.
+
+    Raises:
+        ValueError: ``subclasses`` of another shape than ``labels``, or a subclass that holds
+            responses of two classes.
     """
     length = int(responses.shape[-1])
     if features is None:
@@ -64,20 +77,49 @@ def fit_classifier(
             f"received shape {list(responses.shape)}"
         )
     extracted = features(responses)
+    fit_labels, fit_classes, parents = labels, num_classes, None
+    if subclasses is not None:
+        parents = _subclass_parents(subclasses, labels)
+        fit_labels, fit_classes = subclasses, int(parents.numel())
     projection = FisherProjection().fit(
         extracted,
-        labels,
+        fit_labels,
         num_components=num_components,
         shrinkage=shrinkage,
-        num_classes=num_classes,
+        num_classes=fit_classes,
     )
     exemplars, exemplar_labels = init_exemplars(
         projection(extracted),
-        labels,
+        fit_labels,
         exemplars_per_class,
-        num_classes=num_classes,
+        num_classes=fit_classes,
         noise=noise,
         generator=generator,
     )
+    if parents is not None:
+        exemplar_labels = parents[exemplar_labels]
     similarity = HammingSimilarity(exemplars, exemplar_labels, num_classes=num_classes)
     return RealizationClassifier(features, projection, similarity, MaxNet())
+
+
+def _subclass_parents(subclasses: Tensor, labels: Tensor) -> Tensor:
+    """(S,) the class of each subclass in ``[0, S)``; every subclass needs a response."""
+    if not isinstance(subclasses, Tensor) or subclasses.dtype != torch.int64:
+        raise TypeError("subclasses must be an int64 tensor")
+    if subclasses.shape != labels.shape:
+        raise ValueError(
+            f"subclasses must have the labels' shape {list(labels.shape)}, received shape "
+            f"{list(subclasses.shape)}"
+        )
+    if subclasses.numel() == 0 or int(subclasses.min()) < 0:
+        raise ValueError("subclasses must be non-empty and >= 0")
+    count = int(subclasses.max()) + 1
+    parents = torch.full((count,), -1, dtype=torch.int64, device=labels.device)
+    parents[subclasses] = labels
+    if bool((parents < 0).any()) or not torch.equal(parents[subclasses], labels):
+        empty = torch.nonzero(parents < 0).flatten().tolist()
+        raise ValueError(
+            "every subclass in [0, S) needs responses, all of one class; "
+            + (f"subclasses {empty} have none" if empty else "a subclass holds two classes")
+        )
+    return parents

@@ -1,5 +1,6 @@
 """Pattern designation: the piecewise-linear parameter space and its top-down dichotomy."""
 
+from torchreal.patterns.cells import cell_edges, grid_cells
 from torchreal.patterns.design import Dichotomy, scatter_matrices
 from torchreal.patterns.dichotomy import dichotomy, variation
 from torchreal.patterns.partition import Partition
@@ -12,7 +13,9 @@ __all__ = [
     "PiecewiseLinearSpace",
     "Region",
     "SplitTree",
+    "cell_edges",
     "dichotomy",
+    "grid_cells",
     "piecewise_linear",
     "scatter_matrices",
     "variation",

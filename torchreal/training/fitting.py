@@ -22,12 +22,13 @@ from pathlib import Path
 from typing import Any
 
 import torch
+from torch import Tensor
 from torch.utils.data import DataLoader
 
 from torchreal.data import RandomNoise, SimulatedResponses
 from torchreal.features import LogPowerDecay
 from torchreal.nn import RealizationClassifier
-from torchreal.patterns import Dichotomy
+from torchreal.patterns import Dichotomy, Partition, grid_cells
 from torchreal.sim import Structure, StructureDescription, default_window
 from torchreal.training.report import write_report
 from torchreal.training.schedule import (
@@ -69,6 +70,10 @@ class TrainingOptions:
         seed: seed of the copies, the exemplars' spread and the shuffling.
         epochs: LVQ epochs.
         batch_size: training samples per LVQ step (before the noisy copies).
+        fisher_cells: ``None`` fits the projections on the classes (the paper's way); an
+            integer b >= 1 fits them on the grid cells of the partition's cuts, each knot's
+            range also cut into b equal parts (:func:`~torchreal.patterns.grid_cells`), with
+            ``exemplars_per_class`` exemplars per cell.
     """
 
     exemplars_per_class: int = 4
@@ -85,6 +90,7 @@ class TrainingOptions:
     seed: int = 0
     epochs: int = 20
     batch_size: int = 64
+    fisher_cells: int | None = None
 
     def __post_init__(self) -> None:
         if self.recommended not in VARIANTS:
@@ -96,6 +102,28 @@ class TrainingOptions:
         for name in ("exemplars_per_class", "copies", "epochs", "batch_size"):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"{name} must be at least 1, received {getattr(self, name)!r}")
+        cells = self.fisher_cells
+        if cells is not None and (isinstance(cells, bool) or int(cells) != cells or cells < 1):
+            raise ValueError(f"fisher_cells must be None or an integer >= 1, received {cells!r}")
+
+    def subclasses(self, partition: Partition | Dichotomy | None, patterns: Any) -> Tensor | None:
+        """The cells the projections are fit on (``fisher_cells``), or None for the classes.
+
+        Args:
+            partition: the pattern classes; needed with ``fisher_cells``.
+            patterns: (N, K) the training patterns.
+
+        Raises:
+            ValueError: ``fisher_cells`` without a partition.
+        """
+        if self.fisher_cells is None:
+            return None
+        if partition is None:
+            raise ValueError(
+                f"fisher_cells={self.fisher_cells} needs the partition of the training patterns"
+            )
+        cells, _ = grid_cells(partition, patterns, self.fisher_cells)
+        return torch.from_numpy(cells)
 
     def noise(self, reference_rms: float, *, window_samples: int | None = None) -> RandomNoise:
         """The noise-aware variant's noise at the training set's overall rms.
@@ -183,6 +211,7 @@ def fit(
     *,
     features: LogPowerDecay | None = None,
     options: TrainingOptions | None = None,
+    partition: Partition | Dichotomy | None = None,
 ) -> Fitted:
     """Fit both variants on the training set and train their exemplars, without Lightning.
 
@@ -192,6 +221,8 @@ def fit(
         features: the feature extractor; default :class:`~torchreal.features.LogPowerDecay`
             of the records' length.
         options: how to train; default :class:`TrainingOptions`.
+        partition: the classes of the training patterns; needed with
+            ``options.fisher_cells``.
 
     Returns:
         The trained classifiers, ready for :func:`~torchreal.training.report.write_report`.
@@ -212,6 +243,7 @@ def fit(
         shrinkage=options.shrinkage,
         copies=options.copies,
         seed=options.seed,
+        subclasses=options.subclasses(partition, train.patterns),
     )
     train_exemplars(classifiers, train, noise=noise, options=options)
     return Fitted(classifiers, reference_rms)
@@ -253,7 +285,13 @@ def train_model(
         features = LogPowerDecay(
             dt=structure.dt, window=default_window(structure), num_samples=structure.num_samples
         )
-    fitted = fit(datasets["train"], designed.num_classes, features=features, options=options)
+    fitted = fit(
+        datasets["train"],
+        designed.num_classes,
+        features=features,
+        options=options,
+        partition=designed.partition,
+    )
     return write_report(
         Path(output_dir),
         classifiers=fitted.classifiers,

@@ -97,6 +97,7 @@ def fit_variants(
     shrinkage: Mapping[str, float] | None = None,
     copies: int = 4,
     seed: int = 0,
+    subclasses: Tensor | None = None,
 ) -> dict[str, RealizationClassifier]:
     """Fit both variants' projections and initial exemplars on the training set.
 
@@ -111,6 +112,8 @@ def fit_variants(
         shrinkage: Fisher shrinkage per variant; default :data:`DEFAULT_SHRINKAGE`.
         copies: noisy copies per response and noise setting.
         seed: seed of the copies (``seed``) and of the exemplars' initial spread (``seed + 1``).
+        subclasses: (N,) int64 finer labels the projections are fit on, each inside one class
+            (:func:`~torchreal.patterns.grid_cells`); ``None`` for the classes.
 
     Returns:
         ``{"noise_aware": classifier, "faithful": classifier}``, ready for LVQ training.
@@ -120,8 +123,11 @@ def fit_variants(
     generator = torch.Generator().manual_seed(seed)
     classifiers = {}
     for variant in VARIANTS:
+        sub = subclasses
         if variant == "noise_aware":
             x, y = noisy_copies(responses, labels, noise, copies, generator)
+            if sub is not None:  # the copies repeat the responses in order
+                sub = sub.repeat(y.numel() // labels.numel())
         else:
             x, y = responses, labels
         classifiers[variant] = fit_classifier(
@@ -133,5 +139,6 @@ def fit_variants(
             num_classes=num_classes,
             features=features,
             generator=torch.Generator().manual_seed(seed + 1),
+            subclasses=sub,
         )
     return classifiers
