@@ -185,7 +185,9 @@ def noise_aware_method(model: TrainedModel, fit_seconds: float | None, probe: ND
     """The model directory's programs, batched; checked against :func:`realize` on ``probe``.
 
     A batch's float32 matmuls round differently from one record's (scores of about 400 differ
-    by about 2e-4), so the check allows float32 rounding of the scores, not bit equality.
+    by about 2e-4), so the check allows float32 rounding of the scores, not bit equality, and
+    that rounding over the calibration's temperature in the probabilities (a softmax moves by
+    at most half its logits' largest change; a small temperature magnifies the rounding).
     """
     temperature = model.calibration.temperature
 
@@ -203,7 +205,9 @@ def noise_aware_method(model: TrainedModel, fit_seconds: float | None, probe: ND
         rounding = 1e-5 * float(np.abs(single.scores).max())
         if single.class_index != classes[n] or not (
             np.allclose(single.scores, scores[n], rtol=0, atol=rounding)
-            and np.allclose(single.probabilities, probabilities[n], rtol=0, atol=1e-3)
+            and np.allclose(
+                single.probabilities, probabilities[n], rtol=0, atol=1e-3 + rounding / temperature
+            )
         ):
             raise AssertionError(f"the batched noise-aware path disagrees with realize() ({n})")
 

@@ -5,8 +5,9 @@
         [--set KEY=VALUE ...]
 
 Every structure of :data:`SUITE` is trained by the training job (:func:`torchreal.train`) from
-its small config ``benchmarks/structures/NAME.yaml`` (16 samples per region, at most 8 classes,
-32 test cases, 8 LVQ epochs), into ``--output-dir``/NAME; a model directory that is complete
+its small config ``benchmarks/structures/NAME.yaml`` (64 samples per region, at most 8 classes,
+128 test cases, 8 LVQ epochs, the projection fit on the cells of the cuts: ``model.fisher_cells``),
+into ``--output-dir``/NAME; a model directory that is complete
 and was trained from the same config and options is used again, so a killed run resumes. Then,
 on the uniform test patterns and the very same noisy records (``benchmarks/_peers/records.py``:
 one ``SeedSequence``, a stream per setting and draw) at SNR inf, 100, 30, 15 and 7.5:

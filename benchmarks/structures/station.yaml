@@ -12,11 +12,13 @@ data:
   structure:
     station:
       duration: 30.0
-  samples_per_region: 16
+  samples_per_region: 64           # the dichotomy's samples: the classifier's training set
   relative_threshold: 0.05
   max_regions: 8
-  num_test: 32
+  num_test: 128                  # test cases: one is 0.8 points (of 32, one was 3.1)
   cache_dir: outputs/cache
 model:
-  exemplars_per_class: 3
+  fisher_cells: 1                # the projection fit on the cells of the cuts (issue 16)
+  exemplars_per_class: 2         # per cell
+  shrinkage: {noise_aware: 1.0e-5}
   copies: 2
