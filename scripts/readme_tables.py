@@ -89,7 +89,7 @@ BLOCKS = {
         "refinement": ("results/refinement.json", refinement_markdown),
         "structures-detail": ("results/structures.json", structures_detail_markdown),
         "structures-options": (
-            ("results/structures.json", "results/structures_train_snrs.json"),
+            ("results/structures_16.json", "results/structures_train_snrs.json"),
             lambda default, wider: structures_options_markdown(
                 {"SNR inf, 30, 15, 10, 7.5": default, "SNR inf, 300, 100, 30, 15, 10, 7.5": wider}
             ),
