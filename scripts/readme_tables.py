@@ -98,7 +98,7 @@ BLOCKS = {
         "robustness-all": ("results/robustness.json", robustness_markdown),
         "softening": ("results/softening.json", softening_markdown),
         "structures-options": (
-            ("results/structures.json", "results/structures_train_snrs.json"),
+            ("results/structures_16.json", "results/structures_train_snrs.json"),
             lambda default, wider: structures_options_markdown(
                 {"SNR inf, 30, 15, 10, 7.5": default, "SNR inf, 300, 100, 30, 15, 10, 7.5": wider}
             ),
