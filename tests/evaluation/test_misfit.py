@@ -57,8 +57,10 @@ def test_a_mode_sampled_at_few_samples_a_period_does_not_read_as_noise():
     # Another structure's mode in the record, absent from the fit, moves the median little.
     other = 0.5 * _decay(7.3)
     assert spectral_noise_std(record + other, signal) == pytest.approx(std, rel=0.15)
-    # Without noise there is no quiet bin: no noise level.
-    assert spectral_noise_std(signal, signal) == 0.0
+    # Without noise no bin is quiet: the quarter the fit explains least stand in, and the
+    # estimate errs high (the signal's own power there), never low; a record of zeros has none.
+    assert spectral_noise_std(signal, signal) > 0.0
+    assert spectral_noise_std(np.zeros(4000), np.zeros(4000)) == 0.0
 
 
 def test_the_ratio_is_one_for_noise_and_large_for_another_structure():
@@ -72,9 +74,12 @@ def test_the_ratio_is_one_for_noise_and_large_for_another_structure():
     # The fit's resolution is the floor of a record without noise.
     jacobian = np.ones((signal.size, 2))
     assert misfit_ratio(np.zeros_like(signal), signal, num_parameters=2) == 0.0
-    assert math.isinf(misfit_ratio(np.full_like(signal, 1e-3), signal, num_parameters=2))
+    # A record of zeros shows no noise: a residual is then infinitely many noise levels, and
+    # the fit's resolution is its floor.
+    zeros = np.zeros_like(signal)
+    assert math.isinf(misfit_ratio(np.full_like(signal, 1e-3), zeros, num_parameters=2))
     floor = misfit_ratio(
-        np.full_like(signal, 1e-3), signal, num_parameters=2, jacobian=jacobian, tolerance=1e-3
+        np.full_like(signal, 1e-3), zeros, num_parameters=2, jacobian=jacobian, tolerance=1e-3
     )
     # rms 1e-3 x sqrt(T / (T - 2)) over tol |J|_F / sqrt(T) = 1e-3 sqrt(2).
     assert floor == pytest.approx(1 / math.sqrt(2), rel=1e-3)

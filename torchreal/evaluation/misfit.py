@@ -16,7 +16,10 @@ with:
   :math:`w \odot x` holds less than a tenth of the record's power, converted to a std. A
   structure's modes occupy a few bins, so the median over the others is the noise floor;
   the modes of another structure, present in the record but not in the fit, move a median
-  little unless they fill most of the spectrum. (Second differences, the estimate this
+  little unless they fill most of the spectrum. A response with power in nearly every bin
+  (fewer than 8 bins under a tenth; an accelerometer on a flexible structure at a high SNR)
+  takes the quarter of the bins the fit explains least instead: signal left there raises the
+  estimate, so the test then errs towards accepting. (Second differences, the estimate this
   replaces, measure the signal's own curvature when a mode is sampled at few tens of
   samples per period.)
 - :math:`\sigma_{fit}` the residual the fit's own resolution can leave on a record without
@@ -86,8 +89,9 @@ def spectral_noise_std(record: ArrayLike, fitted: ArrayLike) -> float:
         fitted: (T,) the (weighted) response the model fits to it, or the clean response.
 
     Returns:
-        The noise std, in the record's unit; 0 when fewer than 8 frequency bins lie away from
-        the fitted response's power (a record without noise).
+        The noise std, in the record's unit (0 for a record of zeros). Where fewer than 8
+        frequency bins lie away from the fitted response's power, the quarter of the bins it
+        explains least stand in for them, and the estimate errs high.
     """
     record = np.asarray(record, dtype=np.float64)
     fitted = np.asarray(fitted, dtype=np.float64)
@@ -100,9 +104,16 @@ def spectral_noise_std(record: ArrayLike, fitted: ArrayLike) -> float:
     if record.size < 2 * segment:
         raise ValueError(f"a record of {record.size} samples is too short for a noise spectrum")
     power = _welch(record, segment)[1:-1]  # neither the mean nor the Nyquist bin
-    quiet = _welch(fitted, segment)[1:-1] < _QUIET * power
-    if int(quiet.sum()) < _MIN_BINS:
+    if not np.any(power > 0):
         return 0.0
+    explained = _welch(fitted, segment)[1:-1] / np.maximum(power, np.finfo(float).tiny)
+    quiet = explained < _QUIET
+    if int(quiet.sum()) < _MIN_BINS:
+        # The response holds power in nearly every bin (an accelerometer on a flexible
+        # structure, a record without noise): the quarter of the bins the fit explains least.
+        # Signal left there reads as noise, so the estimate errs high, never low.
+        quiet = np.zeros_like(quiet)
+        quiet[np.argsort(explained)[: max(_MIN_BINS, explained.size // 4)]] = True
     segments = (record.size - segment) // (segment // 2) + 1
     dof = segments * _DOF_PER_SEGMENT
     # The median of a chi^2_dof / dof power estimate sits below its mean, 1, by this factor.
@@ -202,6 +213,7 @@ def misfit_threshold(
                 ratios.append(
                     misfit_ratio((response - record) * weights, record * weights, num_parameters=0)
                 )
-    if not ratios:
+    finite = np.asarray(ratios)[np.isfinite(ratios)]
+    if not finite.size:
         raise ValueError("misfit_threshold needs at least one response that moves")
-    return float(np.quantile(np.asarray(ratios), 1.0 - false_alarm))
+    return float(np.quantile(finite, 1.0 - false_alarm))
