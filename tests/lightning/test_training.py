@@ -281,8 +281,11 @@ def test_realize_reads_the_jobs_output(job):
         assert result.confidence == pytest.approx(float(probabilities.max()), abs=1e-4)
         hits += result.class_index == label
     assert hits >= 2
-    noise = np.random.default_rng(0).normal(0, 1e-3, 600)
+    # White noise at the responses' rms fits no class; at a factor 10 off it is refused.
+    noise = np.random.default_rng(0).normal(0, model.calibration.rms_min, 600)
     assert realize(noise, model).reject
+    with pytest.raises(ValueError, match="more than a factor 10 away"):
+        realize(noise / 20, model)
 
 
 DDP = """
