@@ -67,13 +67,6 @@ THRESHOLDS = np.round(np.arange(0.9, 3.01, 0.05), 2)
 OTHER = {"stiffness": 1.25, "inertia": 0.8}
 
 
-def perturbed(
-    description: StructureDescription, *, stiffness: float = 1.0, inertia: float = 1.0
-) -> StructureDescription:
-    """``description`` with every joint's stiffness and every geom's mass scaled."""
-    return description.perturbed(stiffness=stiffness, inertia=inertia)
-
-
 def _model(directory: Path, description: StructureDescription) -> None:
     """A small model directory: 8 classes of 16 patterns, one exemplar each."""
     write_small_model(directory, description, regions=8, samples=16)
@@ -100,7 +93,7 @@ def _conditions(description: StructureDescription, dt: float) -> dict[str, tuple
 
     def late(seconds: float) -> Record:
         shift = round(seconds / dt)
-        return lambda c, rng: (white(30.0)(c, rng)[0][shift:], {"source_length": c.size - shift})
+        return lambda c, rng: (white(30.0)(c, rng)[0][shift:], {})
 
     def offset(detrend: str) -> Record:
         return lambda c, rng: (white(30.0)(c, rng)[0] + 0.1 * c.std(), {"detrend": detrend})
@@ -111,11 +104,11 @@ def _conditions(description: StructureDescription, dt: float) -> dict[str, tuple
     }
     for e in (1, 2, 5):
         conditions[f"stiffness +{e} %"] = (
-            perturbed(description, stiffness=1 + e / 100),
+            description.perturbed(stiffness=1 + e / 100),
             white(30.0),
         )
     for e in (1, 2, 5):
-        conditions[f"inertia +{e} %"] = (perturbed(description, inertia=1 + e / 100), white(30.0))
+        conditions[f"inertia +{e} %"] = (description.perturbed(inertia=1 + e / 100), white(30.0))
     conditions["gain +10 %"] = (description, lambda c, rng: (1.1 * white(30.0)(c, rng)[0], {}))
     conditions["offset 10 % rms"] = (description, offset("none"))
     conditions["offset 10 % rms, removed"] = (description, offset("offset"))
@@ -155,8 +148,6 @@ def _score(model: Any, patterns: np.ndarray, responses: np.ndarray, record: Reco
     first, fits, nuisance, kept, refused = [], [], [], [], 0
     for pattern_class, clean in zip(truth, responses, strict=True):
         values, options = record(clean, rng)
-        options = dict(options)
-        options.pop("source_length", None)
         try:
             answer = realize(values, model, **options)
         except ValueError:
@@ -251,7 +242,7 @@ def run_structure(name: str, records: int, workdir: Path) -> dict[str, Any]:
         rows[condition] = _score(model, patterns, simulated[key], record, seed=n)
         print(f"{name:>10}  {condition:<26}  {json.dumps(rows[condition])}", flush=True)
     clean = simulated[description.mjcf]
-    other = np.atleast_2d(perturbed(description, **OTHER).build(nthread=1).simulate(patterns))
+    other = np.atleast_2d(description.perturbed(**OTHER).build(nthread=1).simulate(patterns))
     snrs = (100.0, 30.0, 15.0)
     threshold = model.calibration.misfit_threshold
     misfit = {

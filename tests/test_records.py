@@ -4,6 +4,7 @@ import math
 import re
 import time
 import tracemalloc
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -100,10 +101,27 @@ def test_load_npy_one_and_two_columns(tmp_path):
         np.testing.assert_array_equal(out, values)
 
 
+class _Payload:
+    """An object whose unpickling writes a file: the code a pickled record could run."""
+
+    def __init__(self, marker):
+        self.marker = marker
+
+    def __reduce__(self):
+        return (Path.write_text, (Path(self.marker), "ran"))
+
+
 def test_load_rejects_pickled_npy(tmp_path):
     np.save(tmp_path / "objects.npy", np.array([{"a": 1}], dtype=object), allow_pickle=True)
     with pytest.raises(ValueError, match="not a plain numeric"):
         load_response(tmp_path / "objects.npy")
+    # A payload that would run code is refused from the header, without being unpickled.
+    marker = tmp_path / "ran.txt"
+    payload = np.array([_Payload(str(marker))], dtype=object)
+    np.save(tmp_path / "payload.npy", payload, allow_pickle=True)
+    with pytest.raises(ValueError, match="not a plain numeric"):
+        load_response(tmp_path / "payload.npy")
+    assert not marker.exists()
 
 
 def test_one_column_record_at_another_rate(tmp_path):

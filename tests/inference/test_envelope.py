@@ -2,20 +2,16 @@
 
 import json
 import math
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
+from benchmarks import softening
 from tests._models import write_model_dir
 from tests._torch_threads import _one_thread  # noqa: F401
 from torchreal.inference import equivalent_mode, refine
 from torchreal.model import load_model
 from torchreal.sim import StructureDescription
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
-from benchmarks import softening  # noqa: E402
 
 pytestmark = pytest.mark.filterwarnings("ignore:`torch.jit.:DeprecationWarning")
 

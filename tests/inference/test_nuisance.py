@@ -121,14 +121,16 @@ def test_a_frequency_scale_absorbs_a_stiffness_two_percent_off(model):
     assert fit.nuisance["frequency"] == pytest.approx(np.sqrt(1.02), abs=2e-3)
 
 
-def test_the_command_line_reports_the_nuisances(model, tmp_path, capsys):
-    if model["loaded"].structure.kind != "station":
-        pytest.skip("one structure is enough for the command line's wiring")
-    structure = model["structure"]
-    signal = 1.2 * structure.simulate(model["loaded"].partition.regions[0].centre)
+def test_the_command_line_reports_the_nuisances(tmp_path_factory, tmp_path, capsys):
+    # The command line's wiring, on one structure: the station the fixture above also builds
+    # (its directory is copied from this process's first build, not built again).
+    directory = tmp_path_factory.mktemp("cli")
+    _, _, structure = write_model_dir(directory, StructureDescription.station(duration=8.0))
+    loaded = load_model(directory)
+    signal = 1.2 * structure.simulate(loaded.partition.regions[0].centre)
     path = tmp_path / "record.csv"
     np.savetxt(path, np.column_stack([structure.time, signal]), delimiter=",")
-    argv = ["realize", "--model", str(model["dir"]), str(path), "--refine", "--nuisance"]
+    argv = ["realize", "--model", str(directory), str(path), "--refine", "--nuisance"]
     assert cli([*argv, "--json"]) == 0
     result = json.loads(capsys.readouterr().out)
     assert result["refined"]["nuisance"]["gain"]["estimate"] == pytest.approx(1.2, abs=0.01)

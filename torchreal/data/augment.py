@@ -22,7 +22,7 @@ from torch import Tensor
 
 from torchreal.data.noise import NoiseTransform, _draw_device
 
-__all__ = ["RecordAugmentation"]
+__all__ = ["RecordAugmentation", "augment_ranges"]
 
 
 def _range(name: str, value: Any, *, positive: bool) -> tuple[float, float]:
@@ -41,6 +41,26 @@ def _range(name: str, value: Any, *, positive: bool) -> tuple[float, float]:
     if positive and low <= 0:
         raise ValueError(f"augment.{name} must be positive, received {value!r}")
     return low, high
+
+
+def augment_ranges(options: Mapping[str, Any]) -> dict[str, list[float]]:
+    """A config's ``augment`` mapping, checked, as ``[low, high]`` of every nuisance.
+
+    Raises:
+        ValueError: not a mapping, an unknown key, or a bad range (named ``augment.KEY``).
+    """
+    if not isinstance(options, Mapping):
+        raise ValueError(f"augment must be a mapping, received {options!r}")
+    unknown = set(options) - {"gain", "offset", "shift", "frequency"}
+    if unknown:
+        raise ValueError(
+            f"augment has unknown keys {sorted(unknown)}; known: frequency, gain, offset, shift"
+        )
+    defaults = {"gain": 1.0, "offset": 0.0, "shift": 0.0, "frequency": 1.0}
+    return {
+        name: list(_range(name, options.get(name, default), positive=name in ("gain", "frequency")))
+        for name, default in defaults.items()
+    }
 
 
 class RecordAugmentation(NoiseTransform):
@@ -83,14 +103,7 @@ class RecordAugmentation(NoiseTransform):
         cls, options: Mapping[str, Any], *, dt: float, noise: NoiseTransform | None = None
     ) -> RecordAugmentation:
         """From a config's ``augment`` mapping (``gain``, ``offset``, ``shift``, ``frequency``)."""
-        if not isinstance(options, Mapping):
-            raise ValueError(f"augment must be a mapping, received {options!r}")
-        unknown = set(options) - {"gain", "offset", "shift", "frequency"}
-        if unknown:
-            raise ValueError(
-                f"augment has unknown keys {sorted(unknown)}; known: frequency, gain, offset, shift"
-            )
-        return cls(noise, dt=dt, **dict(options))
+        return cls(noise, dt=dt, **augment_ranges(options))
 
     def to_dict(self) -> dict[str, list[float]]:
         """The ranges, JSON-ready (the model directory records them)."""

@@ -180,12 +180,6 @@ def envelope_window(model: TrainedModel, structure: Structure) -> int:
     return max(1, round(float(window) / model.dt))
 
 
-def _weights(
-    record: NDArray[np.float64], noise: NoiseModel, window_samples: int
-) -> NDArray[np.float64]:
-    return noise_weights(record, noise, window_samples)
-
-
 def calibrated_threshold(model: TrainedModel, structure: Structure) -> float:
     """The misfit threshold of a model: the one its calibration records, at a 1 % false alarm.
 
@@ -458,12 +452,18 @@ def refine(
     space = structure.parameter_space
     if max_simulations is None:
         max_simulations = default_budget(space.dim)
-    window = envelope_window(model, structure) if noise == "proportional" else 1
-    weights = _weights(record, noise, window)
+    # The features' window, samples (two periods of the dominant mode by default): one
+    # simulation for a directory that does not record it, so taken once.
+    feature_window = (
+        envelope_window(model, structure)
+        if noise == "proportional" or nuisance or objective == "envelope"
+        else 1
+    )
+    weights = noise_weights(record, noise, feature_window)
     record_model = None
     if nuisance:
         # Half the features' window: a period of the dominant mode (two by default).
-        period = 0.5 * envelope_window(model, structure) * model.dt
+        period = 0.5 * feature_window * model.dt
         record_model = RecordModel.for_record(record, dt=model.dt, period=period)
     problem = _Problem(
         structure,
@@ -485,9 +485,7 @@ def refine(
             raise ValueError(f"max_simulations={max_simulations} leaves none for a fit") from None
         # One period of the dominant mode (half the features' window): a moving rms over
         # whole periods is blind to the phase.
-        problem.envelope = _Envelope(
-            record, envelope_window(model, structure) // 2, spectral_noise_std(record, start)
-        )
+        problem.envelope = _Envelope(record, feature_window // 2, spectral_noise_std(record, start))
         needed = 2 * (problem.dim + 1)
         if problem.envelope.points.size < needed:
             raise ValueError(

@@ -24,7 +24,7 @@ from torch import Tensor
 
 from torchreal._config import choice, integer, number, numbers
 from torchreal.data import GaussianNoise, RandomNoise
-from torchreal.data.augment import RecordAugmentation
+from torchreal.data.augment import augment_ranges
 from torchreal.features import LogPowerDecay
 from torchreal.nn import FisherProjection, HammingSimilarity, MaxNet, RealizationClassifier
 from torchreal.training import DEFAULT_SHRINKAGE, VARIANTS, fit_variants
@@ -349,7 +349,7 @@ def _augment(name: str, options: Any) -> dict[str, Any] | None:
     if not options:
         return None
     try:
-        RecordAugmentation.from_config(options, dt=1.0)
+        augment_ranges(options)
     except ValueError as error:
         raise ValueError(str(error).replace("augment", name, 1)) from None
     return dict(options)

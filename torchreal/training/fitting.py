@@ -26,7 +26,7 @@ from torch import Tensor
 from torch.utils.data import DataLoader
 
 from torchreal.data import RandomNoise, SimulatedResponses
-from torchreal.data.augment import RecordAugmentation
+from torchreal.data.augment import augment_ranges
 from torchreal.features import LogPowerDecay
 from torchreal.nn import RealizationClassifier
 from torchreal.patterns import Dichotomy, Partition, grid_cells
@@ -160,11 +160,8 @@ class TrainingOptions:
             "snrs": ["inf" if math.isinf(s) else s for s in snrs],
             "levels": list(self.train_levels),
             "floor": self.train_floor if self.train_levels else None,
-            "augment": None if not self.augment else self._augment_ranges(),
+            "augment": augment_ranges(self.augment) if self.augment else None,
         }
-
-    def _augment_ranges(self) -> dict[str, list[float]]:
-        return RecordAugmentation.from_config(self.augment or {}, dt=1.0).to_dict()
 
 
 @dataclass(frozen=True)
