@@ -80,7 +80,8 @@ def SmoothCurves(  # noqa: N802
     with :math:`\sigma` the logistic function and :math:`a, b \sim N(0, 1)`: smooth, inside the
     bounds everywhere, and curved between the knots. It is simulated through its values on the
     ``fine`` knot grid (a structure built with those knots) and labelled by its values at the
-    ``coarse`` knots, which must be among the fine ones.
+    ``coarse`` knots, which must be among the fine ones. An unknown of several curves draws
+    each curve so, on its own grid.
 
     Args:
         fine: the space on the fine grid (``SpaceStation(knots=fine).parameter_space``).
@@ -89,22 +90,34 @@ def SmoothCurves(  # noqa: N802
         seed: seed of the random coefficients.
         harmonics: H, the number of cosine and sine terms.
     """
-    # The fine knot nearest each coarse one: a grid value an ulp below a knot is that knot.
-    where = np.abs(fine.knots[None, :] - coarse.knots[:, None]).argmin(axis=1)
-    if not np.allclose(fine.knots[where], coarse.knots, rtol=1e-9, atol=0):
+    if fine.num_curves != coarse.num_curves:
         raise ValueError(
-            f"the coarse knots {coarse.knots} must all be on the fine grid {fine.knots}"
+            f"the fine space holds {fine.num_curves} curves and the coarse {coarse.num_curves}"
         )
-    if not (
-        np.allclose(fine.lower[where], coarse.lower)
-        and np.allclose(fine.upper[where], coarse.upper)
-    ):
-        raise ValueError("the fine and coarse spaces must have the same bounds at the coarse knots")
     rng = np.random.default_rng(seed)
-    u = fine.knots / fine.knots[-1]
-    k = np.arange(1, harmonics + 1)
-    a0 = rng.standard_normal((n, 1))
-    a, b = rng.standard_normal((2, n, harmonics))
-    g = a0 + a @ np.cos(np.pi * k[:, None] * u) + b @ np.sin(np.pi * k[:, None] * u)
-    patterns = fine.lower + (fine.upper - fine.lower) / (1 + np.exp(-g))
+    parts, columns = [], []
+    # One curve after the other, each with its own coefficients (drawn in this order).
+    for f, c in zip(fine.segments, coarse.segments, strict=True):
+        fine_knots, coarse_knots = fine.knots[f], coarse.knots[c]
+        # The fine knot nearest each coarse one: a grid value an ulp below a knot is that knot.
+        where = np.abs(fine_knots[None, :] - coarse_knots[:, None]).argmin(axis=1)
+        if not np.allclose(fine_knots[where], coarse_knots, rtol=1e-9, atol=0):
+            raise ValueError(
+                f"the coarse knots {coarse_knots} must all be on the fine grid {fine_knots}"
+            )
+        lower, upper = fine.lower[f], fine.upper[f]
+        same = np.allclose(lower[where], coarse.lower[c])
+        if not (same and np.allclose(upper[where], coarse.upper[c])):
+            raise ValueError(
+                "the fine and coarse spaces must have the same bounds at the coarse knots"
+            )
+        u = fine_knots / fine_knots[-1]
+        k = np.arange(1, harmonics + 1)
+        a0 = rng.standard_normal((n, 1))
+        a, b = rng.standard_normal((2, n, harmonics))
+        g = a0 + a @ np.cos(np.pi * k[:, None] * u) + b @ np.sin(np.pi * k[:, None] * u)
+        parts.append(lower + (upper - lower) / (1 + np.exp(-g)))
+        columns.append(f.start + where)
+    patterns = np.concatenate(parts, axis=1)
+    where = np.concatenate(columns)
     return PatternSet(patterns, patterns[:, where])

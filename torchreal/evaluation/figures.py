@@ -168,9 +168,11 @@ def write_figures(
     # The paper's figures and Table 1 are the station's (results before 0.3 name no structure).
     paper = results.get("structure", "station") == "station"
     _plot_responses(structure, classifier.features, uniform[0][0], rms, out, paper=paper)
-    x_label, x_scale, y_label = structure.axis_labels()
+    x_labels, x_scales, y_labels = zip(
+        *(structure.axis_labels(c) for c in range(len(structure.curves))), strict=True
+    )
     plot_class_bands(
-        classes, out / "classes.png", x_label=x_label, x_scale=x_scale, y_label=y_label
+        classes, out / "classes.png", x_label=x_labels, x_scale=x_scales, y_label=y_labels
     )
     _plot_confusion(
         classifier.cpu().eval(), uniform, classes.num_classes, rms, results["variant"], out

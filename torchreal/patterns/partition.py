@@ -129,6 +129,8 @@ class Partition:
             "knots": self.space.knots.tolist(),
             "lower": self.space.lower.tolist(),
             "upper": self.space.upper.tolist(),
+            # Only an unknown of several curves says how its knots divide among them.
+            **({"sizes": list(self.space.sizes)} if self.space.num_curves > 1 else {}),
             "tree": self.tree.to_dict(),
             "variations": self.variations.tolist(),
             # NaN (no threshold: the dichotomy stopped at its region count) as null: NaN is no
@@ -150,8 +152,17 @@ class Partition:
         missing = sorted({"knots", "lower", "upper", "tree", "variations", "threshold"} - set(data))
         if missing:
             raise ValueError(f"the partition lacks the fields {missing}")
+        sizes = data.get("sizes")
+        counts = isinstance(sizes, list) and all(
+            isinstance(n, int) and not isinstance(n, bool) for n in sizes
+        )
+        if sizes is not None and not counts:
+            raise ValueError(f"field 'sizes' must be a list of knot counts, received {sizes!r}")
         space = PiecewiseLinearSpace(
-            _float_list(data, "knots"), _float_list(data, "lower"), _float_list(data, "upper")
+            _float_list(data, "knots"),
+            _float_list(data, "lower"),
+            _float_list(data, "upper"),
+            sizes=sizes,
         )
         threshold = math.nan if data["threshold"] is None else data["threshold"]
         if not isinstance(threshold, int | float) or isinstance(threshold, bool):

@@ -5,6 +5,7 @@ from __future__ import annotations
 import itertools
 import math
 import os
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -20,44 +21,68 @@ def plot_class_bands(
     partition: Partition | Dichotomy,
     path: str | os.PathLike[str],
     *,
-    x_label: str = "gimbal rate (mrad/s)",
-    x_scale: float = 1e3,
-    y_label: str = "damping torque (N m)",
+    x_label: str | Sequence[str] = "gimbal rate (mrad/s)",
+    x_scale: float | Sequence[float] = 1e3,
+    y_label: str | Sequence[str] = "damping torque (N m)",
 ) -> Path:
     """One panel per class: its band of curves inside the admissible region, with its samples.
 
     A box of knot values is a band of piecewise-linear curves whose edges are the curves through
-    its two corners (interpolation weights are non-negative).
+    its two corners (interpolation weights are non-negative). An unknown of several curves
+    draws each class as one panel per curve, side by side; the labels are then one per curve.
     """
     space = partition.space
-    x = np.linspace(0.0, 1.05 * space.knots[-1], 200)
-    cols = min(4, partition.num_classes)
-    rows = math.ceil(partition.num_classes / cols)
+    count = space.num_curves
+    labels = [
+        (
+            x_label if isinstance(x_label, str) else x_label[c],
+            x_scale if isinstance(x_scale, int | float) else x_scale[c],
+            y_label if isinstance(y_label, str) else y_label[c],
+        )
+        for c in range(count)
+    ]
+    grids = [np.linspace(0.0, 1.05 * space.knots[part][-1], 200) for part in space.segments]
+    per_row = max(1, 4 // count)
+    cols = count * min(per_row, partition.num_classes)
+    rows = math.ceil(partition.num_classes / min(per_row, partition.num_classes))
     fig, axes = subplots(
-        rows, cols, figsize=(3.2 * cols, 2.6 * rows), squeeze=False, sharex=True, sharey=True
+        rows,
+        cols,
+        figsize=(3.2 * cols, 2.6 * rows),
+        squeeze=False,
+        sharex="col",
+        sharey="col" if count > 1 else True,
     )
     colours = colormap("tab20")
-    for r, (ax, region) in enumerate(zip(axes.flat, partition.regions, strict=False)):
-        ax.fill_between(
-            x_scale * x, space.curve(space.lower, x), space.curve(space.upper, x), color="0.9"
-        )
-        ax.fill_between(
-            x_scale * x,
-            space.curve(region.lower, x),
-            space.curve(region.upper, x),
-            color=colours(r % 20),
-            alpha=0.6,
-        )
-        if isinstance(partition, Dichotomy):
-            for theta in partition.samples[partition.labels == r][:8]:
-                ax.plot(x_scale * x, space.curve(theta, x), color="k", lw=0.4, alpha=0.5)
-        ax.set_title(f"class {r}", fontsize=9)
-    for ax in axes.flat[partition.num_classes :]:
-        ax.set_visible(False)
-    for ax in axes[-1]:
-        ax.set_xlabel(x_label)
-    for ax in axes[:, 0]:
-        ax.set_ylabel(y_label)
+    panels = axes.reshape(-1, count)
+    for r, (row, region) in enumerate(zip(panels, partition.regions, strict=False)):
+        for c, (ax, x) in enumerate(zip(row, grids, strict=True)):
+            scale = labels[c][1]
+            ax.fill_between(
+                scale * x,
+                space.curve(space.lower, x, index=c),
+                space.curve(space.upper, x, index=c),
+                color="0.9",
+            )
+            ax.fill_between(
+                scale * x,
+                space.curve(region.lower, x, index=c),
+                space.curve(region.upper, x, index=c),
+                color=colours(r % 20),
+                alpha=0.6,
+            )
+            if isinstance(partition, Dichotomy):
+                for theta in partition.samples[partition.labels == r][:8]:
+                    ax.plot(scale * x, space.curve(theta, x, index=c), color="k", lw=0.4, alpha=0.5)
+            ax.set_title(f"class {r}", fontsize=9)
+    for row in panels[partition.num_classes :]:
+        for ax in row:
+            ax.set_visible(False)
+    for j, ax in enumerate(axes[-1]):
+        ax.set_xlabel(labels[j % count][0])
+    for row in axes:
+        for j in range(count):  # the first class of each row names every curve's ordinate
+            row[j].set_ylabel(labels[j][2])
     fig.suptitle(f"{partition.num_classes} pattern classes of the top-down dichotomy")
     fig.tight_layout()
     return save_figure(fig, path)

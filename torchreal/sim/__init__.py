@@ -3,6 +3,7 @@
 NumPy and MuJoCo only: nothing here imports torch.
 """
 
+from torchreal.sim.curves import UnknownCurve
 from torchreal.sim.dask import close_client, connect_scheduler
 from torchreal.sim.description import StructureDescription
 from torchreal.sim.dominant import default_window, dominant_frequency
@@ -21,6 +22,7 @@ __all__ = [
     "SpaceStation",
     "Structure",
     "StructureDescription",
+    "UnknownCurve",
     "close_client",
     "connect_scheduler",
     "default_window",

@@ -12,7 +12,8 @@ midpoint of ``lower`` and ``upper`` at each knot; the lower bound where the uppe
 unbounded), through the prelude and the first tenth of the record (at most
 :data:`PROBE_MAX_SAMPLES` samples); the structure is refused
 if the unknown's abscissa at its joints (the rate for damping, the deflection from the spring
-reference for stiffness) stays under 1 % of the first knot: released at an equilibrium at rest
+reference for stiffness) stays under 1 % of the first knot (of each curve, for an unknown of
+several): released at an equilibrium at rest
 it is exactly zero, while a structure that moves as its knots say reaches them (over the probe,
 the station's gimbal rate peaks at 3.8 times its first knot, the appendage's root rate at 3.5
 times its). The floor sits two orders of magnitude under the motion the knots are
@@ -23,7 +24,7 @@ from __future__ import annotations
 
 import copy
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import mujoco
@@ -164,24 +165,24 @@ def release_peak(
     plan: SimulationPlan,
     pattern: NDArray[np.float64],
     *,
-    qpos_adr: NDArray[np.int64],
-    dof_adr: NDArray[np.int64],
+    qpos_adr: Sequence[NDArray[np.int64]],
+    dof_adr: Sequence[NDArray[np.int64]],
     substeps: int,
-) -> tuple[float, float]:
-    """The largest |abscissa| of the unknown at its joints over the probe, and how long it ran.
+) -> tuple[NDArray[np.float64], float]:
+    """The largest |abscissa| of each curve of the unknown at its joints over the probe.
 
     Args:
         plan: the structure's experiment.
         pattern: (K,) the unknown's values at the knots to probe with.
-        qpos_adr: (J,) the joints' addresses in ``qpos``.
-        dof_adr: (J,) their addresses in ``qvel``.
+        qpos_adr: per curve of ``plan.curves``, (J_c,) its joints' addresses in ``qpos``.
+        dof_adr: per curve, (J_c,) their addresses in ``qvel``.
         substeps: integration steps per sample.
 
     Returns:
-        ``(peak, seconds)``: the peak in rad/s or m/s (damping) or rad or m (stiffness, from
-        the spring reference) over the states every step of the probe starts from, from the
-        release (the first recorded step's) on, NaN where the probe diverged; the recorded
-        time the probe covers, s.
+        ``(peaks, seconds)``: (C,) each curve's peak in rad/s or m/s (damping) or rad or m
+        (stiffness, from the spring reference) over the states every step of the probe starts
+        from, from the release (the first recorded step's) on, NaN where the probe diverged;
+        the recorded time the probe covers, s.
     """
     model = copy.copy(plan.model)
     plan.configure(model, pattern)
@@ -194,15 +195,19 @@ def release_peak(
     # A diverged MuJoCo simulation is reset and goes on: its clock jumps back.
     expected = plan.initial_state[0] + plan.timestep * np.arange(1, nstep + 1)
     seconds = samples * substeps * plan.timestep
+    diverged = np.full(len(plan.curves), math.nan)
     if not np.all(np.abs(states[0, :, 0] - expected) < 0.5 * plan.timestep):
-        return math.nan, seconds
+        return diverged, seconds
     # Row s holds the state after step s, the state step s + 1 starts from.
     starts = np.concatenate([plan.initial_state[None], states[0, :-1]])[first:]
-    # mjSTATE_FULLPHYSICS begins with the time, then qpos (nq), then qvel (nv).
-    if plan.unknown == "damping":
-        abscissa = starts[:, 1 + model.nq + dof_adr]
-    else:
-        abscissa = starts[:, 1 + qpos_adr] - plan.references
-    if not np.all(np.isfinite(abscissa)):
-        return math.nan, seconds
-    return float(np.abs(abscissa).max()), seconds
+    peaks = []
+    for curve, qpos, dof in zip(plan.curves, qpos_adr, dof_adr, strict=True):
+        # mjSTATE_FULLPHYSICS begins with the time, then qpos (nq), then qvel (nv).
+        if curve.kind == "damping":
+            abscissa = starts[:, 1 + model.nq + dof]
+        else:
+            abscissa = starts[:, 1 + qpos] - curve.references
+        if not np.all(np.isfinite(abscissa)):
+            return diverged, seconds
+        peaks.append(float(np.abs(abscissa).max()))
+    return np.array(peaks), seconds

@@ -11,7 +11,10 @@ Three forms, as in the training job's YAML (``data.structure``):
   "knots": [...], "lower": 0.2, "upper": 3.0, "keyframe": "released", ...}``, every other key a
   :class:`~torchreal.sim.Structure` keyword. ``lower`` and ``upper`` are a viscous slope (the
   bound is ``slope * |x|``) or one value per knot (the bound is then the piecewise-linear curve
-  through them, so a finer knot grid keeps it).
+  through them, so a finer knot grid keeps it). ``unknown`` may instead list several curves,
+  each with its own ``kind``, ``knots``, ``lower``, ``upper`` and optionally ``joints``
+  (:mod:`torchreal.sim.curves`): a joint's stiffness and its damping, realized together; the
+  top-level ``knots``, ``lower`` and ``upper`` are then not given.
 
 A published MJCF is used as it ships, without sensors or keyframes of its own:
 
@@ -98,13 +101,21 @@ _MJCF = {
     "knots": "numbers",
     "lower": "bound",
     "upper": "bound",
-    "unknown": "string",
+    "unknown": "unknown",
     "keyframe": "string",
     "initial": "initial",
     "prelude": "matrix",
     **_EXPERIMENT,
 }
 _REQUIRED_MJCF = ("mjcf", "joints", "sensors", "knots")
+_REQUIRED_CURVES = ("mjcf", "joints", "sensors", "unknown")
+
+
+def _required(config: Mapping[str, Any]) -> tuple[str, ...]:
+    """The keys an MJCF config must give: its knots, or an ``unknown`` list of curves."""
+    return _REQUIRED_CURVES if isinstance(config.get("unknown"), list | tuple) else _REQUIRED_MJCF
+
+
 # Where a structure is simulated, not what it is: never kept in a description.
 _MACHINE = ("nthread",)
 
@@ -145,6 +156,17 @@ _TYPES: dict[str, tuple[str, Callable[[Any], bool]]] = {
                 isinstance(part, Mapping)
                 and all(isinstance(n, str) and _is_number(x) for n, x in part.items())
                 for part in v.values()
+            )
+        ),
+    ),
+    "unknown": (
+        "'damping', 'stiffness' or a list of curves {kind, knots, lower, upper, joints}",
+        lambda v: (
+            isinstance(v, str)
+            or (
+                isinstance(v, list | tuple)
+                and len(v) > 0
+                and all(isinstance(c, Mapping) for c in v)
             )
         ),
     ),
@@ -285,11 +307,11 @@ class StructureDescription:
             text, source = MJCF_PATH.read_text(), str(MJCF_PATH)
             kind = "station"
         else:
-            missing = [key for key in _REQUIRED_MJCF if key not in config]
+            missing = [key for key in _required(config) if key not in config]
             if missing:
                 raise ValueError(
                     f"{where}: give either 'station' or an MJCF model with the keys "
-                    f"{list(_REQUIRED_MJCF)}; missing {missing}"
+                    f"{list(_required(config))}; missing {missing}"
                 )
             _check_keys(config, _MJCF, where)
             path = Path(config["mjcf"]).expanduser()
@@ -330,13 +352,42 @@ class StructureDescription:
             )
         return lambda x: piecewise_linear(knots, values, x)
 
+    def _curves(self, knots: Any) -> list[dict[str, Any]]:
+        """The curves of a list ``unknown``, on other ``knots`` (one array per curve) if given.
+
+        A bound given as values at the knots becomes the piecewise-linear curve through them,
+        so that another knot grid keeps it.
+        """
+        curves = copy.deepcopy(self.options["unknown"])
+        if knots is not None and len(knots) != len(curves):
+            raise ValueError(
+                f"knots must give one grid per curve of the unknown ({len(curves)}), "
+                f"received {len(knots)}"
+            )
+        for i, curve in enumerate(curves):
+            own = np.asarray(curve["knots"], dtype=np.float64)
+            for name in ("lower", "upper"):
+                value = curve.get(name)
+                if isinstance(value, list):
+                    values = np.asarray(value, dtype=np.float64)
+                    if values.shape != own.shape:
+                        raise ValueError(
+                            f"unknown[{i}].{name} must be a slope or one value per knot "
+                            f"({own.size}), received {values.size} values"
+                        )
+                    curve[name] = (lambda k, v: lambda x: piecewise_linear(k, v, x))(own, values)
+            if knots is not None:
+                curve["knots"] = np.asarray(knots[i], dtype=np.float64)
+        return curves
+
     def build(
         self, *, knots: Any = None, nthread: int | None = None, where: str = "structure"
     ) -> Structure:
         """The structure described, optionally on other ``knots`` (bounds kept as curves).
 
         Args:
-            knots: (K',) knots to use instead of the description's (a finer grid, say).
+            knots: (K',) knots to use instead of the description's (a finer grid, say); for
+                an unknown of several curves, one grid per curve.
             nthread: MuJoCo threads; default all CPUs this process may use.
             where: the config key, for messages.
 
@@ -344,7 +395,7 @@ class StructureDescription:
             ValueError, TypeError: an option the structure refuses, prefixed with ``where``.
         """
         options = copy.deepcopy(self.options)
-        if knots is not None:
+        if knots is not None and not isinstance(options.get("unknown"), list):
             options["knots"] = np.asarray(knots, dtype=np.float64)
         try:
             if self.kind == "station":
@@ -354,7 +405,11 @@ class StructureDescription:
                     sensors = options["sensors"]
                     options["sensors"] = (sensors,) if isinstance(sensors, str) else tuple(sensors)
                 return SpaceStation(mjcf=self.mjcf, nthread=nthread, **options)
-            options["lower"], options["upper"] = self._bound("lower"), self._bound("upper")
+            if isinstance(options.get("unknown"), list):
+                options["unknown"] = self._curves(knots)
+            else:
+                options["lower"] = self._bound("lower")
+                options["upper"] = self._bound("upper")
             joints, sensors = options.pop("joints"), options.pop("sensors")
             return Structure(self.mjcf, joints=joints, sensors=sensors, nthread=nthread, **options)
         except (ValueError, TypeError) as error:
@@ -409,7 +464,7 @@ class StructureDescription:
             raise ValueError(f"{where}: the MJCF text does not match its SHA-256")
         _check_keys(options, _STATION if kind == "station" else _MJCF, f"{where}.options")
         if kind == "mjcf":
-            missing = [key for key in _REQUIRED_MJCF[1:] if key not in options]
+            missing = [key for key in _required(options)[1:] if key not in options]
             if missing:
                 raise ValueError(f"{where}.options: missing {missing}")
         return cls(kind=kind, options=options, mjcf=text, source=where)

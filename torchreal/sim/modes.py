@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import mujoco
@@ -74,21 +75,54 @@ def _acceleration_jacobians(
     return dq, dv
 
 
-def modal_analysis(structure: Structure, linear_coefficient: float = 0.0) -> ModalAnalysis:
+def modal_analysis(
+    structure: Structure, linear_coefficient: float | Sequence[float] = 0.0
+) -> ModalAnalysis:
     r"""Modes of ``structure`` about its initial state, with its actuators off.
 
     The unknown is set to the linear law :math:`f(x) = c x` (c = ``linear_coefficient``, N m s/rad
-    for damping, N m/rad for stiffness), exact for small motions. Stiffness and damping come from
+    for damping, N m/rad for stiffness) at every abscissa, past the last knot too, exact for
+    small motions. Stiffness and damping come from
     central differences of MuJoCo's accelerations, :math:`K = -M \partial\ddot q/\partial q`,
     :math:`C = -M \partial \ddot q/\partial \dot q`, so any spring, damper or actuator the model
     holds is included; the undamped modes solve :math:`K \phi = \omega^2 M \phi`.
 
     Args:
         structure: the structure.
-        linear_coefficient: c, the slope of the unknown's linear law.
+        linear_coefficient: c, the slope of the unknown's linear law; for an unknown of
+            several curves, one slope per curve (a single one must then be 0).
+
+    Raises:
+        ValueError: a nonzero single slope for an unknown of several curves, or another count
+            of slopes than curves.
     """
+    curves = structure.curves
+    if isinstance(linear_coefficient, int | float):
+        if len(curves) > 1 and linear_coefficient != 0:
+            raise ValueError(
+                f"the unknown holds {len(curves)} curves: give linear_coefficient one slope "
+                "per curve"
+            )
+        slopes = [float(linear_coefficient)] * len(curves)
+    else:
+        slopes = [float(c) for c in linear_coefficient]
+        if len(slopes) != len(curves):
+            raise ValueError(
+                f"linear_coefficient must give one slope per curve ({len(curves)}), received "
+                f"{len(slopes)}"
+            )
+    space = structure.parameter_space
     model = copy.copy(structure.mj_model)
-    structure.configure(model, linear_coefficient * structure.knots)
+    structure.configure(
+        model,
+        np.concatenate(
+            [c * space.knots[part] for c, part in zip(slopes, space.segments, strict=True)]
+        ),
+    )
+    # The law c x everywhere, not flat past the last knot: a release past it (a stiffness
+    # released from its last knot's deflection) would otherwise linearise to no spring at all.
+    for curve in structure.plan.curves:
+        model.actuator_forcelimited[curve.element_ids.ravel()] = 0
     data = mujoco.MjData(model)
     mujoco.mj_setState(
         model, data, structure.plan.initial_state, mujoco.mjtState.mjSTATE_FULLPHYSICS.value
@@ -107,9 +141,15 @@ def modal_analysis(structure: Structure, linear_coefficient: float = 0.0) -> Mod
     participation = np.sum(shapes[dofs] ** 2, axis=0)
     modal_damping = np.einsum("in,ij,jn->n", shapes, damping, shapes)
     ratios = modal_damping / (2 * omega)
-    if structure.unknown == "damping":
+    # The damping the unknown adds at the structure's joints (its curves there of that kind).
+    added = sum(
+        c
+        for c, curve in zip(slopes, curves, strict=True)
+        if curve.kind == "damping" and curve.joints == structure.joints
+    )
+    if added:
         share = np.divide(
-            linear_coefficient * participation,
+            added * participation,
             modal_damping,
             out=np.zeros_like(omega),
             where=modal_damping > 0,

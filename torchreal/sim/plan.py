@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 
 from torchreal.sim.elements import UnknownKind, set_clamped_elements
 
-__all__ = ["SimulationPlan"]
+__all__ = ["PlanCurve", "SimulationPlan"]
 
 
 def _frozen(array: NDArray[Any], dtype: type) -> NDArray[Any]:
@@ -35,6 +35,35 @@ def _frozen(array: NDArray[Any], dtype: type) -> NDArray[Any]:
     copy: NDArray[Any] = np.array(array, dtype=dtype)
     copy.setflags(write=False)
     return copy
+
+
+@dataclass(frozen=True, eq=False)
+class PlanCurve:
+    """One curve of the unknown as the plan writes it: its clamp elements at its joints.
+
+    Attributes:
+        kind: ``"damping"`` or ``"stiffness"``.
+        knots: (K_c,) the curve's knot abscissae, rad/s or m/s (damping), rad or m (stiffness).
+        element_ids: (J_c, K_c) actuator ids of its clamp elements, one row per joint.
+        references: (J_c,) each joint's spring reference position, where its deflection is 0.
+        start: where its K_c values begin in a pattern.
+    """
+
+    kind: UnknownKind
+    knots: NDArray[np.float64]
+    element_ids: NDArray[np.int64]
+    references: NDArray[np.float64]
+    start: int
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "knots", _frozen(self.knots, np.float64))
+        object.__setattr__(self, "element_ids", _frozen(self.element_ids, np.int64))
+        object.__setattr__(self, "references", _frozen(self.references, np.float64))
+
+    @property
+    def stop(self) -> int:
+        """Where its values end in a pattern."""
+        return self.start + int(self.knots.shape[0])
 
 
 @dataclass(frozen=True, eq=False)
@@ -52,10 +81,7 @@ class SimulationPlan:
         rows: (num_samples,) indices of the steps whose sensor data make the samples.
         sensor_weights: (nsensordata,) weights whose dot product with the sensor data is a
             sample of the response.
-        knots: (K,) knot abscissae of the unknown, rad/s or m/s (damping), rad or m (stiffness).
-        unknown: ``"damping"`` or ``"stiffness"``.
-        element_ids: (J, K) actuator ids of the clamp elements, one row per joint.
-        references: (J,) each joint's spring reference position, where its deflection is zero.
+        curves: the unknown's curves (one, or several end to end in a pattern of K values).
         qacc_weights: (nv,) weights whose dot product with ``qacc`` is added to a sample; all
             zero when the response names no joint acceleration.
     """
@@ -65,17 +91,14 @@ class SimulationPlan:
     control: NDArray[np.float64]
     rows: NDArray[np.int64]
     sensor_weights: NDArray[np.float64]
-    knots: NDArray[np.float64]
-    unknown: UnknownKind
-    element_ids: NDArray[np.int64]
-    references: NDArray[np.float64]
+    curves: tuple[PlanCurve, ...]
     qacc_weights: NDArray[np.float64]
 
     def __post_init__(self) -> None:
         for field in dataclasses.fields(self):
             value = getattr(self, field.name)
             if isinstance(value, np.ndarray):
-                dtype = np.int64 if field.name in ("rows", "element_ids") else np.float64
+                dtype = np.int64 if field.name == "rows" else np.float64
                 object.__setattr__(self, field.name, _frozen(value, dtype))
 
     @classmethod
@@ -88,10 +111,7 @@ class SimulationPlan:
         substeps: int,
         num_samples: int,
         sensor_weights: NDArray[np.float64],
-        knots: NDArray[np.float64],
-        unknown: UnknownKind,
-        element_ids: NDArray[np.int64],
-        references: NDArray[np.float64],
+        curves: tuple[PlanCurve, ...],
         qacc_weights: NDArray[np.float64] | None = None,
     ) -> SimulationPlan:
         """The plan of an experiment: ``prelude``, then ``num_samples`` recorded samples.
@@ -104,10 +124,7 @@ class SimulationPlan:
             substeps: integration steps per sample.
             num_samples: samples recorded after the prelude, one every ``substeps`` steps.
             sensor_weights: (nsensordata,) the response's weights on the sensor data.
-            knots: (K,) the unknown's knots.
-            unknown: ``"damping"`` or ``"stiffness"``.
-            element_ids: (J, K) the clamp actuators' ids.
-            references: (J,) the joints' spring references.
+            curves: the unknown's curves, their values end to end in a pattern.
             qacc_weights: (nv,) the response's weights on ``qacc``; default none.
         """
         prelude_samples = prelude.shape[0]
@@ -121,10 +138,7 @@ class SimulationPlan:
             control=control,
             rows=(prelude_samples + np.arange(num_samples)) * substeps,
             sensor_weights=sensor_weights,
-            knots=knots,
-            unknown=unknown,
-            element_ids=element_ids,
-            references=references,
+            curves=tuple(curves),
             qacc_weights=np.zeros(model.nv) if qacc_weights is None else qacc_weights,
         )
 
@@ -148,7 +162,14 @@ class SimulationPlan:
         """The integration timestep, s."""
         return float(self.model.opt.timestep)
 
+    @property
+    def num_knots(self) -> int:
+        """K, the values of one pattern (every curve's knots)."""
+        return self.curves[-1].stop
+
     def configure(self, model: mujoco.MjModel, torques: NDArray[np.float64]) -> None:
         """Write one pattern's values at the knots (K,) into ``model``'s clamp elements."""
-        for ids, reference in zip(self.element_ids, self.references, strict=True):
-            set_clamped_elements(model, ids, self.knots, torques, self.unknown, reference)
+        for curve in self.curves:
+            values = torques[curve.start : curve.stop]
+            for ids, reference in zip(curve.element_ids, curve.references, strict=True):
+                set_clamped_elements(model, ids, curve.knots, values, curve.kind, reference)

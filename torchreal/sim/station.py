@@ -122,8 +122,9 @@ class SpaceStation(Structure):
             **options,
         )
 
-    def axis_labels(self) -> tuple[str, float, str]:
+    def axis_labels(self, index: int | None = None) -> tuple[str, float, str]:
         """Figures show the gimbal rate in mrad/s (see :meth:`Structure.axis_labels`)."""
+        self._curve(index)  # the station's unknown is one curve: index None or 0
         return "gimbal rate (mrad/s)", 1e3, "damping torque (N m)"
 
     def slew_reference(

@@ -19,9 +19,10 @@ from torchreal.sim._build import INTEGRATORS, Bound
 from torchreal.sim._engine import RolloutEngine
 from torchreal.sim._options import number as _number
 from torchreal.sim._space import PiecewiseLinearSpace
+from torchreal.sim.curves import UnknownCurve, curves_from_options
 from torchreal.sim.elements import UnknownKind, add_clamped_elements, segment_slopes
 from torchreal.sim.errors import SimulationError
-from torchreal.sim.plan import SimulationPlan
+from torchreal.sim.plan import PlanCurve, SimulationPlan
 
 __all__ = ["MAX_STEPS", "MAX_THREADS", "Structure", "SimulationError"]
 
@@ -30,6 +31,60 @@ MAX_STEPS = 2**24
 
 MAX_THREADS = 1024
 """The most MuJoCo threads a structure takes (each holds a model copy and four rollout rows)."""
+
+
+def _curves(
+    unknown: Any,
+    knots: ArrayLike | None,
+    lower: Bound | ArrayLike | None,
+    upper: Bound | ArrayLike | None,
+    joints: tuple[str, ...],
+) -> tuple[UnknownCurve, ...]:
+    """The unknown's curves, their knots and bounds as arrays and their joints named."""
+    if isinstance(unknown, str):
+        if unknown not in ("damping", "stiffness"):
+            raise ValueError(f"unknown must be 'damping' or 'stiffness', got {unknown!r}")
+        if knots is None:
+            raise ValueError("knots must be given for an unknown of one curve")
+        items = [UnknownCurve(unknown, knots, lower, upper)]  # type: ignore[arg-type]
+    else:
+        if not isinstance(unknown, Sequence) or isinstance(unknown, bytes):
+            raise TypeError(
+                f"unknown must be 'damping', 'stiffness' or a list of curves, got {unknown!r}"
+            )
+        options = (("knots", knots), ("lower", lower), ("upper", upper))
+        given = [name for name, value in options if value is not None]
+        if given:
+            raise ValueError(
+                "an unknown of several curves takes its knots and bounds from each curve; "
+                f"do not give {given} beside it"
+            )
+        items = curves_from_options(unknown)
+    resolved = []
+    seen: set[tuple[str, str]] = set()
+    for i, curve in enumerate(items):
+        where = "" if isinstance(unknown, str) else f"unknown[{i}]."
+        array = np.asarray(curve.knots, dtype=np.float64)
+        if array.ndim != 1 or array.size == 0:
+            raise ValueError(f"{where}knots must be a non-empty 1-D array, got shape {array.shape}")
+        curve_joints = curve.joints or joints
+        for joint in curve_joints:
+            if (curve.kind, joint) in seen:
+                raise ValueError(
+                    f"{where}joints: joint {joint!r} carries two {curve.kind} curves; give "
+                    "each joint at most one curve of each kind"
+                )
+            seen.add((curve.kind, joint))
+        resolved.append(
+            UnknownCurve(
+                kind=curve.kind,
+                knots=array,
+                lower=_build.bound_values(curve.lower, array, 0.0, f"{where}lower"),
+                upper=_build.bound_values(curve.upper, array, np.inf, f"{where}upper"),
+                joints=tuple(curve_joints),
+            )
+        )
+    return tuple(resolved)
 
 
 class Structure:
@@ -41,6 +96,13 @@ class Structure:
     computes it natively as clamped affine actuators (see :mod:`torchreal.sim.elements`), so every
     RK4 stage sees the exact torque and no Python runs per step. The same function acts at every
     joint in ``joints`` (the station's two alpha gimbals share one).
+
+    The unknown may also be several curves, ``unknown=[UnknownCurve(...), ...]`` (or the
+    mappings of a config): a joint's stiffness and its damping, say, each with its own knots
+    and bounds, at the structure's ``joints`` or its own (:mod:`torchreal.sim.curves`). A
+    pattern is then their knot values end to end, :attr:`parameter_space` their product
+    (``sizes``), :attr:`knots` their abscissae in the same order, and ``knots``, ``lower`` and
+    ``upper`` are not given.
 
     The experiment: start from the model's reference configuration at rest (or ``keyframe``, or
     the joint values of ``initial``), apply the open-loop ``prelude`` controls (an excitation, a
@@ -68,7 +130,9 @@ class Structure:
         lower: lower bound of the unknown, a function of the knot abscissa or a (K,) array;
             default 0 (a passive element).
         upper: upper bound, a function or a (K,) array; default unbounded.
-        unknown: ``"damping"`` or ``"stiffness"``.
+        unknown: ``"damping"`` or ``"stiffness"``, or a list of curves
+            (:class:`~torchreal.sim.curves.UnknownCurve` or mappings with its fields), each
+            with its own knots and bounds; ``knots``, ``lower`` and ``upper`` are then None.
         prelude: (n_prelude, nu) controls for the model's own actuators, one row per sample
             interval ``dt`` (held over substeps), applied before the recording starts.
         duration: recording length in seconds.
@@ -102,10 +166,10 @@ class Structure:
         *,
         joints: str | Sequence[str],
         sensors: Sequence[str],
-        knots: ArrayLike,
+        knots: ArrayLike | None = None,
         lower: Bound | ArrayLike | None = None,
         upper: Bound | ArrayLike | None = None,
-        unknown: UnknownKind = "damping",
+        unknown: UnknownKind | Sequence[UnknownCurve | Mapping[str, Any]] = "damping",
         prelude: ArrayLike | None = None,
         duration: float = 50.0,
         dt: float = 0.01,
@@ -125,8 +189,7 @@ class Structure:
         if not self.sensors:
             raise ValueError("sensors must name at least one sensor")
         entries = _response.parse_response(self.sensors)
-        if unknown not in ("damping", "stiffness"):
-            raise ValueError(f"unknown must be 'damping' or 'stiffness', got {unknown!r}")
+        curves = _curves(unknown, knots, lower, upper, self.joints)
         if integrator not in INTEGRATORS:
             raise ValueError(f"integrator must be one of {sorted(INTEGRATORS)}, got {integrator!r}")
         dt = _number("dt", dt)
@@ -141,7 +204,10 @@ class Structure:
             raise ValueError(
                 f"nthread must be an integer in [1, {MAX_THREADS}] or None, received {nthread!r}"
             )
-        self.unknown: UnknownKind = unknown
+        self.curves: tuple[UnknownCurve, ...] = curves
+        self.unknown: UnknownKind | tuple[UnknownKind, ...] = (
+            curves[0].kind if len(curves) == 1 else tuple(c.kind for c in curves)
+        )
         self.dt = dt
         self.substeps = int(substeps)
         self.num_samples = int(round(duration / dt))
@@ -158,15 +224,20 @@ class Structure:
 
         self._xml = spec.to_xml()  # before the unknown's elements: the structure itself
         own_actuators = int(spec.compile().nu)
-        knots = np.asarray(knots, dtype=np.float64)
         self.parameter_space = PiecewiseLinearSpace(
-            knots,
-            _build.bound_values(lower, knots, 0.0, "lower"),
-            _build.bound_values(upper, knots, np.inf, "upper"),
+            np.concatenate([np.asarray(c.knots, dtype=np.float64) for c in curves]),
+            np.concatenate([np.asarray(c.lower, dtype=np.float64) for c in curves]),
+            np.concatenate([np.asarray(c.upper, dtype=np.float64) for c in curves]),
+            sizes=[np.size(c.knots) for c in curves],
         )
         self.knots = self.parameter_space.knots
-        for joint in self.joints:
-            add_clamped_elements(spec, joint, self.num_knots, unknown)
+        all_joints = tuple(dict.fromkeys(j for c in curves for j in (c.joints or ())))
+        for name in all_joints:
+            if spec.joint(name) is None:
+                raise ValueError(f"joints: the model has no joint named {name!r}")
+        for curve in curves:
+            for joint in curve.joints or ():
+                add_clamped_elements(spec, joint, np.size(curve.knots), curve.kind)
         _response.add_joint_sensors(spec, entries)
         sensor_names = [entry.sensor for entry in entries if entry.sensor is not None]
         self.mj_model = _build.compile_model(
@@ -177,13 +248,30 @@ class Structure:
             timestep=self.dt / self.substeps,
             structural_damping=structural_damping,
         )
-        _build.check_joints_and_sensors(self.mj_model, self.joints, sensor_names)
-        ids = _build.element_ids(self.mj_model, self.joints, self.num_knots, unknown)
-        references = _build.spring_references(self.mj_model, self.joints)
+        _build.check_joints_and_sensors(
+            self.mj_model, tuple(dict.fromkeys(self.joints + all_joints)), sensor_names
+        )
         release = _release.release_data(self.mj_model, keyframe=keyframe, initial=initial)
         initial_state, axis, self._inverse_inertia = _build.initial_quantities(
             self.mj_model, release, self.joints
         )
+        self._curve_inverse_inertia = tuple(
+            _build.initial_quantities(self.mj_model, release, c.joints or ())[2] for c in curves
+        )
+        plan_curves = []
+        for curve, part in zip(curves, self.parameter_space.segments, strict=True):
+            joints = curve.joints or ()
+            plan_curves.append(
+                PlanCurve(
+                    kind=curve.kind,
+                    knots=self.knots[part],
+                    element_ids=_build.element_ids(
+                        self.mj_model, joints, part.stop - part.start, curve.kind
+                    ),
+                    references=_build.spring_references(self.mj_model, joints),
+                    start=part.start,
+                )
+            )
         sensor_weights, qacc_weights = _response.response_weights(self.mj_model, entries, axis)
         self._quantities = tuple(e.spelling for e in entries if e.quantity is not None)
         self._prelude = _build.check_prelude(prelude, own_actuators)
@@ -194,10 +282,7 @@ class Structure:
             substeps=self.substeps,
             num_samples=self.num_samples,
             sensor_weights=sensor_weights,
-            knots=self.knots,
-            unknown=unknown,
-            element_ids=ids,
-            references=references,
+            curves=tuple(plan_curves),
             qacc_weights=qacc_weights,
         )
         self._engine: RolloutEngine | None = None
@@ -249,6 +334,10 @@ class Structure:
         if self._quantities:
             digest.update(repr(self._quantities).encode())
             digest.update(np.ascontiguousarray(plan.qacc_weights).tobytes())
+        # One curve at the structure's joints hashes as before the unknown could be several.
+        if len(self.curves) > 1 or self.curves[0].joints != self.joints:
+            layout = [(c.kind, c.joints, np.size(c.knots)) for c in self.curves]
+            digest.update(repr(layout).encode())
         digest.update(
             repr(
                 (
@@ -265,29 +354,49 @@ class Structure:
         )
         return digest.hexdigest()
 
-    def axis_labels(self) -> tuple[str, float, str]:
+    def _curve(self, index: int | None) -> UnknownCurve:
+        if index is None:
+            if len(self.curves) > 1:
+                raise ValueError(
+                    f"the unknown holds {len(self.curves)} curves; say which with index="
+                )
+            index = 0
+        if not 0 <= index < len(self.curves):
+            raise ValueError(f"index must be in [0, {len(self.curves)}), received {index!r}")
+        return self.curves[index]
+
+    def axis_labels(self, index: int | None = None) -> tuple[str, float, str]:
         """How figures label the unknown: (abscissa label, factor from SI to its unit, ordinate).
 
         For instance ``("root rate (rad/s)", 1.0, "damping torque (N m)")``.
+
+        Args:
+            index: which curve, for an unknown of several (required there).
         """
-        abscissa, value = self.units()
-        name = self.joints[0] if len(self.joints) == 1 else "joint"
+        curve = self._curve(index)
+        abscissa, value = self.units(index)
+        joints = curve.joints or self.joints
+        name = joints[0] if len(joints) == 1 else "joint"
         load = "force" if value == "N" else "torque"
-        if self.unknown == "damping":
+        if curve.kind == "damping":
             return f"{name} rate ({abscissa})", 1.0, f"damping {load} ({value})"
         return f"{name} deflection ({abscissa})", 1.0, f"stiffness {load} ({value})"
 
-    def units(self) -> tuple[str, str]:
+    def units(self, index: int | None = None) -> tuple[str, str]:
         """The SI units of the unknown's abscissa and of its value, by joint type and unknown.
 
         ``("rad/s", "N m")`` for the damping of a hinge, ``("m/s", "N")`` for a slide joint's;
         ``("rad", "N m")`` and ``("m", "N")`` for a stiffness. The knots and the curve's
         values are in these units, whatever scale :meth:`axis_labels` draws them at.
+
+        Args:
+            index: which curve, for an unknown of several (required there).
         """
-        joint = self._joint_id(self.joints[0])
+        curve = self._curve(index)
+        joint = self._joint_id((curve.joints or self.joints)[0])
         slide = self.mj_model.jnt_type[joint] == mujoco.mjtJoint.mjJNT_SLIDE
         length, load = ("m", "N") if slide else ("rad", "N m")
-        return (f"{length}/s" if self.unknown == "damping" else length), load
+        return (f"{length}/s" if curve.kind == "damping" else length), load
 
     # -- validation -----------------------------------------------------------------------------
 
@@ -296,46 +405,56 @@ class Structure:
 
         One short simulation at the centre of the bounds, the prelude and the first tenth of
         the record (4096 samples at most): the unknown's abscissa at its joints (the rate for
-        damping, the deflection for stiffness) must reach 1 % of the first knot (the rule and
-        its reasons: :mod:`torchreal.sim._release`).
+        damping, the deflection for stiffness) must reach 1 % of the first knot, for each curve
+        of an unknown of several (the rule and its reasons: :mod:`torchreal.sim._release`).
 
         Returns:
-            The abscissa's peak over the probe, rad/s or m/s (rad or m for stiffness).
+            The abscissa's peak over the probe, rad/s or m/s (rad or m for stiffness); for an
+            unknown of several curves, the first curve's.
 
         Raises:
             ValueError: the structure does not move or barely moves, or the probe diverged; the
                 message says which and how to start it moving.
         """
         space = self.parameter_space
-        ids = [self._joint_id(j) for j in self.joints]
-        peak, seconds = _release.release_peak(
+        addresses = []
+        for curve in self.curves:
+            ids = [self._joint_id(j) for j in curve.joints or ()]
+            addresses.append(
+                (
+                    np.asarray(self.mj_model.jnt_qposadr[ids], dtype=np.int64),
+                    np.asarray(self.mj_model.jnt_dofadr[ids], dtype=np.int64),
+                )
+            )
+        peaks, seconds = _release.release_peak(
             self.plan,
             _release.probe_pattern(space.lower, space.upper),
-            qpos_adr=np.asarray(self.mj_model.jnt_qposadr[ids], dtype=np.int64),
-            dof_adr=np.asarray(self.mj_model.jnt_dofadr[ids], dtype=np.int64),
+            qpos_adr=[qpos for qpos, _ in addresses],
+            dof_adr=[dof for _, dof in addresses],
             substeps=self.substeps,
         )
-        if not np.isfinite(peak):
+        if not np.all(np.isfinite(peaks)):
             raise ValueError(
                 "the probe simulation at the centre of the bounds diverged; check the model "
                 "and the bounds"
             )
-        slide = self.mj_model.jnt_type[ids[0]] == mujoco.mjtJoint.mjJNT_SLIDE
-        unit = ("m" if slide else "rad") + ("/s" if self.unknown == "damping" else "")
-        limit = _release.RELEASE_FRACTION * float(self.knots[0])
-        if peak < limit:
-            verb = "does not move" if peak == 0 else "barely moves"
-            joints = ", ".join(repr(j) for j in self.joints)
-            abscissa = "rate" if self.unknown == "damping" else "deflection"
-            raise ValueError(
-                f"the structure {verb} at the release: at the centre of the bounds, over the "
-                f"first {seconds:g} s of the record, the {abscissa} of {joints} peaks at "
-                f"{peak:.3g} {unit}, under {_release.RELEASE_FRACTION:.0%} of the "
-                f"first knot ({self.knots[0]:g} {unit}), so the unknown would never act; "
-                "release it away from equilibrium (initial: {qpos: ...} or {qvel: ...}, a "
-                "keyframe, a prelude) or place the knots where its joints move"
-            )
-        return peak
+        for index, (curve, peak) in enumerate(zip(self.curves, peaks, strict=True)):
+            unit = self.units(index)[0]
+            first = float(np.asarray(curve.knots)[0])
+            limit = _release.RELEASE_FRACTION * first
+            if peak < limit:
+                verb = "does not move" if peak == 0 else "barely moves"
+                joints = ", ".join(repr(j) for j in curve.joints or ())
+                abscissa = "rate" if curve.kind == "damping" else "deflection"
+                raise ValueError(
+                    f"the structure {verb} at the release: at the centre of the bounds, over "
+                    f"the first {seconds:g} s of the record, the {abscissa} of {joints} peaks "
+                    f"at {peak:.3g} {unit}, under {_release.RELEASE_FRACTION:.0%} of the "
+                    f"first knot ({first:g} {unit}), so the unknown would never act; "
+                    "release it away from equilibrium (initial: {qpos: ...} or {qvel: ...}, a "
+                    "keyframe, a prelude) or place the knots where its joints move"
+                )
+        return float(peaks[0])
 
     def step_ratio(self, torques: ArrayLike) -> NDArray[np.float64]:
         r"""How hard each pattern drives the explicit integrator, (N,).
@@ -343,13 +462,20 @@ class Structure:
         For damping, the largest segment slope s times the joint's inverse inertia and the
         timestep, :math:`|s| M^{-1}_{jj} h`: the RK4 step of :math:`\dot v = -s M^{-1}_{jj} v`
         is unstable past 2.785 and inaccurate well before. For stiffness, the same for the
-        frequency, :math:`h \sqrt{|s| M^{-1}_{jj}}`.
+        frequency, :math:`h \sqrt{|s| M^{-1}_{jj}}`. For several curves, the largest of theirs.
         """
-        slopes = np.abs(segment_slopes(self.knots, np.atleast_2d(torques))).max(axis=-1)
-        ratio = slopes * self._inverse_inertia.max() * self.mj_model.opt.timestep
-        if self.unknown == "stiffness":
-            ratio = np.sqrt(slopes * self._inverse_inertia.max()) * self.mj_model.opt.timestep
-        return np.asarray(ratio, dtype=np.float64)
+        parts = self.parameter_space.split(np.atleast_2d(np.asarray(torques, dtype=np.float64)))
+        timestep = self.mj_model.opt.timestep
+        ratios = []
+        for curve, values, inverse in zip(
+            self.curves, parts, self._curve_inverse_inertia, strict=True
+        ):
+            slopes = np.abs(segment_slopes(np.asarray(curve.knots), values)).max(axis=-1)
+            if curve.kind == "stiffness":
+                ratios.append(np.sqrt(slopes * inverse.max()) * timestep)
+            else:
+                ratios.append(slopes * inverse.max() * timestep)
+        return np.asarray(np.max(ratios, axis=0), dtype=np.float64)
 
     def validate(self, torques: ArrayLike) -> NDArray[np.float64]:
         """Check patterns before simulating them; return them as a float64 (N, K) array.
@@ -373,8 +499,9 @@ class Structure:
         negative = np.any(array < 0, axis=1)
         if negative.any():
             i = int(np.argmax(negative))
+            kinds = "/".join(dict.fromkeys(c.kind for c in self.curves))
             raise ValueError(
-                f"torques: pattern {i} is negative {self.unknown} {array[i]} (it would feed "
+                f"torques: pattern {i} is negative {kinds} {array[i]} (it would feed "
                 "energy into the structure)"
             )
         outside = ~self.parameter_space.contains(array)

@@ -126,7 +126,11 @@ def ship_classifier(
         num_classes=partition.num_classes,
         **calibrate(classifier, responses, labels, clean=clean),
     )
-    x_label, x_scale, y_label = structure.axis_labels()
+    # One curve's labels as a mapping, as before an unknown could hold several; a list else.
+    axes: list[dict[str, Any]] = [
+        dict(zip(("x", "x_scale", "y"), structure.axis_labels(c), strict=True))
+        for c in range(len(structure.curves))
+    ]
     return save_model(
         directory,
         classifier,
@@ -136,5 +140,5 @@ def ship_classifier(
         fingerprint=structure.fingerprint,
         others=dict(others or {}),
         probe=responses if probe is None else probe,
-        info={"labels": {"x": x_label, "x_scale": x_scale, "y": y_label}, **(info or {})},
+        info={"labels": axes[0] if len(axes) == 1 else axes, **(info or {})},
     )

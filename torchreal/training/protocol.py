@@ -172,7 +172,7 @@ def experiment_datasets(
         structure: the structure, built from ``description``.
         designed: the pattern classes and their samples (:func:`design_classes`).
         num_test: cases in each test set (and in validation).
-        fine_knots: knots of the smooth curves' even grid (:func:`fine_grid`).
+        fine_knots: knots of the smooth curves' even grid (:func:`fine_grid`), per curve.
         seed: the protocol's seed.
         train_snr: optional SNRs of white noise added to training items (augmentation).
         cache_dir: the responses' cache (``cache_dir/responses``).
@@ -188,7 +188,8 @@ def experiment_datasets(
     augment = None
     if train_snr:
         augment = RandomNoise(*(GaussianNoise(snr=s) for s in train_snr))
-    fine = description.build(knots=fine_grid(structure.knots, fine_knots), nthread=nthread)
+    grids = [fine_grid(structure.knots[part], fine_knots) for part in space.segments]
+    fine = description.build(knots=grids[0] if len(grids) == 1 else grids, nthread=nthread)
     common: dict[str, Any] = {
         "partition": partition,
         "cache": Path(cache_dir) / "responses",
