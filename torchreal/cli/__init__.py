@@ -139,7 +139,10 @@ def _parser() -> argparse.ArgumentParser:
         type=int,
         default=None,
         metavar="N",
-        help="the most simulations --refine may use (default 12 (K + 1) for K knots: 60 for 4)",
+        help=(
+            "the most simulations --refine may use (default 12 (K + 1) for K knots: 60 for 4; "
+            "twice that for an unknown with a stiffness, fitted in stages)"
+        ),
     )
     realize.add_argument(
         "--jobs",
@@ -184,7 +187,9 @@ def _parser() -> argparse.ArgumentParser:
         help="simulate the centre of class C (default 0)",
     )
     which.add_argument(
-        "--pattern", metavar="V,...", help="the unknown's values at the knots, comma separated"
+        "--pattern",
+        metavar="V,...",
+        help="the unknown's values at the knots, comma separated (several curves: end to end)",
     )
     simulate.add_argument(
         "--snr",
@@ -226,11 +231,23 @@ def _axes(labels: dict[str, Any]) -> tuple[str, float, str, str]:
     return x_label, float(labels.get("x_scale", 1.0)), kind, unit
 
 
-def _summary(
-    result: dict, response: str, record: str = "", labels: dict[str, Any] | None = None
-) -> str:
-    x_label, x_scale, kind, unit = _axes(labels or {})
-    width = max(14, len(x_label))
+def _curves(result: dict, labels: Any) -> list[tuple[slice, dict[str, Any]]]:
+    """Each curve's place in the result's knot lists and its labels (one curve: all of them).
+
+    ``labels`` is the manifest's: a mapping for one curve, a list of them for several.
+    """
+    sizes = result.get("sizes") or [len(result["knots"])]
+    many = labels if isinstance(labels, list) else [labels or {}] * len(sizes)
+    ends = [0]
+    for size in sizes:
+        ends.append(ends[-1] + int(size))
+    return [
+        (slice(a, b), many[i]) for i, (a, b) in enumerate(zip(ends[:-1], ends[1:], strict=True))
+    ]
+
+
+def _summary(result: dict, response: str, record: str = "", labels: Any = None) -> str:
+    curves = _curves(result, labels)
     lines = [
         f"response: {response}",
         *([record] if record else []),
@@ -240,11 +257,18 @@ def _summary(
         f"(reject above {result['reject_distance']:.4g})",
         "verdict: "
         + ("REJECTED - the response fits no class well" if result["reject"] else "accepted"),
-        f"{kind} band at the knots:",
-        f"  {x_label:>{width}}  {f'lower ({unit})':>14}  {f'upper ({unit})':>14}",
     ]
-    for rate, low, high in zip(result["knots"], result["lower"], result["upper"], strict=True):
-        lines.append(f"  {x_scale * rate:>{width}.4g}  {low:>14.4g}  {high:>14.4g}")
+    for part, axes in curves:
+        x_label, x_scale, kind, unit = _axes(axes)
+        width = max(14, len(x_label))
+        lines += [
+            f"{kind} band at the knots:",
+            f"  {x_label:>{width}}  {f'lower ({unit})':>14}  {f'upper ({unit})':>14}",
+        ]
+        for rate, low, high in zip(
+            result["knots"][part], result["lower"][part], result["upper"][part], strict=True
+        ):
+            lines.append(f"  {x_scale * rate:>{width}.4g}  {low:>14.4g}  {high:>14.4g}")
     lines.append(
         "class probabilities: "
         + ", ".join(f"{c}: {p:.3f}" for c, p in enumerate(result["probabilities"]))
@@ -255,23 +279,33 @@ def _summary(
         lines += [
             f"refined: class {refined['class_index']}, {refined['simulations']} simulations in "
             f"{refined['seconds']:.1f} s; " + _verdict(refined),
-            f"fitted curve at the knots, {level:g} % band:",
-            f"  {x_label:>{width}}  {f'estimate ({unit})':>16}  {f'lower ({unit})':>14}  "
-            f"{f'upper ({unit})':>14}",
         ]
-        for rate, value, low, high in zip(
-            refined["knots"], refined["estimate"], refined["lower"], refined["upper"], strict=True
-        ):
-            lines.append(
-                f"  {x_scale * rate:>{width}.4g}  {value:>16.4g}  {low:>14.4g}  {high:>14.4g}"
-            )
+        for part, axes in curves:
+            x_label, x_scale, kind, unit = _axes(axes)
+            width = max(14, len(x_label))
+            lines += [
+                f"fitted {'' if len(curves) == 1 else kind + ' '}curve at the knots, "
+                f"{level:g} % band:",
+                f"  {x_label:>{width}}  {f'estimate ({unit})':>16}  {f'lower ({unit})':>14}  "
+                f"{f'upper ({unit})':>14}",
+            ]
+            for rate, value, low, high in zip(
+                refined["knots"][part],
+                refined["estimate"][part],
+                refined["lower"][part],
+                refined["upper"][part],
+                strict=True,
+            ):
+                lines.append(
+                    f"  {x_scale * rate:>{width}.4g}  {value:>16.4g}  {low:>14.4g}  {high:>14.4g}"
+                )
         lines.append(
             "refined probabilities: "
             + ", ".join(
                 f"{c}: {p:.3f}" for c, p in enumerate(refined["probabilities"]) if p >= 0.001
             )
         )
-        lines += _amplitude_table(refined, x_label, x_scale)
+        lines += _amplitude_table(refined, *_amplitude_axes(curves))
         nuisance = refined.get("nuisance")
         if nuisance:
             units = {"gain": "", "offset": " (record's unit)", "shift": " s", "frequency": ""}
@@ -283,6 +317,13 @@ def _summary(
                 )
             )
     return "\n".join(lines)
+
+
+def _amplitude_axes(curves: list[tuple[slice, dict[str, Any]]]) -> tuple[str, float]:
+    """The amplitudes' label and scale: the stiffness curve's where there is one."""
+    axes = [_axes(labels) for _, labels in curves]
+    x_label, x_scale, _, _ = next((a for a in axes if a[2] == "stiffness"), axes[0])
+    return x_label, x_scale
 
 
 def _amplitude_label(x_label: str) -> str:
@@ -301,7 +342,7 @@ def _amplitude_table(refined: dict, x_label: str, x_scale: float, rows: int = 6)
     ratio, frequency = refined.get("damping_ratio"), refined.get("frequency")
     if ratio is None or frequency is None:
         return []
-    stiffness = ratio["unknown"] == "stiffness"  # the frequency then changes with amplitude
+    stiffness = ratio["unknown"] != "damping"  # the frequency then changes with amplitude
     amplitude = ratio["amplitude"]
     header = _amplitude_label(x_label)
     width = max(14, len(header))
@@ -326,11 +367,15 @@ def _amplitude_table(refined: dict, x_label: str, x_scale: float, rows: int = 6)
     return lines
 
 
-def _curve(refinement: Any, level: float) -> tuple[Any, Any, Any, Any]:
+def _curve(refinement: Any, level: float) -> list[tuple[Any, Any, Any, Any]]:
+    """Each fitted curve and its band, on 200 abscissae to 5 % past its last knot."""
     import numpy as np
 
-    rates = np.linspace(0.0, 1.05 * refinement.knots[-1], 200)
-    return (rates, *refinement.curve(rates, level))
+    space, fits = refinement.space, []
+    for index, part in enumerate(space.segments):
+        rates = np.linspace(0.0, 1.05 * space.knots[part][-1], 200)
+        fits.append((rates, *refinement.curve(rates, level, index=index)))
+    return fits
 
 
 def _one_line(result: dict) -> str:
@@ -449,7 +494,12 @@ def _realize(args: argparse.Namespace) -> int:
         )
         result["refined"], equivalent = refined_fields(refinement, structure, args.level)
     if args.plot:
-        x_label, x_scale, _, _ = _axes(labels)
+        curves = _curves(result, labels)
+        x_labels, x_scales, y_labels = [], [], []
+        for _, axes in curves:
+            x_labels.append(_axes(axes)[0])
+            x_scales.append(_axes(axes)[1])
+            y_labels.append(axes.get("y", "damping torque (N m)"))
         extra: dict[str, Any] = {}
         if refinement is not None and structure is not None:
             extra["curve"] = _curve(refinement, args.level)
@@ -464,8 +514,9 @@ def _realize(args: argparse.Namespace) -> int:
                 equivalent.damping_ratio_lower,
                 equivalent.damping_ratio_upper,
             )
-            extra["amplitude_label"] = _amplitude_label(x_label)
-            if equivalent.unknown == "stiffness":  # the frequency changes with amplitude
+            amplitude_label, extra["amplitude_scale"] = _amplitude_axes(curves)
+            extra["amplitude_label"] = _amplitude_label(amplitude_label)
+            if equivalent.unknown != "damping":  # the frequency changes with amplitude
                 extra["frequency"] = (
                     equivalent.amplitude,
                     equivalent.frequency,
@@ -482,9 +533,9 @@ def _realize(args: argparse.Namespace) -> int:
             args.plot,
             partition=model.partition,
             dt=calibration.dt,
-            x_label=x_label,
-            x_scale=x_scale,
-            y_label=labels.get("y", "damping torque (N m)"),
+            x_label=x_labels,
+            x_scale=x_scales,
+            y_label=y_labels,
             **extra,
         )
         result["plot"] = str(path)

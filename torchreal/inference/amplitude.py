@@ -8,7 +8,14 @@ harmonic balance (:mod:`torchreal.evaluation.equivalent`):
   amplitude W; the mode's frequency is the undamped one of the structure without the unknown,
   the same at every amplitude;
 - a stiffness curve gives the frequency :math:`f_{eq}(X)` against the deflection amplitude X,
-  and the damping ratio the structure's own modal damping then has, :math:`\zeta_{eq}(X)`.
+  and the damping ratio the structure's own modal damping then has, :math:`\zeta_{eq}(X)`;
+- a stiffness and a damping curve at the same joints (an unknown of two curves) give both
+  against the deflection amplitude X: the frequency :math:`\omega_{eq}(X)` from the secant
+  stiffness, the rate amplitude it makes, :math:`W(X) = \omega_{eq}(X)\,X` (the joint moves
+  harmonically in the mode), and the damping ratio
+  :math:`\zeta_{eq}(X) = \zeta_r\,\omega_r/\omega_{eq}(X) + c_{eq}(W(X))\,p_r /
+  (2\,\omega_{eq}(X))`, exact for one degree of freedom (:mod:`torchreal.evaluation.equivalent`
+  for the symbols).
 
 The band at each amplitude is the shortest interval holding ``level`` of the same quantity over
 the posterior's sampled curves (the samples of the fit's
@@ -33,6 +40,7 @@ from numpy.typing import ArrayLike, NDArray
 from torchreal.evaluation.equivalent import (
     equivalent_damping_ratio,
     equivalent_stiffness,
+    equivalent_viscous_damping,
     mode_with_spring,
 )
 from torchreal.inference.posterior import shortest_interval
@@ -74,7 +82,9 @@ class EquivalentMode:
     Each array is ``(M,)``, at the amplitudes ``amplitude``.
 
     Attributes:
-        unknown: ``"damping"`` (amplitudes of the rate) or ``"stiffness"`` (of the deflection).
+        unknown: ``"damping"`` (amplitudes of the rate), ``"stiffness"`` (of the deflection)
+            or ``"stiffness and damping"`` (of the deflection; ``rate_amplitude`` is then the
+            rate amplitude each makes).
         unit: the amplitudes' unit, SI: ``"rad/s"`` or ``"m/s"``, ``"rad"`` or ``"m"``
             (:meth:`~torchreal.sim.Structure.units`).
         mode: the mode's index in the structure's modal analysis.
@@ -88,6 +98,9 @@ class EquivalentMode:
         frequency: the equivalent undamped frequency, Hz (``mode_frequency`` for damping).
         frequency_lower: its band's lower end, Hz.
         frequency_upper: its band's upper end, Hz.
+        rate_amplitude: for a stiffness and a damping together, the rate amplitude
+            :math:`W(X)` of the fitted curves at each deflection amplitude, the rate's unit;
+            None otherwise.
     """
 
     unknown: str
@@ -102,13 +115,15 @@ class EquivalentMode:
     frequency: NDArray[np.float64]
     frequency_lower: NDArray[np.float64]
     frequency_upper: NDArray[np.float64]
+    rate_amplitude: NDArray[np.float64] | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready: ``{"damping_ratio": {...}, "frequency": {...}}``.
 
         Each holds ``unknown``, ``amplitude``, ``estimate``, ``lower``, ``upper`` (lists),
         ``level``, ``unit`` (the amplitudes'), ``mode`` and ``mode_frequency_hz``; ``frequency``'s
-        values are in Hz. ``torchreal realize --refine --json`` adds both to ``refined``.
+        values are in Hz; ``rate_amplitude`` where :attr:`rate_amplitude` is set.
+        ``torchreal realize --refine --json`` adds both to ``refined``.
         """
         common = {
             "unknown": self.unknown,
@@ -118,6 +133,8 @@ class EquivalentMode:
             "mode": self.mode,
             "mode_frequency_hz": self.mode_frequency,
         }
+        if self.rate_amplitude is not None:
+            common["rate_amplitude"] = self.rate_amplitude.tolist()
         return {
             "damping_ratio": {
                 **common,
@@ -179,6 +196,10 @@ def equivalent_mode(
     """
     if not 0 < level < 1:
         raise ValueError(f"level must lie in (0, 1), received {level!r}")
+    if len(structure.curves) > 1:
+        return _stiffness_and_damping(
+            structure, knots, values, samples, level=level, amplitudes=amplitudes, mode=mode
+        )
     knots = np.asarray(knots, dtype=np.float64)
     values = np.asarray(values, dtype=np.float64)
     samples = np.asarray(samples, dtype=np.float64)
@@ -221,7 +242,7 @@ def equivalent_mode(
         natural = float(modes.frequencies[index])
     abscissa, _ = structure.units()
     return EquivalentMode(
-        unknown=structure.unknown,
+        unknown=structure.curves[0].kind,
         unit=abscissa,
         mode=int(index),
         mode_frequency=natural,
@@ -233,6 +254,90 @@ def equivalent_mode(
         frequency=frequency,
         frequency_lower=frequency_band[0],
         frequency_upper=frequency_band[1],
+    )
+
+
+def _stiffness_and_damping(
+    structure: Structure,
+    knots: ArrayLike,
+    values: ArrayLike,
+    samples: ArrayLike,
+    *,
+    level: float,
+    amplitudes: ArrayLike | None,
+    mode: int | None,
+) -> EquivalentMode:
+    """:func:`equivalent_mode` of a stiffness and a damping curve at the same joints."""
+    curves, space = structure.curves, structure.parameter_space
+    kinds = [curve.kind for curve in curves]
+    if sorted(kinds) != ["damping", "stiffness"] or curves[0].joints != curves[1].joints:
+        described = ", ".join(f"{c.kind} at {list(c.joints or ())}" for c in curves)
+        raise ValueError(
+            "the damping ratio against amplitude is given for one curve, or a stiffness and a "
+            f"damping at the same joints; this unknown holds {described}"
+        )
+    knots = np.asarray(knots, dtype=np.float64)
+    values = np.asarray(values, dtype=np.float64)
+    samples = np.asarray(samples, dtype=np.float64)
+    if (
+        knots.shape != space.knots.shape
+        or values.shape != knots.shape
+        or samples.ndim != 2
+        or samples.shape[1:] != knots.shape
+    ):
+        raise ValueError(
+            f"knots ({space.dim},), values ({space.dim},) and samples (S, {space.dim}) must "
+            f"agree, received shapes {knots.shape}, {values.shape}, {samples.shape}"
+        )
+    spring, damper = (space.segments[kinds.index(kind)] for kind in ("stiffness", "damping"))
+    deflections, rates = knots[spring], knots[damper]
+    at = default_amplitudes(deflections) if amplitudes is None else np.asarray(amplitudes, float)
+    if at.ndim != 1 or at.size == 0 or not np.all(at > 0):
+        raise ValueError(f"amplitudes must be (M,) positive, received {at.tolist()}")
+    # The modes about the fitted spring's median secant stiffness, without the damper.
+    reference = float(np.median(equivalent_stiffness(deflections, values[spring], at)))
+    modes = modal_analysis(structure, [reference if kind == "stiffness" else 0.0 for kind in kinds])
+    index = _dominant_mode(structure, modes) if mode is None else mode
+    participation = float(modes.unknown_participation[index])
+    # c_eq on a dense geometric grid of rate amplitudes, read at each curve's own W(X): it
+    # is linear in the damper's values (the hat coefficients), smooth in W.
+    grid = np.geomspace(FIRST_KNOT_FRACTION * 1e-2 * rates[0], 1e2 * rates[-1], 2048)
+
+    def mode_at(theta: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...]:
+        """(frequency, damping ratio, rate amplitude), each (..., M), of patterns (..., K)."""
+        k_eq = equivalent_stiffness(deflections, theta[..., spring], at)
+        frequency, structural = mode_with_spring(
+            k_eq, modes, mode=index, linear_coefficient=reference
+        )
+        omega = 2 * np.pi * frequency
+        rate = omega * at
+        c_grid = np.atleast_2d(equivalent_viscous_damping(rates, theta[..., damper], grid))
+        c_eq = np.stack(
+            [
+                np.interp(np.log(r), np.log(grid), c)
+                for r, c in zip(np.atleast_2d(rate), c_grid, strict=True)
+            ]
+        ).reshape(rate.shape)
+        return frequency, structural + c_eq * participation / (2 * omega), rate
+
+    frequency, ratio, rate = mode_at(values)
+    drawn_frequency, drawn_ratio, _ = mode_at(samples)
+    ratio_band = shortest_interval(drawn_ratio, level)
+    frequency_band = shortest_interval(drawn_frequency, level)
+    return EquivalentMode(
+        unknown="stiffness and damping",
+        unit=structure.units(kinds.index("stiffness"))[0],
+        mode=int(index),
+        mode_frequency=float(modes.frequencies[index]),
+        level=float(level),
+        amplitude=at,
+        damping_ratio=ratio,
+        damping_ratio_lower=ratio_band[0],
+        damping_ratio_upper=ratio_band[1],
+        frequency=frequency,
+        frequency_lower=frequency_band[0],
+        frequency_upper=frequency_band[1],
+        rate_amplitude=rate,
     )
 
 

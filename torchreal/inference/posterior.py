@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from torchreal.patterns import Partition, piecewise_linear
+from torchreal.patterns import Partition, PiecewiseLinearSpace, piecewise_linear
 
 __all__ = ["TruncatedGaussian", "laplace_covariance", "shortest_interval"]
 
@@ -137,17 +137,20 @@ class TruncatedGaussian:
         return shortest_interval(self.samples, level)
 
     def class_probabilities(
-        self, partition: Partition, knots: ArrayLike | None = None
+        self, partition: Partition, knots: ArrayLike | PiecewiseLinearSpace | None = None
     ) -> NDArray[np.float64]:
         """(C,) the mass of each pattern class (region) under the distribution.
 
         Args:
             partition: the classes.
             knots: (K,) the knots the samples are values at, when they are not the
-                partition's: each sampled curve is then evaluated at the partition's knots.
+                partition's (or the space they are patterns of, for an unknown of several
+                curves): each sampled curve is then evaluated at the partition's knots.
         """
         samples = self.samples
-        if knots is not None:
+        if isinstance(knots, PiecewiseLinearSpace):
+            samples = knots.resample(samples, partition.space)
+        elif knots is not None:
             samples = piecewise_linear(knots, samples, partition.space.knots)
         labels = partition.classify(samples)
         counts = np.bincount(labels[labels >= 0], minlength=partition.num_classes)

@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -105,6 +106,8 @@ class Realization:
     reject_distance: float
     reject: bool
     record: MeasuredRecord | None = None
+    sizes: tuple[int, ...] | None = None
+    """The knots of each curve of an unknown of several, in order; None for one curve."""
 
     @property
     def num_classes(self) -> int:
@@ -133,10 +136,15 @@ class Realization:
         }
         if self.record is not None:
             fields["record"] = self.record.to_dict()
+        if self.sizes is not None:
+            fields["sizes"] = list(self.sizes)
         return fields
 
 
 Response = ArrayLike | torch.Tensor | str | os.PathLike[str] | MeasuredRecord
+
+Curve = tuple[ArrayLike, ArrayLike, ArrayLike, ArrayLike]
+"""A fitted curve for :func:`plot_realization`: ``(abscissae, estimate, lower, upper)``."""
 
 
 def sensor_count(model: TrainedModel) -> int:
@@ -312,6 +320,7 @@ def realize(
         reject_distance=model.calibration.reject_distance,
         reject=reject,
         record=record if isinstance(record, MeasuredRecord) else None,
+        sizes=None if model.partition.space.num_curves == 1 else model.partition.space.sizes,
     )
 
 
@@ -322,11 +331,11 @@ def plot_realization(
     *,
     partition: Partition | None = None,
     dt: float = 0.01,
-    x_label: str = "gimbal rate (mrad/s)",
-    x_scale: float = 1e3,
-    y_label: str = "damping torque (N m)",
+    x_label: str | Sequence[str] = "gimbal rate (mrad/s)",
+    x_scale: float | Sequence[float] = 1e3,
+    y_label: str | Sequence[str] = "damping torque (N m)",
     response_label: str = "response",
-    curve: tuple[ArrayLike, ArrayLike, ArrayLike, ArrayLike] | None = None,
+    curve: Curve | Sequence[Curve] | None = None,
     curve_label: str = "fitted curve",
     fitted: ArrayLike | None = None,
     damping_ratio: tuple[ArrayLike, ArrayLike, ArrayLike, ArrayLike] | None = None,
@@ -334,13 +343,15 @@ def plot_realization(
     damping_ratio_title: str = "equivalent damping ratio of the dominant mode",
     frequency: tuple[ArrayLike, ArrayLike, ArrayLike, ArrayLike] | None = None,
     notes: str | None = None,
+    amplitude_scale: float | None = None,
 ) -> Path:
     """Draw the response over time and its class's band of damping curves; save a PNG.
 
     Left: the response ``(T,)`` against time (sample k at ``k dt`` s). Right: the band of the
     class, the piecewise-linear curves between the one through ``lower`` and the one through
     ``upper`` at the knots, inside the admissible region of ``partition.space`` (grey) when a
-    partition is given.
+    partition is given. An unknown of several curves gets one such panel per curve, and the
+    labels, scales and ``curve`` are then one per curve.
 
     Args:
         realization: the answer of :func:`realize`.
@@ -371,6 +382,8 @@ def plot_realization(
             frequency (Hz) against amplitude and its band, drawn on the same panel against a
             second axis (a stiffness curve's: ``EquivalentMode.frequency``).
         notes: a line under the residual panel's title (the fitted nuisances).
+        amplitude_scale: the amplitudes' factor to their axis' unit; default the first
+            curve's ``x_scale``.
 
     Returns:
         Path: ``path``.
@@ -379,57 +392,88 @@ def plot_realization(
     if partition is not None:
         space = partition.space
     else:
-        space = PiecewiseLinearSpace(realization.knots, realization.lower, realization.upper)
-    rates = np.linspace(0.0, 1.05 * space.knots[-1], 200)
+        space = PiecewiseLinearSpace(
+            realization.knots, realization.lower, realization.upper, sizes=realization.sizes
+        )
+    count = space.num_curves
+    x_labels = [x_label] * count if isinstance(x_label, str) else list(x_label)
+    x_scales = [x_scale] * count if isinstance(x_scale, int | float) else list(x_scale)
+    y_labels = [y_label] * count if isinstance(y_label, str) else list(y_label)
+    curves: list[Curve | None]
+    if curve is None:
+        curves = [None] * count
+    elif count == 1 and len(curve) == 4 and np.ndim(curve[0]) == 1:  # type: ignore[arg-type]
+        curves = [curve]  # type: ignore[list-item]
+    else:
+        curves = list(curve)  # type: ignore[arg-type]
+    for name, given in (("x_label", x_labels), ("x_scale", x_scales), ("y_label", y_labels)):
+        if len(given) != count:
+            raise ValueError(f"{name} must give one entry per curve ({count}), received {given}")
+    if len(curves) != count:
+        raise ValueError(f"curve must give one fit per curve ({count}), received {len(curves)}")
     second_row = fitted is not None or damping_ratio is not None
     fig, axes = subplots(
-        2 if second_row else 1, 2, figsize=(11, 7.4 if second_row else 3.8), squeeze=False
+        2 if second_row else 1,
+        1 + count,
+        figsize=(5.5 * (1 + count), 7.4 if second_row else 3.8),
+        squeeze=False,
     )
-    (left, right), lower_row = axes[0], (axes[1] if second_row else None)
+    left, lower_row = axes[0, 0], (axes[1] if second_row else None)
     time = dt * np.arange(y.size, dtype=np.float64)
     left.plot(time, y, lw=0.6, color="C0", label="record")
     left.set(xlabel="time (s)", ylabel=response_label, title="measured response")
     if lower_row is not None:
+        for ax in lower_row[2:]:
+            ax.set_axis_off()
         _draw_second_row(
-            lower_row,
+            lower_row[:2],
             left,
             time,
             y,
             fitted=fitted,
             damping_ratio=damping_ratio,
             response_label=response_label,
-            amplitude_label=amplitude_label or f"{x_label} amplitude",
-            x_scale=x_scale,
+            amplitude_label=amplitude_label or f"{x_labels[0]} amplitude",
+            x_scale=x_scales[0] if amplitude_scale is None else amplitude_scale,
             title=damping_ratio_title,
             frequency=frequency,
             notes=notes,
         )
-    if partition is not None:
-        bounds = space.curve(space.lower, rates), space.curve(space.upper, rates)
-        right.fill_between(x_scale * rates, *bounds, color="0.9", label="admissible region")
-        for bound in bounds:
-            right.plot(x_scale * rates, bound, color="0.5", lw=0.8, ls="--")
-    low, high = space.curve(realization.lower, rates), space.curve(realization.upper, rates)
-    right.fill_between(x_scale * rates, low, high, color="C1", alpha=0.6, label="class band")
-    right.plot(x_scale * realization.knots, realization.lower, "v", color="C3", ms=4)
-    right.plot(x_scale * realization.knots, realization.upper, "^", color="C3", ms=4)
-    if curve is not None:
-        at, estimate, lowest, highest = (np.asarray(c, dtype=np.float64) for c in curve)
-        right.fill_between(
-            x_scale * at, lowest, highest, color="C0", alpha=0.35, label=f"{curve_label}, band"
-        )
-        right.plot(x_scale * at, estimate, color="C0", lw=1.5, label=curve_label)
     verdict = "REJECTED: fits no class well" if realization.reject else "accepted"
-    right.set(
-        xlabel=x_label,
-        ylabel=y_label,
-        title=(
-            f"class {realization.class_index} of {realization.num_classes}, "
-            f"confidence {realization.confidence:.2f} ({verdict})"
-        ),
-    )
-    right.title.set_fontsize(9)
-    right.legend(loc="upper left", fontsize=8)
+    for index, part in enumerate(space.segments):
+        right, scale = axes[0, 1 + index], x_scales[index]
+        knots = space.knots[part]
+        rates = np.linspace(0.0, 1.05 * knots[-1], 200)
+        if partition is not None:
+            bounds = (
+                space.curve(space.lower, rates, index=index),
+                space.curve(space.upper, rates, index=index),
+            )
+            right.fill_between(scale * rates, *bounds, color="0.9", label="admissible region")
+            for bound in bounds:
+                right.plot(scale * rates, bound, color="0.5", lw=0.8, ls="--")
+        low = space.curve(realization.lower, rates, index=index)
+        high = space.curve(realization.upper, rates, index=index)
+        right.fill_between(scale * rates, low, high, color="C1", alpha=0.6, label="class band")
+        right.plot(scale * knots, realization.lower[part], "v", color="C3", ms=4)
+        right.plot(scale * knots, realization.upper[part], "^", color="C3", ms=4)
+        fit = curves[index]
+        if fit is not None:
+            at, estimate, lowest, highest = (np.asarray(c, dtype=np.float64) for c in fit)
+            right.fill_between(
+                scale * at, lowest, highest, color="C0", alpha=0.35, label=f"{curve_label}, band"
+            )
+            right.plot(scale * at, estimate, color="C0", lw=1.5, label=curve_label)
+        right.set(
+            xlabel=x_labels[index],
+            ylabel=y_labels[index],
+            title=(
+                f"class {realization.class_index} of {realization.num_classes}, "
+                f"confidence {realization.confidence:.2f} ({verdict})"
+            ),
+        )
+        right.title.set_fontsize(9)
+        right.legend(loc="upper left", fontsize=8)
     fig.tight_layout()
     return save_figure(fig, path)
 

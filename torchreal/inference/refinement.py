@@ -22,6 +22,13 @@ above the noise. The noise level is measured independently of the fit, from the 
 spectrum away from the fitted response's modes, and the residual's ratio to it is the misfit
 statistic (:mod:`torchreal.evaluation.misfit`); a ratio above the threshold set from the
 model's own simulations for a 1 % false-alarm rate (``calibration.json``) flags a misfit.
+
+An unknown that holds a stiffness moves the structure's frequencies, and a time series is a
+poor objective for a frequency: a start 1 % off in frequency is half a cycle out after fifty,
+where the residual has local minima at every cycle slipped. Its time-domain fit therefore
+lengthens the fitted window in stages (:func:`horizons`): from eight periods of the dominant
+mode (four feature windows), doubling, to the whole record, each stage starting from the
+last's estimate, so that the frequency is pinned before the phase error could grow.
 """
 
 from __future__ import annotations
@@ -53,7 +60,7 @@ from torchreal.inference.nuisance import FittedNuisances, RecordModel
 from torchreal.inference.posterior import TruncatedGaussian, laplace_covariance, shortest_interval
 from torchreal.inference.realization import Realization, Response, as_record, realize
 from torchreal.model import TrainedModel, as_model
-from torchreal.patterns import Partition, piecewise_linear
+from torchreal.patterns import Partition, PiecewiseLinearSpace
 from torchreal.sim import Structure, default_window
 
 __all__ = ["Refinement", "calibrated_threshold", "default_budget", "refine"]
@@ -117,6 +124,14 @@ class Refinement:
     """The record's nuisances fitted with the knot values (``refine(..., nuisance=True)``)."""
     objective: str = "time"
     """What was fitted: ``"time"`` (the time series) or ``"envelope"`` (its log-envelope)."""
+    sizes: tuple[int, ...] | None = None
+    """The knots of each curve of an unknown of several, in order; None for one curve."""
+
+    @property
+    def space(self) -> PiecewiseLinearSpace:
+        """The fitted knots as a space (their bounds the partition's box where it matches)."""
+        lower, upper = self.posterior.lower, self.posterior.upper
+        return PiecewiseLinearSpace(self.knots, lower, upper, sizes=self.sizes)
 
     def band(self, level: float = 0.9) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """The ``level`` band of each knot value, ``(lower (K,), upper (K,))``.
@@ -127,17 +142,23 @@ class Refinement:
         return self.posterior.band(level)
 
     def curve(
-        self, rates: ArrayLike, level: float = 0.9
+        self, rates: ArrayLike, level: float = 0.9, *, index: int | None = None
     ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
         """The fitted curve at ``rates`` (M,) and its pointwise ``level`` band, each (M,).
 
         The band at each rate is the shortest interval holding ``level`` of the posterior's
         curves there (see :meth:`band`).
+
+        Args:
+            rates: (M,) abscissae, the curve's unit.
+            level: the band's probability.
+            index: which curve, for an unknown of several (required there).
         """
+        space = self.space
         rates = np.asarray(rates, dtype=np.float64)
-        curves = piecewise_linear(self.knots, self.posterior.samples, rates)
+        curves = space.curve(self.posterior.samples, rates, index=index)
         lower, upper = shortest_interval(curves, level)
-        return piecewise_linear(self.knots, self.values, rates), lower, upper
+        return space.curve(self.values, rates, index=index), lower, upper
 
     def to_dict(self, level: float = 0.9) -> dict[str, Any]:
         """JSON-ready fields (``torchreal realize --refine --json``'s ``refined``)."""
@@ -162,6 +183,7 @@ class Refinement:
             "misfit_threshold": self.misfit_threshold,
             "nuisance": None if self.nuisance is None else self.nuisance.to_dict(level),
             "objective": self.objective,
+            **({} if self.sizes is None else {"sizes": list(self.sizes)}),
         }
 
 
@@ -191,7 +213,7 @@ def calibrated_threshold(model: TrainedModel, structure: Structure) -> float:
     if recorded is not None:
         return recorded
     centres = np.stack([region.centre for region in model.partition.regions])
-    values = piecewise_linear(model.partition.space.knots, centres, structure.knots)
+    values = model.partition.space.resample(centres, structure.parameter_space)
     clean = np.atleast_2d(structure.simulate(values))
     return measure_threshold(
         clean, window_samples=envelope_window(model, structure), false_alarm=MISFIT_FALSE_ALARM
@@ -260,6 +282,8 @@ class _Problem:
         self.best: tuple[float, NDArray[np.float64], NDArray[np.float64]] | None = None
         self.jacobian: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
         self._last: dict[bytes, NDArray[np.float64]] = {}
+        # The time-domain fit's window, samples from the start (None: the whole record).
+        self.horizon: int | None = None
 
     @property
     def dim(self) -> int:
@@ -305,7 +329,10 @@ class _Problem:
         if self.envelope is not None:
             residuals = self.envelope.residual(simulated).T
         else:
-            residuals = ((simulated - self.record) * self.weights).T
+            weights = self.weights
+            if self.horizon is not None:
+                weights = np.where(np.arange(weights.size) < self.horizon, weights, 0.0)
+            residuals = ((simulated - self.record) * weights).T
         for column in range(z.shape[1]):
             objective = float(residuals[:, column] @ residuals[:, column])
             if self.best is None or objective < self.best[0]:
@@ -320,6 +347,35 @@ class _Problem:
         jac = (self.residual(shifted) - r.reshape(-1, 1)) / steps
         self.jacobian = (z[:, 0].copy(), jac)
         return jac
+
+
+def _staged_start(
+    problem: _Problem, z0: NDArray[np.float64], stages: list[int], tolerance: float
+) -> NDArray[np.float64]:
+    """Fit on each window of ``stages`` in turn from ``z0``; the last stage's estimate.
+
+    Each stage may spend at most half of the budget left, so that the whole record's fit
+    keeps at least half; a stage that runs out returns its best point so far.
+    """
+    budget = problem.budget
+    for horizon in stages:
+        problem.horizon, problem.best = horizon, None
+        problem.budget = problem.simulations + (budget - problem.simulations) // 2
+        with contextlib.suppress(_Budget):
+            minimize.least_squares(
+                z0,
+                problem.residual,
+                bounds=[np.zeros_like(z0), np.ones_like(z0)],
+                jacobian=problem.fd_jacobian,
+                xtol=tolerance,
+                gtol=1e-10,
+                max_iter=budget,
+                verbose=minimize.Verbosity.SILENT,
+            )
+        if problem.best is not None:
+            z0 = problem.best[1]
+    problem.horizon, problem.best, problem.budget = None, None, budget
+    return z0
 
 
 def _settled(report: str) -> bool:
@@ -337,9 +393,30 @@ def _settled(report: str) -> bool:
     return any(f": {message}" in report for message in settled)
 
 
-def default_budget(num_knots: int) -> int:
-    """The default simulation budget of a fit of ``num_knots`` knot values: 12 (K + 1)."""
-    return 12 * (int(num_knots) + 1)
+def horizons(num_samples: int, feature_window: int) -> list[int]:
+    """The windows, samples from the start, a staged time-domain fit fits before the record.
+
+    Four feature windows (eight periods of the dominant mode by default), doubling while
+    shorter than the record; the record itself, the last stage, is not listed.
+
+    Example:
+        >>> horizons(5000, 200)
+        [800, 1600, 3200]
+    """
+    horizon, stages = 4 * max(int(feature_window), 1), []
+    while horizon < num_samples:
+        stages.append(horizon)
+        horizon *= 2
+    return stages
+
+
+def default_budget(num_knots: int, *, staged: bool = False) -> int:
+    """The default simulation budget of a fit of ``num_knots`` knot values: 12 (K + 1).
+
+    Twice that for a staged fit (an unknown with a stiffness, :func:`horizons`): its stages
+    before the whole record may spend half of it.
+    """
+    return 12 * (int(num_knots) + 1) * (2 if staged else 1)
 
 
 def refine(
@@ -391,7 +468,8 @@ def refine(
             its misfit threshold is the chi-square one, ``sqrt(chi2_{0.99}(n - K) / (n - K))``.
         max_simulations: the most simulations the fit may use (the budget's end returns the
             best point found, with ``converged`` False); default ``12 (K + 1)`` for K fitted
-            knots (60 for the station's 4: a fit takes about 5 K, ``results/curves.json``).
+            knots (60 for the station's 4: a fit takes about 5 K, ``results/curves.json``),
+            twice that for a staged fit of an unknown with a stiffness (:func:`default_budget`).
         structure: the model's structure, if already built (``model.build_structure()``, or
             ``model.structure.build(knots=knots)`` with ``knots``); default rebuilt from the
             directory.
@@ -447,16 +525,28 @@ def refine(
     )
     if structure is None:
         structure = model.build_structure() if knots is None else model.structure.build(knots=knots)
-    if knots is not None and not np.array_equal(structure.knots, np.asarray(knots, float)):
-        raise ValueError(f"structure has knots {structure.knots}, not the knots {knots} asked")
     space = structure.parameter_space
+    if knots is not None:
+        if space.num_curves == 1:
+            asked = np.asarray(knots, float)
+        else:
+            grids = list(knots)  # type: ignore[arg-type]
+            if len(grids) != space.num_curves:
+                raise ValueError(
+                    f"knots must give one grid per curve of the unknown ({space.num_curves}), "
+                    f"received {len(grids)}"
+                )
+            asked = np.concatenate([np.asarray(grid, float) for grid in grids])
+        if not np.array_equal(structure.knots, asked):
+            raise ValueError(f"structure has knots {structure.knots}, not the knots {knots} asked")
+    stiffness = any(curve.kind == "stiffness" for curve in structure.curves)
     if max_simulations is None:
-        max_simulations = default_budget(space.dim)
+        max_simulations = default_budget(space.dim, staged=objective == "time" and stiffness)
     # The features' window, samples (two periods of the dominant mode by default): one
     # simulation for a directory that does not record it, so taken once.
     feature_window = (
         envelope_window(model, structure)
-        if noise == "proportional" or nuisance or objective == "envelope"
+        if noise == "proportional" or nuisance or objective == "envelope" or stiffness
         else 1
     )
     weights = noise_weights(record, noise, feature_window)
@@ -476,7 +566,7 @@ def refine(
         record_model,
     )
     centre = model.partition.regions[initial.class_index].centre
-    start_values = piecewise_linear(model.partition.space.knots, centre, space.knots)
+    start_values = model.partition.space.resample(centre, space)
     z0 = np.clip((start_values - space.lower) / (space.upper - space.lower), 0.0, 1.0)
     if objective == "envelope":
         try:  # the record's noise, read off its spectrum away from the starting curve's modes
@@ -496,7 +586,7 @@ def refine(
         # A decay far slower or faster than the record's leaves the log-envelope flat in the
         # knot values: start from the class centre whose envelope is nearest (C simulations).
         centres = np.stack([region.centre for region in model.partition.regions])
-        candidates = piecewise_linear(model.partition.space.knots, centres, space.knots)
+        candidates = model.partition.space.resample(centres, space)
         try:
             misfits = problem.envelope.residual(problem.simulate(candidates))
         except _Budget:
@@ -510,6 +600,8 @@ def refine(
             raise ValueError(f"max_simulations={max_simulations} leaves none for a fit") from None
         width = record_model.upper - record_model.lower
         z0 = np.concatenate([z0, (first - record_model.lower) / width])
+    if objective == "time" and stiffness:
+        z0 = _staged_start(problem, z0, horizons(record.size, feature_window), tolerance)
     report = io.StringIO()
     with contextlib.suppress(_Budget):  # at the budget's end the best point so far stands
         minimize.least_squares(
@@ -559,9 +651,7 @@ def refine(
     posterior = TruncatedGaussian.draw(
         values, covariance + numerical, space.lower, space.upper, samples=samples, seed=seed
     )
-    probabilities = posterior.class_probabilities(
-        model.partition, None if knots is None else space.knots
-    )
+    probabilities = posterior.class_probabilities(model.partition, None if knots is None else space)
     if problem.envelope is not None:
         # The residual is in units of its own noise: its rms is the statistic, chi-distributed.
         ratio = math.sqrt(variance)
@@ -598,4 +688,5 @@ def refine(
         misfit_threshold=float(misfit_threshold),
         nuisance=fitted,
         objective=objective,
+        sizes=None if space.num_curves == 1 else space.sizes,
     )

@@ -152,7 +152,7 @@ def refine_rounds(
     for number in range(1, int(rounds) + 1):
         box = _widened(region, space, margin)
         designed = dichotomy(
-            PiecewiseLinearSpace(space.knots, box.lower, box.upper),
+            PiecewiseLinearSpace(space.knots, box.lower, box.upper, sizes=space.sizes),
             structure.simulate,
             features=feature_map,
             samples_per_region=samples_per_region,

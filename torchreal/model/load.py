@@ -177,6 +177,14 @@ def load_model(
         agree(
             STRUCTURE, "options.knots", structure.options["knots"], partition.space.knots.tolist()
         )
+    curves = structure.options.get("unknown")
+    if isinstance(curves, list):  # several curves: their knots end to end, in the same sizes
+        if not all(isinstance(c, dict) and isinstance(c.get("knots"), list) for c in curves):
+            raise ModelDirectoryError(f"{STRUCTURE}: field options.unknown lists no knots")
+        knots = [x for curve in curves for x in curve["knots"]]
+        agree(STRUCTURE, "options.unknown's knots", knots, partition.space.knots.tolist())
+        sizes = [len(curve["knots"]) for curve in curves]
+        agree(STRUCTURE, "options.unknown's sizes", sizes, list(partition.space.sizes))
     for name in ("dt", "duration"):
         if name in structure.options:
             try:
