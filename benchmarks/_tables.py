@@ -460,35 +460,46 @@ def robustness_markdown(results: Mapping[str, Any], *, conditions: Any = None) -
 
 
 def softening_markdown(results: Mapping[str, Any]) -> str:
-    """``benchmarks/softening.py``'s JSON: the damping ratio against amplitude, per objective."""
-    header = ["rate amplitude (m/s)", "truth %", "time-domain fit %", "envelope fit %"]
+    """``benchmarks/softening.py``'s JSON: the damping ratio against amplitude, per fit.
+
+    The linear spring's two objectives and, where the results hold them, the fits of the
+    stiffness and damping realized together (``together_time``, ``together_envelope``).
+    """
+    fits = {"time": "time-domain fit %", "envelope": "envelope fit %"}
+    if "together_time" in results:
+        fits |= {
+            "together_time": "stiffness + damping, time %",
+            "together_envelope": "stiffness + damping, envelope %",
+        }
+    header = ["rate amplitude (m/s)", "truth %", *fits.values()]
     lines = [_line(header), _line(["---"] * len(header))]
-    rows = zip(
-        results["amplitude"],
-        results["truth"],
-        results["time"]["damping_ratio"],
-        results["envelope"]["damping_ratio"],
-        strict=True,
-    )
-    for n, (amplitude, truth, time, envelope) in enumerate(rows):
+    columns = [results["amplitude"], results["truth"]]
+    columns += [results[name]["damping_ratio"] for name in fits]
+    for n, row in enumerate(zip(*columns, strict=True)):
         if n % 2:  # every other amplitude: the table stays short
             continue
-        lines.append(
-            _line(
-                [
-                    f"{amplitude:.3g}",
-                    f"{100 * truth:.3f}",
-                    f"{100 * time:.3f}",
-                    f"{100 * envelope:.3f}",
-                ]
-            )
-        )
+        amplitude, *ratios = row
+        lines.append(_line([f"{amplitude:.3g}", *(f"{100 * r:.3f}" for r in ratios)]))
+    names = {
+        "time": "time",
+        "envelope": "envelope",
+        "together_time": "stiffness + damping, time",
+        "together_envelope": "stiffness + damping, envelope",
+    }
     summary = [
-        f"{objective}: largest error {100 * results[objective]['largest_relative_error']:.1f} %, "
-        f"misfit ratio {results[objective]['misfit_ratio']:.2f}"
-        f"{' (flagged)' if results[objective]['misfit'] else ''}"
-        for objective in ("time", "envelope")
+        f"{names[fit]}: largest error {100 * results[fit]['largest_relative_error']:.1f} %, "
+        f"misfit ratio {results[fit]['misfit_ratio']:.2f}"
+        f"{' (flagged)' if results[fit]['misfit'] else ''}"
+        f"{'' if results[fit].get('converged', True) else ' (budget spent)'}"
+        for fit in fits
     ]
+    spread = results.get("together_time_spread")
+    if spread is not None:
+        largest = spread["largest_relative_error"]
+        summary.append(
+            f"stiffness + damping, time, on {len(largest)} other noise draws: largest error "
+            f"{100 * min(largest):.1f} to {100 * max(largest):.1f} %"
+        )
     return "\n".join(lines) + "\n\n" + "; ".join(summary) + "."
 
 
