@@ -299,9 +299,11 @@ def _stiffness_and_damping(
     modes = modal_analysis(structure, [reference if kind == "stiffness" else 0.0 for kind in kinds])
     index = _dominant_mode(structure, modes) if mode is None else mode
     participation = float(modes.unknown_participation[index])
-    # c_eq on a dense geometric grid of rate amplitudes, read at each curve's own W(X): it
-    # is linear in the damper's values (the hat coefficients), smooth in W.
-    grid = np.geomspace(FIRST_KNOT_FRACTION * 1e-2 * rates[0], 1e2 * rates[-1], 2048)
+    # c_eq on a geometric grid of rate amplitudes, read at each curve's own W(X): linear in
+    # the damper's values (one (K, 512) matrix of its knots' hat functions), smooth in W,
+    # constant below the first knot. The grid spans every W the amplitudes can make.
+    grid = np.geomspace(1e-3 * rates[0], 1e2 * rates[-1], 512)
+    hats = equivalent_viscous_damping(rates, np.eye(rates.size), grid)
 
     def mode_at(theta: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...]:
         """(frequency, damping ratio, rate amplitude), each (..., M), of patterns (..., K)."""
@@ -311,7 +313,7 @@ def _stiffness_and_damping(
         )
         omega = 2 * np.pi * frequency
         rate = omega * at
-        c_grid = np.atleast_2d(equivalent_viscous_damping(rates, theta[..., damper], grid))
+        c_grid = np.atleast_2d(theta[..., damper] @ hats)
         c_eq = np.stack(
             [
                 np.interp(np.log(r), np.log(grid), c)

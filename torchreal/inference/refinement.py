@@ -129,7 +129,7 @@ class Refinement:
 
     @property
     def space(self) -> PiecewiseLinearSpace:
-        """The fitted knots as a space (their bounds the partition's box where it matches)."""
+        """The fitted knots as a space, between the bounds the posterior is truncated to."""
         lower, upper = self.posterior.lower, self.posterior.upper
         return PiecewiseLinearSpace(self.knots, lower, upper, sizes=self.sizes)
 

@@ -252,9 +252,8 @@ class Structure:
             self.mj_model, tuple(dict.fromkeys(self.joints + all_joints)), sensor_names
         )
         release = _release.release_data(self.mj_model, keyframe=keyframe, initial=initial)
-        initial_state, axis, self._inverse_inertia = _build.initial_quantities(
-            self.mj_model, release, self.joints
-        )
+        initial_state, axis, _ = _build.initial_quantities(self.mj_model, release, self.joints)
+        # Each curve's joints' inverse inertia, for its step ratio.
         self._curve_inverse_inertia = tuple(
             _build.initial_quantities(self.mj_model, release, c.joints or ())[2] for c in curves
         )
