@@ -75,8 +75,20 @@ def test_the_stages_pin_the_frequency_a_whole_record_fit_loses(tmp_path, monkeyp
     true_structure, true_values = softening.truth(tmp_path)
     clean = true_structure.simulate(true_values)
     record = clean + clean.std() / 30 * np.random.default_rng(0).standard_normal(clean.size)
+    spent = {}
+    stages = refinement._staged_start
+
+    def recording(problem, z0, horizons, tolerance):
+        before, budget = problem.simulations, problem.budget
+        z = stages(problem, z0, horizons, tolerance)
+        spent.update(stages=problem.simulations - before, left=budget - before, count=len(horizons))
+        return z
+
+    monkeypatch.setattr(refinement, "_staged_start", recording)
     staged = refine(record, model, structure=structure)
     assert staged.converged and not staged.misfit, staged.misfit_ratio
+    # Three stages (1.6, 3.2 and 6.4 s of the 10 s record) spent at most half the budget.
+    assert spent["count"] == 3 and 0 < spent["stages"] <= spent["left"] // 2, spent
     monkeypatch.setattr(refinement, "horizons", lambda num_samples, window: [])  # one stage
     whole = refine(record, model, structure=structure)
     assert whole.misfit_ratio > 10 * staged.misfit_ratio, (whole.misfit_ratio, staged.misfit_ratio)

@@ -49,9 +49,9 @@ def _curves(**overrides):
 
 def _slider(k=0.0, c=0.0, **options):
     options.setdefault("duration", 3.0)
+    options.setdefault("joints", "slide")
     return Structure(
         SLIDER.format(k=k, c=c, m=MASS, x0=X0),
-        joints="slide",
         sensors=["qvel:slide"],
         dt=0.002,
         keyframe="released",
@@ -167,12 +167,25 @@ def test_curves_at_other_joints_of_a_published_model_are_its_own_spring_and_damp
         ({"unknown": [{"kind": "damping", "knots": [1.0], "upper": [1, 2]}]}, "one value per knot"),
         ({"unknown": [{"kind": "damping", "knots": [1.0], "joints": "hinge"}]}, "no joint named"),
         ({"unknown": []}, "at least one curve"),
+        ({"unknown": [{"kind": "damping", "knots": [1.0], "upper": "a"}]}, r"unknown\[0\].upper"),
+        ({"unknown": [{"kind": "damping", "knots": [True, 2.0]}]}, r"unknown\[0\].knots"),
+        ({"unknown": ["damping"]}, r"unknown\[0\] must be a mapping"),
     ],
 )
 def test_a_malformed_list_of_curves_is_refused_naming_what_is_wrong(options, message):
     options.setdefault("unknown", _curves())
-    with pytest.raises(ValueError, match=message):
+    with pytest.raises((ValueError, TypeError), match=message):
         _slider(**options)
+
+
+def test_a_config_curve_without_knots_is_refused_naming_it(tmp_path):
+    path = tmp_path / "slider.xml"
+    path.write_text(SLIDER.format(k=0.0, c=0.0, m=MASS, x0=X0))
+    config = {"mjcf": str(path), "joints": ["slide"], "sensors": ["qvel:slide"]}
+    config |= {"keyframe": "released", "duration": 1.0, "dt": 0.002}
+    curves = [_curves()[0], {"kind": "damping", "knot": [0.1, 0.2], "upper": 2.0}]
+    with pytest.raises(ValueError, match=r"structure: unknown\[1\]: unknown keys \['knot'\]"):
+        StructureDescription.from_config({**config, "unknown": curves})
 
 
 def test_a_curve_whose_joint_does_not_move_is_refused_at_the_release():
@@ -220,6 +233,16 @@ def test_modes_take_one_slope_per_curve_and_the_law_past_the_last_knot():
     assert modes.frequencies[index] == pytest.approx(omega / (2 * math.pi), rel=1e-6)
     assert modes.damping_ratios[index] == pytest.approx(C / (2 * math.sqrt(K * MASS)), rel=1e-6)
     assert modes.unknown_share[index] == pytest.approx(1.0, rel=1e-6)
+    # The participation is the curves' joints', whatever joints the structure names.
+    elsewhere = _slider(unknown=[dict(c, joints=["slide"]) for c in _curves()], joints="idle")
+    moved = modal_analysis(elsewhere, [K, C])
+    assert moved.damping_ratios[index] == pytest.approx(modes.damping_ratios[index], rel=1e-9)
+    assert moved.unknown_participation[index] == pytest.approx(1 / MASS, rel=1e-6)
+    assert moved.unknown_share[index] == pytest.approx(1.0, rel=1e-6)
+    # One curve takes a slope of any real type.
+    single = _slider(k=K, knots=RATES, upper=lambda w: 3 * C * np.abs(w))
+    for slope in (0.4, np.float32(0.4), np.array(0.4)):
+        assert modal_analysis(single, slope).unknown_share.max() > 0.99
     with pytest.raises(ValueError, match="one slope per curve"):
         modal_analysis(structure, 1.0)
     with pytest.raises(ValueError, match=r"one slope per curve \(2\), received 3"):

@@ -174,7 +174,10 @@ def equivalent_mode(
 
     Args:
         structure: the model's structure (``model.build_structure()``), whose unknown and
-            joints the curve belongs to.
+            joints the curve belongs to. For a stiffness and a damping curve together,
+            ``knots``, ``values`` and ``samples`` hold both curves end to end (the fit's
+            own), and ``amplitudes`` are deflection amplitudes (default from the spring's
+            knots).
         knots: ``(K,)`` the curve's knots, :meth:`~torchreal.sim.Structure.units` (rad/s or
             m/s for damping, rad or m for stiffness).
         values: ``(K,)`` the fitted curve's values there (N m or N).
@@ -270,7 +273,8 @@ def _stiffness_and_damping(
     """:func:`equivalent_mode` of a stiffness and a damping curve at the same joints."""
     curves, space = structure.curves, structure.parameter_space
     kinds = [curve.kind for curve in curves]
-    if sorted(kinds) != ["damping", "stiffness"] or curves[0].joints != curves[1].joints:
+    same = set(curves[0].joints or ()) == set(curves[-1].joints or ())
+    if sorted(kinds) != ["damping", "stiffness"] or not same:
         described = ", ".join(f"{c.kind} at {list(c.joints or ())}" for c in curves)
         raise ValueError(
             "the damping ratio against amplitude is given for one curve, or a stiffness and a "
@@ -300,9 +304,10 @@ def _stiffness_and_damping(
     index = _dominant_mode(structure, modes) if mode is None else mode
     participation = float(modes.unknown_participation[index])
     # c_eq on a geometric grid of rate amplitudes, read at each curve's own W(X): linear in
-    # the damper's values (one (K, 512) matrix of its knots' hat functions), smooth in W,
-    # constant below the first knot. The grid spans every W the amplitudes can make.
-    grid = np.geomspace(1e-3 * rates[0], 1e2 * rates[-1], 512)
+    # the damper's values (one (K, 1024) matrix of its knots' hat functions), smooth in W,
+    # constant below the first knot; within 0.02 % of c_eq itself between grid points. A W
+    # past the grid (ten thousand times the last knot) reads its end.
+    grid = np.geomspace(1e-3 * rates[0], 1e4 * rates[-1], 1024)
     hats = equivalent_viscous_damping(rates, np.eye(rates.size), grid)
 
     def mode_at(theta: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...]:
@@ -323,9 +328,14 @@ def _stiffness_and_damping(
         return frequency, structural + c_eq * participation / (2 * omega), rate
 
     frequency, ratio, rate = mode_at(values)
-    drawn_frequency, drawn_ratio, _ = mode_at(samples)
+    _, drawn_ratio, _ = mode_at(samples)
     ratio_band = shortest_interval(drawn_ratio, level)
-    frequency_band = shortest_interval(drawn_frequency, level)
+    # The frequency is the spring's alone, monotone in its secant stiffness: its band is that
+    # of k_eq mapped through (a bound-pinned estimate then stays inside it, as for one curve).
+    low, high = shortest_interval(equivalent_stiffness(deflections, samples[:, spring], at), level)
+    frequency_band = tuple(
+        mode_with_spring(k, modes, mode=index, linear_coefficient=reference)[0] for k in (low, high)
+    )
     return EquivalentMode(
         unknown="stiffness and damping",
         unit=structure.units(kinds.index("stiffness"))[0],

@@ -151,6 +151,11 @@ class TruncatedGaussian:
         if isinstance(knots, PiecewiseLinearSpace):
             samples = knots.resample(samples, partition.space)
         elif knots is not None:
+            if partition.space.num_curves > 1:
+                raise ValueError(
+                    "the partition holds several curves: give the samples' space, not an array "
+                    "of knots"
+                )
             samples = piecewise_linear(knots, samples, partition.space.knots)
         labels = partition.classify(samples)
         counts = np.bincount(labels[labels >= 0], minlength=partition.num_classes)

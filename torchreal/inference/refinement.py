@@ -354,13 +354,16 @@ def _staged_start(
 ) -> NDArray[np.float64]:
     """Fit on each window of ``stages`` in turn from ``z0``; the last stage's estimate.
 
-    Each stage may spend at most half of the budget left, so that the whole record's fit
-    keeps at least half; a stage that runs out returns its best point so far.
+    The stages together may spend half of the budget left, in equal shares, so that the whole
+    record's fit keeps at least the other half; a stage that runs out of its share returns its
+    best point so far (and leaves what it did not spend to the next).
     """
     budget = problem.budget
-    for horizon in stages:
+    share = (budget - problem.simulations) // 2
+    first = problem.simulations
+    for number, horizon in enumerate(stages, start=1):
         problem.horizon, problem.best = horizon, None
-        problem.budget = problem.simulations + (budget - problem.simulations) // 2
+        problem.budget = first + share * number // len(stages)
         with contextlib.suppress(_Budget):
             minimize.least_squares(
                 z0,
@@ -374,7 +377,9 @@ def _staged_start(
             )
         if problem.best is not None:
             z0 = problem.best[1]
-    problem.horizon, problem.best, problem.budget = None, None, budget
+    # The whole record's fit starts afresh: its best point, and the Jacobian its covariance
+    # takes, are its own (a stage's Jacobian is zero past its window).
+    problem.horizon, problem.best, problem.jacobian, problem.budget = None, None, None, budget
     return z0
 
 
@@ -414,7 +419,7 @@ def default_budget(num_knots: int, *, staged: bool = False) -> int:
     """The default simulation budget of a fit of ``num_knots`` knot values: 12 (K + 1).
 
     Twice that for a staged fit (an unknown with a stiffness, :func:`horizons`): its stages
-    before the whole record may spend half of it.
+    before the whole record may spend half of it together, the whole record's fit the rest.
     """
     return 12 * (int(num_knots) + 1) * (2 if staged else 1)
 
@@ -475,8 +480,9 @@ def refine(
             directory.
         knots: (K',) fit the curve's values at these knots instead of the model's (more
             knots follow a curve that is not piecewise linear on the model's; the bounds stay
-            the structure's curves). The class probabilities then come from each posterior
-            curve's values at the model's knots.
+            the structure's curves); for an unknown of several curves, one grid per curve.
+            The class probabilities then come from each posterior curve's values at the
+            model's knots.
         misfit_threshold: the misfit statistic above which the record is flagged as one the
             model cannot explain; default the model's, set for a 1 % false-alarm rate on its
             own simulations (:func:`calibrated_threshold`).

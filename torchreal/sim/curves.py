@@ -40,9 +40,11 @@ CURVE_KEYS = ("kind", "knots", "lower", "upper", "joints")
 Bound = Callable[[NDArray[np.float64]], ArrayLike]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class UnknownCurve:
     """One curve of the unknown: its kind, knots, bounds and joints.
+
+    Equality is identity (the knots are an array).
 
     Attributes:
         kind: ``"damping"`` (a function of the joint rate) or ``"stiffness"`` (of the
@@ -70,13 +72,25 @@ class UnknownCurve:
             object.__setattr__(self, "joints", tuple(self.joints))
 
 
+def _is_number(value: Any) -> bool:
+    return isinstance(value, int | float | np.integer | np.floating) and not isinstance(value, bool)
+
+
 def _bound(value: Any, knots: NDArray[np.float64], name: str) -> Bound | ArrayLike | None:
     """A config's bound: a slope (the bound is ``slope * |x|``) or one value per knot."""
     if value is None or callable(value):
         return value
-    if isinstance(value, int | float) and not isinstance(value, bool):
+    if _is_number(value):
         slope = float(value)
         return lambda x: slope * np.abs(x)
+    if not (
+        isinstance(value, Sequence | np.ndarray)
+        and not isinstance(value, str)
+        and all(_is_number(v) for v in value)
+    ):
+        raise TypeError(
+            f"{name} must be a slope (a number) or a list of one number per knot, got {value!r}"
+        )
     values = np.asarray(value, dtype=np.float64)
     if values.shape != knots.shape:
         raise ValueError(
@@ -90,9 +104,9 @@ def curves_from_options(items: Sequence[Any], *, where: str = "unknown") -> list
     """The curves of a config's ``unknown`` list (mappings, or :class:`UnknownCurve` as they are).
 
     Raises:
-        ValueError: an empty list, an item that is not a mapping, an unknown or missing key, or
-            a bound with another count than the knots; the message names the item.
-        TypeError: a key of the wrong type.
+        ValueError: an empty list, an unknown or missing key, or a bound with another count
+            than the knots; the message names the item.
+        TypeError: an item that is not a mapping, or a key of the wrong type.
     """
     if not items:
         raise ValueError(f"{where} must list at least one curve")
@@ -113,8 +127,9 @@ def curves_from_options(items: Sequence[Any], *, where: str = "unknown") -> list
         knots = item["knots"]
         if not (
             isinstance(knots, Sequence | np.ndarray)
+            and not isinstance(knots, str)
             and len(knots) > 0
-            and all(isinstance(x, int | float | np.floating) for x in knots)
+            and all(_is_number(x) for x in knots)
         ):
             raise TypeError(f"{name}.knots must be a non-empty list of numbers, got {knots!r}")
         joints = item.get("joints")

@@ -69,6 +69,7 @@ from numpy.typing import NDArray
 from torchreal._io import atomic_write
 from torchreal.sim._carry import check_carried
 from torchreal.sim._space import piecewise_linear
+from torchreal.sim.curves import curves_from_options
 from torchreal.sim.models import BUILTIN_STRUCTURES
 from torchreal.sim.station import MJCF_PATH, SpaceStation
 from torchreal.sim.structure import Structure
@@ -359,6 +360,7 @@ class StructureDescription:
         so that another knot grid keeps it.
         """
         curves = copy.deepcopy(self.options["unknown"])
+        curves_from_options(curves)  # every key and type checked before one is read here
         if knots is not None and len(knots) != len(curves):
             raise ValueError(
                 f"knots must give one grid per curve of the unknown ({len(curves)}), "

@@ -97,15 +97,15 @@ def modal_analysis(
             of slopes than curves.
     """
     curves = structure.curves
-    if isinstance(linear_coefficient, int | float):
-        if len(curves) > 1 and linear_coefficient != 0:
+    if np.ndim(linear_coefficient) == 0:
+        if len(curves) > 1 and float(linear_coefficient) != 0:  # type: ignore[arg-type]
             raise ValueError(
                 f"the unknown holds {len(curves)} curves: give linear_coefficient one slope "
                 "per curve"
             )
-        slopes = [float(linear_coefficient)] * len(curves)
+        slopes = [float(linear_coefficient)] * len(curves)  # type: ignore[arg-type]
     else:
-        slopes = [float(c) for c in linear_coefficient]
+        slopes = [float(c) for c in linear_coefficient]  # type: ignore[union-attr]
         if len(slopes) != len(curves):
             raise ValueError(
                 f"linear_coefficient must give one slope per curve ({len(curves)}), received "
@@ -136,16 +136,18 @@ def modal_analysis(
     omega2, shapes = scipy.linalg.eigh(stiffness, inertia)
     flexible = omega2 > (2 * np.pi * 1e-3) ** 2
     omega, shapes = np.sqrt(omega2[flexible]), shapes[:, flexible]
-    joints = [object_id(model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in structure.joints]
+    # The unknown's joints: every curve's (the structure's own for one curve at them).
+    unknown_joints = tuple(dict.fromkeys(j for curve in curves for j in curve.joints or ()))
+    joints = [object_id(model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in unknown_joints]
     dofs = [model.jnt_dofadr[j] for j in joints]
     participation = np.sum(shapes[dofs] ** 2, axis=0)
     modal_damping = np.einsum("in,ij,jn->n", shapes, damping, shapes)
     ratios = modal_damping / (2 * omega)
-    # The damping the unknown adds at the structure's joints (its curves there of that kind).
+    # The damping the unknown adds at all its joints (its damping curves that act at each).
     added = sum(
         c
         for c, curve in zip(slopes, curves, strict=True)
-        if curve.kind == "damping" and curve.joints == structure.joints
+        if curve.kind == "damping" and set(curve.joints or ()) == set(unknown_joints)
     )
     if added:
         share = np.divide(

@@ -293,7 +293,7 @@ class Structure:
         *,
         joint: str | Sequence[str],
         sensors: Sequence[str],
-        knots: ArrayLike,
+        knots: ArrayLike | None = None,
         **options: Any,
     ) -> Structure:
         """Build a structure from an MJCF file; ``options`` are the constructor's keywords."""

@@ -79,8 +79,13 @@ def _partition_path(
     seed: int,
     features: Mapping[str, Any],
 ) -> Path:
+    space = structure.parameter_space
     settings = [
         structure.fingerprint,
+        # The bounds are the space the classes cut, and the fingerprint does not hold them.
+        space.lower.tolist(),
+        space.upper.tolist(),
+        list(space.sizes),
         samples_per_region,
         relative_threshold,
         max_regions,
