@@ -552,7 +552,7 @@ def refine(
     # simulation for a directory that does not record it, so taken once.
     feature_window = (
         envelope_window(model, structure)
-        if noise == "proportional" or nuisance or objective == "envelope" or stiffness
+        if noise == "proportional" or nuisance or objective == "envelope"
         else 1
     )
     weights = noise_weights(record, noise, feature_window)
@@ -607,7 +607,11 @@ def refine(
         width = record_model.upper - record_model.lower
         z0 = np.concatenate([z0, (first - record_model.lower) / width])
     if objective == "time" and stiffness:
-        z0 = _staged_start(problem, z0, horizons(record.size, feature_window), tolerance)
+        try:  # the stages' unit; a structure without a dominant mode is fitted whole
+            window = feature_window if feature_window > 1 else envelope_window(model, structure)
+        except ValueError:
+            window = record.size
+        z0 = _staged_start(problem, z0, horizons(record.size, window), tolerance)
     report = io.StringIO()
     with contextlib.suppress(_Budget):  # at the budget's end the best point so far stands
         minimize.least_squares(
