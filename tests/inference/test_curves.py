@@ -19,7 +19,7 @@ from tests._models import write_model_dir
 from tests._torch_threads import _one_thread  # noqa: F401
 from torchreal.cli import main as cli
 from torchreal.evaluation import equivalent_stiffness
-from torchreal.inference import equivalent_mode, realize, refine, refinement
+from torchreal.inference import equivalent_mode, realize, refine, refine_rounds, refinement
 from torchreal.lightning.job import main as train
 from torchreal.model import load_model
 
@@ -175,3 +175,15 @@ def test_the_job_trains_a_published_model_on_two_curves(tmp_path, monkeypatch):
     answer = realize(structure.simulate(theta), model)
     assert answer.sizes == (4, 4) and answer.to_dict()["sizes"] == [4, 4]
     assert answer.class_index == 1
+
+
+def test_the_papers_rounds_narrow_the_box_of_both_curves(slider):
+    model, structure = slider["model"], slider["structure"]
+    rounds = refine_rounds(
+        slider["record"], model, rounds=1, samples_per_region=4, max_regions=4, structure=structure
+    )
+    assert rounds.sizes == (4, 4) and rounds.simulations == 16
+    assert rounds.history[1]["width"] < rounds.history[0]["width"]
+    # The spring's last knot lies in the final box.
+    spring = softening.spring_force(structure.knots[3])
+    assert rounds.lower[3] <= spring <= rounds.upper[3]

@@ -47,6 +47,7 @@ class RoundsRefinement:
         history: one entry per round (the first stage included, as round 0): ``round``,
             ``simulations`` (cumulative), ``lower``, ``upper``, ``width`` (mean of
             ``(upper - lower) / (space upper - space lower)`` over the knots).
+        sizes: the knots of each curve of an unknown of several, in order; None for one.
     """
 
     knots: NDArray[np.float64]
@@ -57,6 +58,7 @@ class RoundsRefinement:
     seconds: float
     initial: Realization
     history: list[dict[str, Any]] = field(default_factory=list)
+    sizes: tuple[int, ...] | None = None
 
     @property
     def estimate(self) -> NDArray[np.float64]:
@@ -188,4 +190,5 @@ def refine_rounds(
         seconds=time.perf_counter() - began,
         initial=initial,
         history=history,
+        sizes=None if space.num_curves == 1 else space.sizes,
     )
