@@ -57,6 +57,8 @@ ZETA0 = 0.01  # the damper's ratio at rest
 C = 2 * MASS * 2 * math.pi * F0 * ZETA0  # N s/m
 DT = 0.002
 DURATION = 10.0
+PEAK_RATE = 2 * math.pi * F0 * X0  # m/s, the release's rate amplitude at rest
+RATE_KNOTS = np.array([0.15, 0.35, 0.6, 1.0])  # the damper's knots, fractions of PEAK_RATE
 SPREAD_SEEDS = tuple(range(6))  # other noise draws the pair is refined on (the record: 2026)
 
 XML = """
@@ -78,24 +80,38 @@ def spring_force(x: np.ndarray) -> np.ndarray:
     return K0 * x * (1.0 - SOFTENING * (x / X0) ** 2)
 
 
-def truth(workdir: Path) -> tuple[Any, np.ndarray]:
-    """The truth's structure (its spring the unknown, set to the softening curve) and values."""
-    path = workdir / "truth.xml"
-    path.write_text(XML.format(name="truth", dt=DT, k=0.0, c=C, m=MASS, x0=X0))
-    knots = X0 * np.linspace(0.1, 1.2, 12)
-    description = StructureDescription.from_config(
+def _slider(
+    workdir: Path, name: str, *, k: float, c: float, **unknown: Any
+) -> StructureDescription:
+    """The mass on its slide joint, its own spring ``k`` and damper ``c``, the ``unknown``'s
+    options (``knots``, bounds, ``unknown``) those of its description."""
+    path = workdir / f"{name}.xml"
+    path.write_text(XML.format(name=name, dt=DT, k=k, c=c, m=MASS, x0=X0))
+    return StructureDescription.from_config(
         {
             "mjcf": str(path),
             "joints": ["slide"],
             "sensors": ["qvel:slide"],
-            "knots": knots.tolist(),
-            "lower": 0.5 * K0,
-            "upper": 1.5 * K0,
             "keyframe": "released",
             "duration": DURATION,
             "dt": DT,
-            "unknown": "stiffness",
+            **unknown,
         }
+    )
+
+
+def truth(workdir: Path) -> tuple[Any, np.ndarray]:
+    """The truth's structure (its spring the unknown, set to the softening curve) and values."""
+    knots = X0 * np.linspace(0.1, 1.2, 12)
+    description = _slider(
+        workdir,
+        "truth",
+        k=0.0,
+        c=C,
+        knots=knots.tolist(),
+        lower=0.5 * K0,
+        upper=1.5 * K0,
+        unknown="stiffness",
     )
     return description.build(nthread=1), spring_force(knots)
 
@@ -110,54 +126,28 @@ def frequency_at(deflection: np.ndarray) -> np.ndarray:
 def model_description(workdir: Path) -> StructureDescription:
     """The user's model: a linear spring at the mid-amplitude frequency, the damper unknown."""
     k = MASS * frequency_at(np.array([0.5 * X0]))[0] ** 2
-    path = workdir / "model.xml"
-    path.write_text(XML.format(name="model", dt=DT, k=k, c=0.0, m=MASS, x0=X0))
-    peak = 2 * math.pi * F0 * X0
-    return StructureDescription.from_config(
-        {
-            "mjcf": str(path),
-            "joints": ["slide"],
-            "sensors": ["qvel:slide"],
-            "knots": (peak * np.array([0.15, 0.35, 0.6, 1.0])).tolist(),
-            "lower": 0.0,
-            "upper": 3.0 * C,
-            "keyframe": "released",
-            "duration": DURATION,
-            "dt": DT,
-            "unknown": "damping",
-        }
+    return _slider(
+        workdir,
+        "model",
+        k=k,
+        c=0.0,
+        knots=(PEAK_RATE * RATE_KNOTS).tolist(),
+        lower=0.0,
+        upper=3.0 * C,
+        unknown="damping",
     )
 
 
 def together_description(workdir: Path) -> StructureDescription:
     """The mass alone, its stiffness and damping the unknown: two curves of 4 knots."""
-    path = workdir / "together.xml"
-    path.write_text(XML.format(name="together", dt=DT, k=0.0, c=0.0, m=MASS, x0=X0))
-    peak = 2 * math.pi * F0 * X0
-    return StructureDescription.from_config(
-        {
-            "mjcf": str(path),
-            "joints": ["slide"],
-            "sensors": ["qvel:slide"],
-            "unknown": [
-                {
-                    "kind": "stiffness",
-                    "knots": (X0 * np.array([0.25, 0.5, 0.75, 1.0])).tolist(),
-                    "lower": 0.8 * K0,
-                    "upper": 1.2 * K0,
-                },
-                {
-                    "kind": "damping",
-                    "knots": (peak * np.array([0.15, 0.35, 0.6, 1.0])).tolist(),
-                    "lower": 0.0,
-                    "upper": 3.0 * C,
-                },
-            ],
-            "keyframe": "released",
-            "duration": DURATION,
-            "dt": DT,
-        }
-    )
+    stiffness = {
+        "kind": "stiffness",
+        "knots": (X0 * np.array([0.25, 0.5, 0.75, 1.0])).tolist(),
+        "lower": 0.8 * K0,
+        "upper": 1.2 * K0,
+    }
+    damping = {"kind": "damping", "knots": (PEAK_RATE * RATE_KNOTS).tolist(), "upper": 3.0 * C}
+    return _slider(workdir, "together", k=0.0, c=0.0, unknown=[stiffness, damping])
 
 
 def train(directory: Path, description: StructureDescription) -> None:

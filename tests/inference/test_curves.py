@@ -156,8 +156,7 @@ model: {exemplars_per_class: 2, copies: 1}
 
 
 def test_the_job_trains_a_published_model_on_two_curves(tmp_path, monkeypatch):
-    gymnasium = pytest.importorskip("gymnasium", reason="the model ships with gymnasium (dev)")
-    del gymnasium
+    pytest.importorskip("gymnasium", reason="the model ships with gymnasium (dev)")
     source = resources.files("gymnasium") / "envs" / "mujoco" / "assets" / "reacher.xml"
     shutil.copy(source, tmp_path / "reacher.xml")
     (tmp_path / "job.yaml").write_text(REACHER_JOB)

@@ -121,8 +121,7 @@ def test_a_stiffness_and_a_damping_together_are_mujocos_own_spring_and_damper():
 
 def test_curves_at_other_joints_of_a_published_model_are_its_own_spring_and_damper():
     """Gymnasium's reacher, unedited: a stiffness shared by both hinges, a damper at one."""
-    gymnasium = pytest.importorskip("gymnasium", reason="the model ships with gymnasium (dev)")
-    del gymnasium
+    pytest.importorskip("gymnasium", reason="the model ships with gymnasium (dev)")
     path = resources.files("gymnasium") / "envs" / "mujoco" / "assets" / "reacher.xml"
     angles, rates, k, c = np.array([0.1, 0.2, 0.3, 0.4]), np.array([0.5, 1.0, 1.5, 2.0]), 4.0, 0.5
     curves = [

@@ -497,8 +497,9 @@ def _realize(args: argparse.Namespace) -> int:
         curves = _curves(result, labels)
         x_labels, x_scales, y_labels = [], [], []
         for _, axes in curves:
-            x_labels.append(_axes(axes)[0])
-            x_scales.append(_axes(axes)[1])
+            x_label, x_scale, _, _ = _axes(axes)
+            x_labels.append(x_label)
+            x_scales.append(x_scale)
             y_labels.append(axes.get("y", "damping torque (N m)"))
         extra: dict[str, Any] = {}
         if refinement is not None and structure is not None:

@@ -51,12 +51,12 @@ def augment_ranges(options: Mapping[str, Any]) -> dict[str, list[float]]:
     """
     if not isinstance(options, Mapping):
         raise ValueError(f"augment must be a mapping, received {options!r}")
-    unknown = set(options) - {"gain", "offset", "shift", "frequency"}
+    defaults = {"gain": 1.0, "offset": 0.0, "shift": 0.0, "frequency": 1.0}  # no nuisance
+    unknown = set(options) - set(defaults)
     if unknown:
         raise ValueError(
-            f"augment has unknown keys {sorted(unknown)}; known: frequency, gain, offset, shift"
+            f"augment has unknown keys {sorted(unknown)}; known: {', '.join(sorted(defaults))}"
         )
-    defaults = {"gain": 1.0, "offset": 0.0, "shift": 0.0, "frequency": 1.0}
     return {
         name: list(_range(name, options.get(name, default), positive=name in ("gain", "frequency")))
         for name, default in defaults.items()

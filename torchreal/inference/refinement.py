@@ -339,6 +339,25 @@ class _Problem:
                 self.best = (objective, z[:, column].copy(), residuals[:, column].copy())
         return residuals
 
+    def fit(self, z0: NDArray[np.float64], tolerance: float, report: io.StringIO | None) -> None:
+        """Bounded Levenberg-Marquardt from ``z0`` until it settles or the budget ends.
+
+        At the budget's end the best point so far stands (:attr:`best`); ``report`` gets the
+        solver's final line (None: silent).
+        """
+        with contextlib.suppress(_Budget):
+            minimize.least_squares(
+                z0,
+                self.residual,
+                bounds=[np.zeros_like(z0), np.ones_like(z0)],
+                jacobian=self.fd_jacobian,
+                xtol=tolerance,
+                gtol=1e-10,
+                max_iter=self.budget,
+                verbose=minimize.Verbosity.SILENT if report is None else minimize.Verbosity.FINAL,
+                output=report,
+            )
+
     def fd_jacobian(self, z: NDArray[np.float64], r: NDArray[np.float64]) -> NDArray[np.float64]:
         """Forward differences, each step taken into the box; the K patterns in one batch."""
         z = z.reshape(-1, 1)
@@ -364,17 +383,7 @@ def _staged_start(
     for number, horizon in enumerate(stages, start=1):
         problem.horizon, problem.best = horizon, None
         problem.budget = first + share * number // len(stages)
-        with contextlib.suppress(_Budget):
-            minimize.least_squares(
-                z0,
-                problem.residual,
-                bounds=[np.zeros_like(z0), np.ones_like(z0)],
-                jacobian=problem.fd_jacobian,
-                xtol=tolerance,
-                gtol=1e-10,
-                max_iter=budget,
-                verbose=minimize.Verbosity.SILENT,
-            )
+        problem.fit(z0, tolerance, None)
         if problem.best is not None:
             z0 = problem.best[1]
     # The whole record's fit starts afresh: its best point, and the Jacobian its covariance
@@ -545,9 +554,10 @@ def refine(
             asked = np.concatenate([np.asarray(grid, float) for grid in grids])
         if not np.array_equal(structure.knots, asked):
             raise ValueError(f"structure has knots {structure.knots}, not the knots {knots} asked")
-    stiffness = any(curve.kind == "stiffness" for curve in structure.curves)
+    # A stiffness moves the frequencies: its time-domain fit lengthens its window in stages.
+    staged = objective == "time" and any(curve.kind == "stiffness" for curve in structure.curves)
     if max_simulations is None:
-        max_simulations = default_budget(space.dim, staged=objective == "time" and stiffness)
+        max_simulations = default_budget(space.dim, staged=staged)
     # The features' window, samples (two periods of the dominant mode by default): one
     # simulation for a directory that does not record it, so taken once.
     feature_window = (
@@ -606,25 +616,14 @@ def refine(
             raise ValueError(f"max_simulations={max_simulations} leaves none for a fit") from None
         width = record_model.upper - record_model.lower
         z0 = np.concatenate([z0, (first - record_model.lower) / width])
-    if objective == "time" and stiffness:
+    if staged:
         try:  # the stages' unit; a structure without a dominant mode is fitted whole
             window = feature_window if feature_window > 1 else envelope_window(model, structure)
         except ValueError:
             window = record.size
         z0 = _staged_start(problem, z0, horizons(record.size, window), tolerance)
     report = io.StringIO()
-    with contextlib.suppress(_Budget):  # at the budget's end the best point so far stands
-        minimize.least_squares(
-            z0,
-            problem.residual,
-            bounds=[np.zeros_like(z0), np.ones_like(z0)],
-            jacobian=problem.fd_jacobian,
-            xtol=tolerance,
-            gtol=1e-10,
-            max_iter=int(max_simulations),
-            verbose=minimize.Verbosity.FINAL,
-            output=report,
-        )
+    problem.fit(z0, tolerance, report)
     converged = _settled(report.getvalue())
     assert problem.best is not None  # the first residual is always evaluated
     _, z, residual = problem.best
