@@ -10,6 +10,7 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from torchreal.sim import _build
 from torchreal.sim._options import number as _number
 from torchreal.sim.models import STATION_MJCF
 from torchreal.sim.structure import Structure
@@ -120,6 +121,11 @@ class SpaceStation(Structure):
             unknown="damping",
             prelude=self._slew_controls(spec.compile(), dt),
             **options,
+        )
+        # A release amplitude scales the slew: its feed-forward controls, linear in the angle.
+        self._excitation = tuple(
+            _build.object_id(self.mj_model, mujoco.mjtObj.mjOBJ_ACTUATOR, f"{g}_servo_ff")
+            for g in GIMBALS
         )
 
     def axis_labels(self, index: int | None = None) -> tuple[str, float, str]:

@@ -13,7 +13,7 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from torchreal.sim import _build, _release, _response
+from torchreal.sim import _build, _perturb, _release, _response
 from torchreal.sim._backends import simulate_plan
 from torchreal.sim._build import INTEGRATORS, Bound
 from torchreal.sim._engine import RolloutEngine
@@ -31,6 +31,10 @@ MAX_STEPS = 2**24
 
 MAX_THREADS = 1024
 """The most MuJoCo threads a structure takes (each holds a model copy and four rollout rows)."""
+
+
+def _is_real(value: Any) -> bool:
+    return isinstance(value, int | float | np.integer | np.floating) and not isinstance(value, bool)
 
 
 def _curves(
@@ -285,6 +289,11 @@ class Structure:
             qacc_weights=qacc_weights,
         )
         self._engine: RolloutEngine | None = None
+        # (release, stiffness, joints) of a perturbed twin; None for the structure as built.
+        self._perturbation: tuple[float, float, tuple[str, ...]] | None = None
+        self._rest: NDArray[np.float64] | None = None
+        # The actuators whose prelude controls are the excitation a release amplitude scales.
+        self._excitation: tuple[int, ...] = ()
 
     @classmethod
     def from_mjcf(
@@ -333,6 +342,10 @@ class Structure:
         if self._quantities:
             digest.update(repr(self._quantities).encode())
             digest.update(np.ascontiguousarray(plan.qacc_weights).tobytes())
+        # A perturbed twin simulates another experiment from the same MJCF.
+        perturbation = getattr(self, "_perturbation", None)
+        if perturbation is not None:
+            digest.update(repr(perturbation).encode())
         # One curve at the structure's joints hashes as before the unknown could be several.
         if len(self.curves) > 1 or self.curves[0].joints != self.joints:
             layout = [(c.kind, c.joints, np.size(c.knots)) for c in self.curves]
@@ -591,6 +604,86 @@ class Structure:
             device=device,
         )
         return responses[0] if np.ndim(torques) == 1 else responses
+
+    # -- model errors -------------------------------------------------------------------------
+
+    @property
+    def springs(self) -> tuple[str, ...]:
+        """The joints with a spring of the model's own (MuJoCo ``stiffness`` > 0)."""
+        return _perturb.sprung_joints(self.mj_model)
+
+    def equilibrium(self) -> NDArray[np.float64]:
+        """(nq,) the static equilibrium the release is measured from, computed once.
+
+        The hinge and slide coordinates where the structure rests with the unknown at the
+        centre of its bounds (:mod:`torchreal.sim._perturb`): the springs' references without
+        gravity, the sag under it.
+
+        Raises:
+            ValueError: no equilibrium near the reference configuration.
+        """
+        rest = getattr(self, "_rest", None)
+        if rest is None:
+            space = self.parameter_space
+            rest = _perturb.equilibrium(self.plan, _release.probe_pattern(space.lower, space.upper))
+            self._rest = rest
+        return rest.copy()
+
+    def perturbed(
+        self,
+        *,
+        release: float = 1.0,
+        stiffness: float = 1.0,
+        joints: Sequence[str] | None = None,
+    ) -> Structure:
+        """This structure released ``release`` times as far, springs ``stiffness`` as stiff.
+
+        The model errors refine can fit (``torchreal.inference.nuisance``). The release's
+        departure from :meth:`equilibrium` and the prelude's excitation are scaled by
+        ``release``; ``joints``' springs (MuJoCo's joint ``stiffness``; default every joint
+        with one) by ``stiffness``. The twin shares no rollout buffers with this structure (as
+        :meth:`detached`), and its :attr:`fingerprint` differs unless both factors are 1.
+
+        Raises:
+            ValueError: a factor that is not a positive finite number, a joint the model lacks
+                or that has no spring, or a release amplitude for a structure that starts at its
+                equilibrium and names no excitation in its prelude (nothing to scale).
+        """
+        if getattr(self, "_perturbation", None) is not None:
+            raise ValueError("perturb the structure as built, not a perturbed twin")
+        for name, factor in (("release", release), ("stiffness", stiffness)):
+            if not (_is_real(factor) and np.isfinite(factor) and factor > 0):
+                raise ValueError(f"{name} must be a positive factor, received {factor!r}")
+        sprung = self.springs
+        names = sprung if joints is None else tuple(joints)
+        for name in names:
+            if self._joint_id(name) < 0:
+                raise ValueError(f"joints: the model has no joint named {name!r}")
+            if name not in sprung:
+                raise ValueError(f"joints: {name!r} has no spring (stiffness 0) to scale")
+        excitation = getattr(self, "_excitation", ())
+        rest = None
+        if release != 1.0:
+            rest = self.equilibrium()
+            if _perturb.departure(self.plan, rest) == 0.0 and not excitation:
+                raise ValueError(
+                    "release: the structure starts at rest at its equilibrium and its motion "
+                    "comes from its prelude, whose controls it does not name as an "
+                    "excitation: there is no release amplitude to scale"
+                )
+        twin = self.detached()
+        twin.plan = _perturb.perturbed_plan(
+            self.plan,
+            release=float(release),
+            stiffness=float(stiffness),
+            joints=[self._joint_id(name) for name in names],
+            rest=rest,
+            controls=excitation,
+        )
+        twin.mj_model = twin.plan.model
+        if release != 1.0 or (stiffness != 1.0 and names):
+            twin._perturbation = (float(release), float(stiffness), names)
+        return twin
 
     # -- lifecycle ------------------------------------------------------------------------------
 
