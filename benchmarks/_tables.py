@@ -425,8 +425,9 @@ ROBUSTNESS_HEADLINE = (
 def robustness_markdown(results: Mapping[str, Any], *, conditions: Any = None) -> str:
     """``benchmarks/robustness.py``'s JSON: percent correct per condition and structure.
 
-    Each cell reads first stage / refine / refine with the nuisances; the last row gives the
-    misfit test (with the nuisances) at its calibrated threshold: the false alarms on
+    Each cell reads first stage / refine / refine with the nuisances (and, where the JSON
+    holds it, refine with the frequency scale in the stiffness group's place); the last row
+    gives the misfit test (with the nuisances) at its calibrated threshold: the false alarms on
     well-specified records and the share of another structure's records detected.
 
     Args:
@@ -436,17 +437,19 @@ def robustness_markdown(results: Mapping[str, Any], *, conditions: Any = None) -
     structures = results["structures"]
     names = list(structures)
     rows = conditions or list(next(iter(structures.values()))["conditions"])
-    header = ["condition", *(f"{name}: first / refine / + nuisances" for name in names)]
+    first = next(iter(structures.values()))["conditions"][rows[0]]
+    keys: tuple[str, ...] = ("first_stage", "refine", "refine_nuisance")
+    title = "first / refine / + nuisances"
+    if "refine_frequency" in first:
+        keys += ("refine_frequency",)
+        title = "first / refine / + group / + frequency"
+    header = ["condition", *(f"{name}: {title}" for name in names)]
     lines = [_line(header), _line(["---"] * len(header))]
     for condition in rows:
         cells = []
         for name in names:
             row = structures[name]["conditions"][condition]
-            cells.append(
-                " / ".join(
-                    _cell(row[key], 0) for key in ("first_stage", "refine", "refine_nuisance")
-                )
-            )
+            cells.append(" / ".join(_cell(row[key], 0) for key in keys))
         lines.append(_line([condition, *cells]))
     misfit = []
     for name in names:

@@ -28,6 +28,16 @@ from typing import Any
 __all__ = ["main"]
 
 
+def _nuisance_names(text: str) -> tuple[str, ...]:
+    """``--nuisance gain,amplitude``'s names, checked (argparse's type)."""
+    from torchreal.inference.nuisance import nuisance_names  # on use: it imports SciPy
+
+    try:
+        return nuisance_names([name.strip() for name in text.split(",") if name.strip()])
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error).removeprefix("nuisance: ")) from None
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="torchreal",
@@ -127,9 +137,15 @@ def _parser() -> argparse.ArgumentParser:
     )
     realize.add_argument(
         "--nuisance",
-        action="store_true",
+        nargs="?",
+        const=True,
+        default=False,
+        type=_nuisance_names,
+        metavar="NAMES",
         help="--refine fits the record's gain, offset, time shift and a frequency scale too "
-        "(reported under 'nuisance')",
+        "(the config's model_error stiffness group in the frequency scale's place), or the "
+        "comma-separated NAMES of gain, offset, shift, frequency, amplitude (the release's) "
+        "and stiffness (reported under 'nuisance')",
     )
     realize.add_argument(
         "--level", type=float, default=0.9, help="the band's probability for --refine (0.9)"
@@ -308,11 +324,12 @@ def _summary(result: dict, response: str, record: str = "", labels: Any = None) 
         lines += _amplitude_table(refined, *_amplitude_axes(curves))
         nuisance = refined.get("nuisance")
         if nuisance:
-            units = {"gain": "", "offset": " (record's unit)", "shift": " s", "frequency": ""}
+            units = {"offset": " (record's unit)", "shift": " s", "phase": " deg (the shift)"}
             lines.append(
                 f"nuisances fitted, {level:g} % band: "
                 + "; ".join(
-                    f"{name} {v['estimate']:.4g} [{v['lower']:.4g}, {v['upper']:.4g}]{units[name]}"
+                    f"{name} {v['estimate']:.4g} [{v['lower']:.4g}, {v['upper']:.4g}]"
+                    + units.get(name, "")
                     for name, v in nuisance.items()
                 )
             )
@@ -504,7 +521,8 @@ def _realize(args: argparse.Namespace) -> int:
         extra: dict[str, Any] = {}
         if refinement is not None and structure is not None:
             extra["curve"] = _curve(refinement, args.level)
-            extra["fitted"] = structure.simulate(refinement.values)
+            fitted_structure = refinement.fitted_structure(structure)
+            extra["fitted"] = fitted_structure.simulate(refinement.values)
             if refinement.nuisance is not None:  # the record the fit predicts, as fitted
                 extra["fitted"] = refinement.nuisance.predict(extra["fitted"], model.dt)
                 extra["notes"] = "nuisances: " + refinement.nuisance.summary()

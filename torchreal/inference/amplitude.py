@@ -365,7 +365,8 @@ def refined_fields(
 
     Args:
         refinement: the fit.
-        structure: the structure it was fitted on.
+        structure: the structure it was fitted on (the mode is that of the structure at the
+            fitted release amplitude and stiffness scale, where those were fitted).
         level: the bands' probability, the fit's and the mode's.
 
     Returns:
@@ -375,7 +376,7 @@ def refined_fields(
     fields = refinement.to_dict(level)
     try:
         mode = equivalent_mode(
-            structure,
+            refinement.fitted_structure(structure),
             refinement.knots,
             refinement.values,
             refinement.posterior.samples,

@@ -258,7 +258,7 @@ def realize_records(
     stop: float | None = None,
     release: Release = "auto",
     detrend: Detrend = "none",
-    nuisance: bool = False,
+    nuisance: bool | Sequence[str] = False,
     objective: str = "time",
 ) -> Iterator[dict[str, Any]]:
     """Realize each record with the model in ``model_dir``; one dict per record, in order.
@@ -284,7 +284,7 @@ def realize_records(
         release: without ``start``, ``"auto"`` or ``"first"``.
         detrend: ``"none"``, ``"offset"`` or ``"linear"``.
         nuisance: refine fits each record's gain, offset, time shift and frequency scale
-            too (:func:`~torchreal.inference.refine`'s ``nuisance``).
+            too, or the nuisances named (:func:`~torchreal.inference.refine`'s ``nuisance``).
         objective: what refine fits, ``"time"`` or ``"envelope"`` (refine's ``objective``).
 
     Yields:
@@ -303,7 +303,7 @@ def realize_records(
         "noise": noise,
         "level": level,
         "max_simulations": max_simulations,
-        "nuisance": bool(nuisance),
+        "nuisance": nuisance if isinstance(nuisance, bool) else list(nuisance),
         "objective": objective,
     }
     reading: dict[str, Any] = {

@@ -38,6 +38,7 @@ import io
 import math
 import os
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -56,7 +57,14 @@ from torchreal.evaluation.misfit import (
 )
 from torchreal.evaluation.misfit import misfit_threshold as measure_threshold
 from torchreal.inference.measured import Detrend, MeasuredRecord, Release
-from torchreal.inference.nuisance import FittedNuisances, RecordModel
+from torchreal.inference.nuisance import (
+    NUISANCES,
+    SIMULATED,
+    STIFFNESS_BOUNDS,
+    FittedNuisances,
+    RecordModel,
+    nuisance_names,
+)
 from torchreal.inference.posterior import TruncatedGaussian, laplace_covariance, shortest_interval
 from torchreal.inference.realization import Realization, Response, as_record, realize
 from torchreal.model import TrainedModel, as_model
@@ -132,6 +140,13 @@ class Refinement:
         """The fitted knots as a space, between the bounds the posterior is truncated to."""
         lower, upper = self.posterior.lower, self.posterior.upper
         return PiecewiseLinearSpace(self.knots, lower, upper, sizes=self.sizes)
+
+    def fitted_structure(self, structure: Structure) -> Structure:
+        """``structure`` (the one fitted on) at the fitted release amplitude and stiffness.
+
+        :meth:`FittedNuisances.perturb`; ``structure`` itself where neither was fitted.
+        """
+        return structure if self.nuisance is None else self.nuisance.perturb(structure)
 
     def band(self, level: float = 0.9) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """The ``level`` band of each knot value, ``(lower (K,), upper (K,))``.
@@ -270,6 +285,7 @@ class _Problem:
         executor: object | None = None,
         record_model: RecordModel | None = None,
         envelope: _Envelope | None = None,
+        stiffness_joints: tuple[str, ...] | None = None,
     ) -> None:
         self.structure, self.record, self.weights = structure, record, weights
         self.envelope = envelope
@@ -278,6 +294,12 @@ class _Problem:
         self.record_model = record_model
         if record_model is not None:
             self.weights = weights * record_model.valid
+        # The amplitude and stiffness a pattern is simulated at, when those are fitted.
+        self.perturbs = record_model is not None and any(
+            name in SIMULATED for name in record_model.names
+        )
+        self.stiffness_joints = stiffness_joints
+        self._twins: dict[tuple[float, float], Structure] = {}
         self.budget, self.simulations = budget, 0
         self.best: tuple[float, NDArray[np.float64], NDArray[np.float64]] | None = None
         self.jacobian: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
@@ -301,26 +323,69 @@ class _Problem:
         low, high = self.record_model.lower, self.record_model.upper
         return low + np.clip(z[..., self.width.size :], 0.0, 1.0) * (high - low)
 
-    def simulate(self, thetas: NDArray[np.float64]) -> NDArray[np.float64]:
-        """(k, K) knot values -> (k, T) responses, each distinct pattern simulated once."""
-        unique, inverse = np.unique(thetas, axis=0, return_inverse=True)
+    def simulate(
+        self, thetas: NDArray[np.float64], perturbations: NDArray[np.float64] | None = None
+    ) -> NDArray[np.float64]:
+        """(k, K) knot values -> (k, T) responses, each distinct pattern simulated once.
+
+        ``perturbations`` (k, 2): the release amplitude and stiffness scale each is simulated
+        at (:meth:`~torchreal.sim.Structure.perturbed`); default the structure as built.
+        """
+        thetas = np.atleast_2d(thetas)
+        if perturbations is None:
+            perturbations = np.ones((thetas.shape[0], 2))
+        rows = np.concatenate([thetas, perturbations], axis=1)
+        unique, inverse = np.unique(rows, axis=0, return_inverse=True)
         keys = [row.tobytes() for row in unique]
         new = [n for n, key in enumerate(keys) if key not in self._last]
         if self.simulations + len(new) > self.budget:
             raise _Budget
+        fresh: dict[bytes, NDArray[np.float64]] = {}
         if new:
             self.simulations += len(new)
-            simulated = np.atleast_2d(self.structure.simulate(unique[new], executor=self.executor))
+            width = thetas.shape[1]
+            groups: dict[tuple[float, float], list[int]] = {}
+            for n in new:
+                at = (float(unique[n, width]), float(unique[n, width + 1]))
+                groups.setdefault(at, []).append(n)
+            for (amplitude, stiffness), members in groups.items():
+                structure = self._structure(amplitude, stiffness)
+                simulated = np.atleast_2d(
+                    structure.simulate(unique[members, :width], executor=self.executor)
+                )
+                fresh |= {keys[n]: row for n, row in zip(members, simulated, strict=True)}
             # The last batch's patterns, for the nuisances' columns of the next Jacobian.
-            self._last = {keys[n]: row for n, row in zip(new, simulated, strict=True)} | {
-                key: self._last[key] for key in keys if key in self._last
-            }
+            self._last = fresh | {key: self._last[key] for key in keys if key in self._last}
         return np.stack([self._last[keys[n]] for n in np.asarray(inverse).reshape(-1)])
+
+    def _structure(self, amplitude: float, stiffness: float) -> Structure:
+        """The structure at a release amplitude and stiffness scale (the last few kept)."""
+        if amplitude == 1.0 and stiffness == 1.0:
+            return self.structure
+        key = (amplitude, stiffness)
+        if key not in self._twins:
+            if len(self._twins) >= 4:  # a Jacobian needs the base and one step of each
+                oldest = next(iter(self._twins))
+                self._twins.pop(oldest).close()
+            self._twins[key] = self.structure.perturbed(
+                release=amplitude, stiffness=stiffness, joints=self.stiffness_joints
+            )
+        return self._twins[key]
+
+    def close(self) -> None:
+        """Release the perturbed structures' rollout buffers."""
+        for twin in self._twins.values():
+            twin.close()
+        self._twins.clear()
 
     def residual(self, z: NDArray[np.float64]) -> NDArray[np.float64]:
         """(K + M, k) points in the unit box -> (T, k) weighted residuals (n, k: envelope)."""
         z = np.asarray(z, dtype=np.float64).reshape(self.dim, -1)
-        simulated = self.simulate(self.theta(z.T))
+        perturbations = None
+        if self.perturbs:
+            assert self.record_model is not None
+            perturbations = np.array([self.record_model.simulated(v) for v in self.nuisances(z.T)])
+        simulated = self.simulate(self.theta(z.T), perturbations)
         if self.record_model is not None:
             values = self.nuisances(z.T)
             simulated = np.stack(
@@ -407,6 +472,46 @@ def _settled(report: str) -> bool:
     return any(f": {message}" in report for message in settled)
 
 
+def model_error_group(model: TrainedModel) -> tuple[tuple[str, ...] | None, tuple[float, float]]:
+    """The model-error group its config names, ``(joints or None, stiffness bounds)``.
+
+    ``data.structure.model_error: {stiffness: [JOINT, ...], bounds: [low, high]}``; None
+    where it names none (a stiffness nuisance then scales every joint with a spring).
+    """
+    group = model.structure.model_error
+    if group is None:
+        return None, STIFFNESS_BOUNDS
+    return group
+
+
+def _nuisances(nuisance: bool | Sequence[str], model: TrainedModel) -> tuple[str, ...]:
+    """The nuisances ``refine(nuisance=...)`` fits, in their vector's order; () for none."""
+    if isinstance(nuisance, bool | np.bool_):
+        if not nuisance:
+            return ()
+        if model.structure.model_error is None:
+            return NUISANCES
+        return nuisance_names(["gain", "offset", "shift", "stiffness"])
+    if isinstance(nuisance, str) or not isinstance(nuisance, Sequence):
+        raise TypeError(
+            f"nuisance must be True, False or a list of nuisance names, received {nuisance!r}"
+        )
+    return nuisance_names(nuisance) if len(nuisance) else ()
+
+
+def _check_stiffness_group(structure: Structure, joints: tuple[str, ...] | None) -> None:
+    """Refuse a stiffness nuisance for a structure with no spring to scale."""
+    sprung = structure.springs
+    if joints is None and not sprung:
+        raise ValueError(
+            "nuisance 'stiffness' scales the structure's springs, and no joint of it has one "
+            "(MuJoCo joint stiffness): fit the frequency scale instead"
+        )
+    missing = [joint for joint in joints or () if joint not in sprung]
+    if missing:
+        raise ValueError(f"model_error.stiffness: {missing} have no spring (stiffness 0) to scale")
+
+
 def horizons(num_samples: int, feature_window: int) -> list[int]:
     """The windows, samples from the start, a staged time-domain fit fits before the record.
 
@@ -443,7 +548,7 @@ def refine(
     detrend: Detrend = "none",
     source_dt: float | None = None,
     noise: NoiseModel = "white",
-    nuisance: bool = False,
+    nuisance: bool | Sequence[str] = False,
     objective: Objective = "time",
     max_simulations: int | None = None,
     structure: Structure | None = None,
@@ -469,8 +574,13 @@ def refine(
         noise: the noise model of the record, ``"white"`` (a fixed std) or
             ``"proportional"`` (a std following the signal's envelope, as in Table 2, its
             moving rms over the model's feature window: ``envelope_window``).
-        nuisance: fit the record's gain, offset, time shift and a frequency scale with the
-            knot values (:mod:`torchreal.inference.nuisance`); their estimates and bands are
+        nuisance: fit the record's nuisances with the knot values
+            (:mod:`torchreal.inference.nuisance`): True for its gain, offset, time shift and
+            a frequency scale (the stiffness scale of the joints the model's config names as
+            its model-error group, ``model_error: {stiffness: [...]}``, in the frequency
+            scale's place), or the names to fit, from ``"gain"``, ``"offset"``, ``"shift"``,
+            ``"frequency"``, ``"amplitude"`` (the release's) and ``"stiffness"`` (the config's
+            group, or every joint with a spring). Their estimates and bands are
             ``Refinement.nuisance``, and the knot values' band and class probabilities are
             the posterior's marginal over them.
         objective: ``"time"``: the weighted time series, as above; ``"envelope"``: the log of
@@ -525,6 +635,7 @@ def refine(
         raise ValueError(f"max_simulations must be an integer >= 2, received {max_simulations!r}")
     began = time.perf_counter()
     model = as_model(model_dir_or_model)
+    names = _nuisances(nuisance, model)
     prepared = as_record(
         response,
         model,
@@ -562,15 +673,20 @@ def refine(
     # simulation for a directory that does not record it, so taken once.
     feature_window = (
         envelope_window(model, structure)
-        if noise == "proportional" or nuisance or objective == "envelope"
+        if noise == "proportional" or names or objective == "envelope"
         else 1
     )
     weights = noise_weights(record, noise, feature_window)
     record_model = None
-    if nuisance:
+    group, group_bounds = model_error_group(model)
+    if names:
+        if "stiffness" in names:
+            _check_stiffness_group(structure, group)
         # Half the features' window: a period of the dominant mode (two by default).
         period = 0.5 * feature_window * model.dt
-        record_model = RecordModel.for_record(record, dt=model.dt, period=period)
+        record_model = RecordModel.for_record(
+            record, dt=model.dt, period=period, names=names, stiffness=group_bounds
+        )
     problem = _Problem(
         structure,
         record,
@@ -580,6 +696,7 @@ def refine(
         int(max_simulations),
         executor,
         record_model,
+        stiffness_joints=group,
     )
     centre = model.partition.regions[initial.class_index].centre
     start_values = model.partition.space.resample(centre, space)
@@ -652,6 +769,9 @@ def refine(
             std=np.sqrt(np.diag(full)[space.dim :]),
             lower=record_model.lower,
             upper=record_model.upper,
+            names=record_model.names,
+            period=record_model.period,
+            joints=group,
         )
     # The fit stops once a step moves no value by more than `tolerance` of its range, so the
     # estimate is known to about that much however small the noise: the band keeps that width
@@ -679,6 +799,7 @@ def refine(
         if misfit_threshold is None:
             misfit_threshold = calibrated_threshold(model, structure)
         scale = 1.0 / weights[0] if noise == "white" else 1.0
+    problem.close()
     return Refinement(
         knots=np.array(space.knots),
         values=values,

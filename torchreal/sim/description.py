@@ -68,6 +68,7 @@ from numpy.typing import NDArray
 
 from torchreal._io import atomic_write
 from torchreal.sim._carry import check_carried
+from torchreal.sim._perturb import STIFFNESS_BOUNDS
 from torchreal.sim._space import piecewise_linear
 from torchreal.sim.curves import curves_from_options
 from torchreal.sim.models import BUILTIN_STRUCTURES
@@ -93,6 +94,7 @@ _STATION = {
     "slew_angle": "number",
     "slew_duration": "number",
     "damping_bounds": "pair",
+    "model_error": "model_error",
     **_EXPERIMENT,
 }
 _MJCF = {
@@ -106,6 +108,7 @@ _MJCF = {
     "keyframe": "string",
     "initial": "initial",
     "prelude": "matrix",
+    "model_error": "model_error",
     **_EXPERIMENT,
 }
 _REQUIRED_MJCF = ("mjcf", "joints", "sensors", "knots")
@@ -119,6 +122,8 @@ def _required(config: Mapping[str, Any]) -> tuple[str, ...]:
 
 # Where a structure is simulated, not what it is: never kept in a description.
 _MACHINE = ("nthread",)
+# What refine may fit besides the unknown, not the structure's: kept, never built from.
+_REFINE = ("model_error",)
 
 
 def _is_number(value: Any) -> bool:
@@ -171,6 +176,25 @@ _TYPES: dict[str, tuple[str, Callable[[Any], bool]]] = {
             )
         ),
     ),
+    "model_error": (
+        "a mapping {stiffness: [JOINT, ...], bounds: [low, high]} (bounds optional)",
+        lambda v: (
+            isinstance(v, Mapping)
+            and set(v) <= {"stiffness", "bounds"}
+            and "stiffness" in v
+            and isinstance(v["stiffness"], list | tuple)
+            and len(v["stiffness"]) > 0
+            and all(isinstance(n, str) for n in v["stiffness"])
+            and (
+                "bounds" not in v
+                or (
+                    isinstance(v["bounds"], list | tuple)
+                    and len(v["bounds"]) == 2
+                    and all(map(_is_number, v["bounds"]))
+                )
+            )
+        ),
+    ),
     "matrix": (
         "a list of rows of numbers",
         lambda v: (
@@ -217,6 +241,26 @@ def _jsonable(value: Any) -> Any:
     if isinstance(value, np.ndarray):
         return value.tolist()
     return value
+
+
+def _check_model_error(structure: Structure, group: Mapping[str, Any] | None) -> None:
+    """Refuse a model-error group whose joints have no spring, or bounds not about 1."""
+    if group is None:
+        return
+    low, high = group.get("bounds", STIFFNESS_BOUNDS)
+    if not 0 < low < 1 < high:
+        raise ValueError(
+            f"model_error.bounds must hold 1 between two positive factors, received {[low, high]}"
+        )
+    springs = structure.springs
+    for joint in group["stiffness"]:
+        if joint not in springs:
+            known = mujoco.mj_name2id(structure.mj_model, mujoco.mjtObj.mjOBJ_JOINT, joint) >= 0
+            reason = "has no spring (stiffness 0) to scale" if known else "is not a joint of it"
+            raise ValueError(
+                f"model_error.stiffness: {joint!r} {reason}; the joints with a spring are "
+                f"{list(springs)}"
+            )
 
 
 def _flattened_xml(path: Path, config_dir: Path | None, where: str) -> str:
@@ -329,6 +373,7 @@ class StructureDescription:
         structure = description.build(nthread=options.get("nthread") or 1, where=where)
         try:
             structure.check_release()
+            _check_model_error(structure, kept.get("model_error"))
         except ValueError as error:
             raise ValueError(f"{where}: {error}") from None
         finally:
@@ -396,7 +441,7 @@ class StructureDescription:
         Raises:
             ValueError, TypeError: an option the structure refuses, prefixed with ``where``.
         """
-        options = copy.deepcopy(self.options)
+        options = {k: v for k, v in copy.deepcopy(self.options).items() if k not in _REFINE}
         if knots is not None and not isinstance(options.get("unknown"), list):
             options["knots"] = np.asarray(knots, dtype=np.float64)
         try:
@@ -416,6 +461,19 @@ class StructureDescription:
             return Structure(self.mjcf, joints=joints, sensors=sensors, nthread=nthread, **options)
         except (ValueError, TypeError) as error:
             raise type(error)(f"{where}: {error}") from None
+
+    @property
+    def model_error(self) -> tuple[tuple[str, ...], tuple[float, float]] | None:
+        """The model-error group refine's stiffness nuisance scales, ``(joints, bounds)``.
+
+        From the config's ``model_error: {stiffness: [JOINT, ...], bounds: [low, high]}``
+        (bounds default 0.9 to 1.1); None where it names none.
+        """
+        group = self.options.get("model_error")
+        if group is None:
+            return None
+        low, high = group.get("bounds", STIFFNESS_BOUNDS)
+        return tuple(group["stiffness"]), (float(low), float(high))
 
     def perturbed(self, *, stiffness: float = 1.0, inertia: float = 1.0) -> StructureDescription:
         """This structure with every joint's stiffness and every geom's mass scaled.
