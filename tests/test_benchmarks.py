@@ -212,13 +212,14 @@ def test_the_robustness_results_render_with_their_aims():
     )
     assert set(results["structures"]) == {"station", "appendage"}
     for entry in results["structures"].values():
-        assert entry["aims"] == judge(entry["conditions"], entry["misfit"])
+        # The aims are judged on their own, larger set of records under their conditions.
+        assert entry["aim_records"] > entry["records"]
+        assert entry["aims"] == judge(entry["aim_conditions"], entry["misfit"])
     table = robustness_markdown(results, conditions=ROBUSTNESS_HEADLINE)
     assert len(table.splitlines()) == 2 + len(ROBUSTNESS_HEADLINE) + 1
     station = results["structures"]["station"]["conditions"]["stiffness +2 %"]
-    cells = " / ".join(
-        f"{100 * station[k]:.0f}" for k in ("first_stage", "refine", "refine_nuisance")
-    )
+    keys = ("first_stage", "refine", "refine_nuisance", "refine_frequency")
+    cells = " / ".join(f"{100 * station[k]:.0f}" for k in keys)
     assert f"| stiffness +2 % | {cells} |" in table
 
 

@@ -3,6 +3,7 @@
 import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
@@ -124,3 +125,29 @@ def test_paths_in_a_users_config_are_relative_to_that_file(tmp_path, monkeypatch
     assert cli.datamodule.settings.cache_dir == "outputs/cache"
     # The window was not given: two periods of the station's dominant mode, the paper's.
     assert cli.datamodule.feature_options["window"] == 1.36
+
+
+def test_the_models_stiffness_range_reaches_the_training_set(tmp_path):
+    # model.augment is linked to the data module, which simulates the springs' scales.
+    config = tmp_path / "stiff.yaml"
+    config.write_text(
+        "data:\n"
+        "  structure: {appendage: {duration: 10.0}}\n"
+        "  samples_per_region: 6\n  max_regions: 2\n  num_test: 4\n  fine_knots: 8\n"
+        "  cache_dir: cache\n  progress: false\n"
+        "model: {augment: {stiffness: [0.98, 1.02], gain: [0.9, 1.1]}}\n"
+    )
+    cli = _cli(["--config", str(config)])
+    data = cli.datamodule
+    assert data.augment == {"stiffness": [0.98, 1.02], "gain": [0.9, 1.1]}
+    data.setup("fit")
+    train, designed = data.datasets["train"], data.dichotomy
+    count = designed.samples.shape[0]
+    assert len(train) == 3 * count  # as simulated, and with the springs 2 % softer and stiffer
+    np.testing.assert_array_equal(train.patterns[count:], np.tile(designed.samples, (2, 1)))
+    softer = data.structure.perturbed(stiffness=0.98).simulate(designed.samples[:2])
+    np.testing.assert_allclose(train.clean[count : count + 2].numpy(), softer, rtol=1e-6)
+    with pytest.raises(ValueError, match="model.augment.stiffness must be finite"):
+        from torchreal.lightning import ResponseDataModule
+
+        ResponseDataModule(structure={"appendage": {}}, augment={"stiffness": [1.02, 0.98]})

@@ -8,12 +8,14 @@ import pytest
 import torch
 
 from tests._torch_threads import _one_thread  # noqa: F401
-from torchreal.data.augment import RecordAugmentation
+from torchreal.data import SimulatedResponses
+from torchreal.data.augment import RecordAugmentation, stiffness_scales
 from torchreal.features import LogPowerDecay, log_power_features
 from torchreal.lightning import RealizationModule
 from torchreal.patterns import dichotomy
 from torchreal.sim import StructureDescription, default_window
 from torchreal.training import TrainingOptions, fit_variants
+from torchreal.training.protocol import stiffness_augmented
 from torchreal.training.variants import training_noise
 
 
@@ -69,8 +71,10 @@ def test_copies_with_a_gain_teach_the_first_stage_to_look_past_it(designed):
 def test_the_ranges_are_checked_by_name_and_recorded():
     with pytest.raises(ValueError, match=r"model.augment.gain must be positive"):
         RealizationModule(augment={"gain": [0.0, 1.1]})
-    with pytest.raises(ValueError, match=r"model.augment has unknown keys \['stiffness'\]"):
-        RealizationModule(augment={"stiffness": [0.98, 1.02]})
+    with pytest.raises(ValueError, match=r"model.augment has unknown keys \['mass'\]"):
+        RealizationModule(augment={"mass": [0.98, 1.02]})
+    with pytest.raises(ValueError, match=r"model.augment.stiffness must be positive"):
+        RealizationModule(augment={"stiffness": [0.0, 1.02]})
     module = RealizationModule(augment={"gain": [0.9, 1.1], "shift": [0.0, 0.1]})
     protocol = module.settings.protocol()
     assert protocol["augment"] == {
@@ -78,8 +82,44 @@ def test_the_ranges_are_checked_by_name_and_recorded():
         "offset": [0.0, 0.0],
         "shift": [0.0, 0.1],
         "frequency": [1.0, 1.0],
+        "stiffness": [1.0, 1.0],
     }
     assert json.loads(json.dumps(protocol)) == protocol
     assert TrainingOptions().protocol()["augment"] is None
     with pytest.raises(ValueError, match="augment needs dt"):
         training_noise(1.0, augment={"gain": [0.9, 1.1]})
+
+
+def test_copies_simulated_with_stiffer_springs_teach_it_to_look_past_them(designed):
+    structure, x = designed["structure"], designed["x"]
+    rms = float(x.pow(2).mean().sqrt())
+    test = designed["test"]
+    patterns = structure.parameter_space.sample(96, np.random.default_rng(1))
+    stiffer = structure.perturbed(stiffness=1.05)
+    off = torch.from_numpy(np.atleast_2d(stiffer.simulate(patterns))).float()
+    train = SimulatedResponses(structure, designed["classes"])
+    scales = stiffness_scales({"stiffness": [0.95, 1.05]})
+    assert scales == (0.95, 1.05)
+    augmented = stiffness_augmented(train, scales)
+    assert len(augmented) == 3 * len(train)
+    torch.testing.assert_close(augmented.clean[: len(train)], train.clean)
+    assert torch.equal(augmented.labels, train.labels.repeat(3))
+    changed = {}
+    for name, data in (("plain", train), ("augmented", augmented)):
+        classifier = fit_variants(
+            data.clean,
+            data.labels,
+            designed["classes"].num_classes,
+            noise=training_noise(rms),
+            features=LogPowerDecay(dt=structure.dt, window=designed["window"]),
+            exemplars_per_class=2,
+            copies=4,
+        )["noise_aware"].eval()
+        with torch.no_grad():
+            changed[name] = float((classifier(off) != classifier(test)).float().mean())
+    # Springs 5 % stiff change the plain first stage's class on 24 % of the station's records
+    # and 11.5 % of the appendage's; trained also on the patterns simulated with the springs
+    # 5 % softer and stiffer, on 19 and 6 %. The log-power decay is phase-blind, so a
+    # stiffness error moves it little: the gain is modest, and refine's stiffness nuisance
+    # is what absorbs the error (tests/inference/test_model_error.py).
+    assert changed["augmented"] < changed["plain"], changed

@@ -9,6 +9,13 @@ A first stage meant for records measured on hardware sees, during training, what
 each of g, u, :math:`\tau` and s drawn uniformly over its range, per response, then the
 training noise added. x between its samples is linear; past its end the last sample holds (a
 trigger late by :math:`\tau` loses the record's last :math:`\tau` seconds).
+
+A fifth nuisance, ``stiffness``, is no transform of a record: a structure whose springs are a
+few per cent off decays at the damping's own rate while its modes move, which no time scale of
+the record gives. Its range names the scales the training patterns are simulated again at
+(:func:`stiffness_scales`: the range's ends and middle, the structure as built kept), with
+the springs of the config's model-error group (``model_error``), or every spring, scaled
+(:func:`torchreal.training.protocol.stiffness_augmented`).
 """
 
 from __future__ import annotations
@@ -22,7 +29,10 @@ from torch import Tensor
 
 from torchreal.data.noise import NoiseTransform, _draw_device
 
-__all__ = ["RecordAugmentation", "augment_ranges"]
+__all__ = ["RECORD_NUISANCES", "RecordAugmentation", "augment_ranges", "stiffness_scales"]
+
+RECORD_NUISANCES = ("gain", "offset", "shift", "frequency")
+"""The nuisances a record's transform adds; ``stiffness`` is simulated (see the module)."""
 
 
 def _range(name: str, value: Any, *, positive: bool) -> tuple[float, float]:
@@ -51,16 +61,39 @@ def augment_ranges(options: Mapping[str, Any]) -> dict[str, list[float]]:
     """
     if not isinstance(options, Mapping):
         raise ValueError(f"augment must be a mapping, received {options!r}")
-    defaults = {"gain": 1.0, "offset": 0.0, "shift": 0.0, "frequency": 1.0}  # no nuisance
+    # No nuisance at all: a gain and frequency and stiffness scale of 1, no offset, no shift.
+    defaults = {"gain": 1.0, "offset": 0.0, "shift": 0.0, "frequency": 1.0, "stiffness": 1.0}
     unknown = set(options) - set(defaults)
     if unknown:
         raise ValueError(
             f"augment has unknown keys {sorted(unknown)}; known: {', '.join(sorted(defaults))}"
         )
     return {
-        name: list(_range(name, options.get(name, default), positive=name in ("gain", "frequency")))
+        name: list(_range(name, options.get(name, default), positive=name in _POSITIVE))
         for name, default in defaults.items()
     }
+
+
+_POSITIVE = ("gain", "frequency", "stiffness")
+
+
+def stiffness_scales(options: Mapping[str, Any] | None) -> tuple[float, ...]:
+    """The springs' scales a config's ``augment.stiffness`` re-simulates the training set at.
+
+    The range's low end, middle and high end, without 1 (the training set as simulated is
+    kept); none without a stiffness range.
+
+    Example:
+        >>> stiffness_scales({"stiffness": [0.96, 1.04]})
+        (0.96, 1.04)
+        >>> stiffness_scales({"stiffness": [1.0, 1.04]})
+        (1.02, 1.04)
+    """
+    if not options:
+        return ()
+    low, high = augment_ranges(options)["stiffness"]
+    scales = sorted({round(v, 12) for v in (low, 0.5 * (low + high), high)} - {1.0})
+    return tuple(float(v) for v in scales)
 
 
 class RecordAugmentation(NoiseTransform):
@@ -102,8 +135,9 @@ class RecordAugmentation(NoiseTransform):
     def from_config(
         cls, options: Mapping[str, Any], *, dt: float, noise: NoiseTransform | None = None
     ) -> RecordAugmentation:
-        """From a config's ``augment`` mapping (``gain``, ``offset``, ``shift``, ``frequency``)."""
-        return cls(noise, dt=dt, **augment_ranges(options))
+        """From a config's ``augment`` mapping; its ``stiffness`` is simulated, not drawn here."""
+        ranges = augment_ranges(options)
+        return cls(noise, dt=dt, **{name: ranges[name] for name in RECORD_NUISANCES})
 
     def to_dict(self) -> dict[str, list[float]]:
         """The ranges, JSON-ready (the model directory records them)."""

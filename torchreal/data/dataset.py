@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 
 import numpy as np
 import torch
@@ -108,6 +109,45 @@ class SimulatedResponses(Dataset[tuple[torch.Tensor, torch.Tensor]]):
 
     def __len__(self) -> int:
         return int(self._clean.shape[0])
+
+    def extended(
+        self,
+        structures: Sequence[Structure],
+        *,
+        cache: str | os.PathLike[str] | None = None,
+        executor: object | None = None,
+        progress: bool = False,
+    ) -> SimulatedResponses:
+        """These items and the same patterns simulated by each of ``structures``, same labels.
+
+        A training set of a structure a little off its model (``Structure.perturbed``):
+        item ``i + n N`` is pattern ``i`` simulated by ``structures[n - 1]``, with item ``i``'s
+        label; the noise and its seeding are this dataset's.
+
+        Args:
+            structures: structures of the same knots and record length.
+            cache: a directory for the response cache (each structure's by its fingerprint).
+            executor: where to simulate, as in :meth:`~torchreal.sim.Structure.simulate`.
+            progress: show a progress bar while simulating.
+        """
+        parts = [self._clean]
+        for structure in structures:
+            if cache is not None:
+                clean = ResponseCache(cache).simulate(
+                    structure, self.patterns, executor=executor, progress=progress
+                )
+            else:
+                clean = np.atleast_2d(
+                    structure.simulate(self.patterns, executor=executor, progress=progress)
+                )
+            parts.append(torch.from_numpy(np.ascontiguousarray(clean, dtype=np.float32)))
+        twin: SimulatedResponses = object.__new__(type(self))
+        twin.__dict__.update(self.__dict__)
+        count = len(parts)
+        twin.patterns = np.concatenate([self.patterns] * count)
+        twin._clean = torch.cat(parts)
+        twin.labels = self.labels.repeat(count)
+        return twin
 
     @property
     def clean(self) -> torch.Tensor:

@@ -472,7 +472,7 @@ def _settled(report: str) -> bool:
     return any(f": {message}" in report for message in settled)
 
 
-def model_error_group(model: TrainedModel) -> tuple[tuple[str, ...] | None, tuple[float, float]]:
+def _model_error_group(model: TrainedModel) -> tuple[tuple[str, ...] | None, tuple[float, float]]:
     """The model-error group its config names, ``(joints or None, stiffness bounds)``.
 
     ``data.structure.model_error: {stiffness: [JOINT, ...], bounds: [low, high]}``; None
@@ -678,7 +678,7 @@ def refine(
     )
     weights = noise_weights(record, noise, feature_window)
     record_model = None
-    group, group_bounds = model_error_group(model)
+    group, group_bounds = _model_error_group(model)
     if names:
         if "stiffness" in names:
             _check_stiffness_group(structure, group)

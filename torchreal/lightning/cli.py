@@ -115,6 +115,8 @@ class TrainCLI(LightningCLI):
             "--repeats", type=int, default=10, help="noise draws per test case in the tables"
         )
         parser.link_arguments("output_dir", "trainer.default_root_dir")
+        # The springs' scales of model.augment are simulated: the data module builds them.
+        parser.link_arguments("model.augment", "data.augment")
 
     def parse_arguments(self, parser: Any, args: Any) -> None:  # noqa: D102
         self._arguments = [str(a) for a in args] if isinstance(args, list | tuple) else None

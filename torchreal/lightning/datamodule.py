@@ -10,6 +10,7 @@ from torch.utils.data import DataLoader
 
 from torchreal._config import integer, number, numbers
 from torchreal.data import SimulatedResponses
+from torchreal.data.augment import stiffness_scales
 from torchreal.features import LogPowerDecay
 from torchreal.patterns import Dichotomy, Partition
 from torchreal.sim import (
@@ -125,6 +126,10 @@ class ResponseDataModule(L.LightningDataModule):
             process. The workers need torchreal; the responses are the same either way.
         config_dir: the directory a relative ``structure.mjcf`` is relative to; default the
             working directory.
+        augment: the model's ``augment`` ranges (the job links ``model.augment`` here): with
+            a ``stiffness`` range the training set also holds its patterns simulated with the
+            springs at that range's scales (:func:`~torchreal.training.protocol
+            .stiffness_augmented`).
 
     Raises:
         ValueError, TypeError: a key, type or value of ``structure`` or ``features`` that is
@@ -152,6 +157,7 @@ class ResponseDataModule(L.LightningDataModule):
         progress: bool = True,
         config_dir: str | None = None,
         scheduler: str | None = None,
+        augment: dict[str, Any] | None = None,
     ) -> None:
         super().__init__()
         # The module has a ``seed`` of its own: under one name Lightning's merge of the two
@@ -196,6 +202,19 @@ class ResponseDataModule(L.LightningDataModule):
                 "raise dt or lower data.max_regions"
             )
         self.feature_options = self._feature_options(features or {})
+        # The model's augment ranges (linked from model.augment); only the stiffness range is
+        # the data's: the training set simulated again at those spring scales.
+        self.augment = None if not augment else dict(augment)
+        if augment:
+            try:
+                scales = stiffness_scales(augment)
+            except ValueError as error:
+                raise ValueError(str(error).replace("augment", "model.augment", 1)) from None
+            if scales and not self.structure.springs:
+                raise ValueError(
+                    "model.augment.stiffness scales the structure's springs, and no joint of "
+                    "it has one (MuJoCo joint stiffness)"
+                )
         self.features = LogPowerDecay(
             dt=self.structure.dt, num_samples=self.structure.num_samples, **self.feature_options
         )
@@ -288,6 +307,7 @@ class ResponseDataModule(L.LightningDataModule):
             executor=self.executor,
             progress=h.progress,
             nthread=h.nthread,
+            augment=self.augment,
         )
         self._close_client()  # everything is simulated: no cluster held through training
 

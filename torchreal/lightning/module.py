@@ -62,8 +62,9 @@ class RealizationModule(L.LightningModule):
         augment: ranges of a measured record's nuisances added to the noise-aware copies:
             ``{gain: [0.9, 1.1], offset: [-0.05, 0.05], shift: [0, 0.1], frequency: [0.98,
             1.02]}`` (offset a fraction of the rms, shift in s; any subset;
-            :class:`~torchreal.data.augment.RecordAugmentation`); the model directory's
-            manifest records them.
+            :class:`~torchreal.data.augment.RecordAugmentation`), and ``stiffness: [0.98,
+            1.02]``: the training set simulated again with the springs at those scales (the
+            data module does, linked by the job); the model directory's manifest records them.
         recommended: the variant shipped as ``model.pt``.
         seed: seed of the noise copies and the exemplar initialisation.
         fisher_cells: fit the projections on the grid cells of the partition's cuts, each

@@ -69,7 +69,9 @@ class TrainingOptions:
         copies: noisy copies per training response and noise setting.
         augment: ranges of a measured record's nuisances added to the copies (``gain``,
             ``offset`` as a fraction of the rms, ``shift`` in s, ``frequency``; see
-            :class:`~torchreal.data.augment.RecordAugmentation`); None: none.
+            :class:`~torchreal.data.augment.RecordAugmentation`); None: none. Its
+            ``stiffness`` range is the training set's, simulated again
+            (:func:`~torchreal.training.protocol.experiment_datasets`' ``augment``).
         recommended: the variant shipped as ``model.pt2``.
         seed: seed of the copies, the exemplars' spread and the shuffling.
         epochs: LVQ epochs.

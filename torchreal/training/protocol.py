@@ -6,7 +6,7 @@ One protocol for every way of training (the Lightning data module and :func:`~to
 ================ ==================================================================== ==========
 set              patterns                                                             seed
 ================ ==================================================================== ==========
-``train``        the dichotomy's own samples, p per class                             ``seed``
+``train``        the dichotomy's own samples, p per class (and at ``augment.stiffness``) ``seed``
 ``val``          ``num_test`` uniform draws from the space                            ``seed+1``
 ``uniform``      ``num_test`` uniform draws (the paper's random test patterns)        ``seed+2``
 ``centre``       ``num_test`` draws near the class centres                            ``seed+3``
@@ -37,11 +37,18 @@ from torchreal.data import (
     SimulatedResponses,
     SmoothCurves,
 )
+from torchreal.data.augment import stiffness_scales
 from torchreal.features import log_power_features
 from torchreal.patterns import Dichotomy, dichotomy
 from torchreal.sim import Structure, StructureDescription, default_window
 
-__all__ = ["DATASETS", "design_classes", "experiment_datasets", "fine_grid"]
+__all__ = [
+    "DATASETS",
+    "design_classes",
+    "experiment_datasets",
+    "fine_grid",
+    "stiffness_augmented",
+]
 
 DATASETS = ("train", "val", "uniform", "centre", "smooth")
 """The protocol's datasets, in the order of their seeds."""
@@ -156,6 +163,41 @@ def design_classes(
     return designed
 
 
+def stiffness_augmented(
+    train: SimulatedResponses,
+    scales: Sequence[float],
+    *,
+    joints: Sequence[str] | None = None,
+    cache: str | Path | None = None,
+    executor: Any | None = None,
+    progress: bool = False,
+) -> SimulatedResponses:
+    """The training set with its patterns simulated again with the springs at ``scales``.
+
+    A first stage that meets structures a few per cent off its model sees them in training:
+    :meth:`SimulatedResponses.extended <torchreal.data.SimulatedResponses.extended>` with
+    ``train.structure.perturbed(stiffness=s, joints=joints)`` for each scale s (``joints``:
+    the config's model-error group; default every joint with a spring). No scales: ``train``.
+
+    Raises:
+        ValueError: scales for a structure without a spring.
+    """
+    if not scales:
+        return train
+    structure = train.structure
+    if not structure.springs:
+        raise ValueError(
+            "model.augment.stiffness scales the structure's springs, and no joint of it has "
+            "one (MuJoCo joint stiffness): augment with a frequency scale instead"
+        )
+    twins = [structure.perturbed(stiffness=s, joints=joints) for s in scales]
+    try:
+        return train.extended(twins, cache=cache, executor=executor, progress=progress)
+    finally:
+        for twin in twins:
+            twin.close()
+
+
 def experiment_datasets(
     description: StructureDescription,
     structure: Structure,
@@ -169,6 +211,7 @@ def experiment_datasets(
     executor: Any | None = None,
     progress: bool = True,
     nthread: int | None = None,
+    augment: Mapping[str, Any] | None = None,
 ) -> dict[str, SimulatedResponses]:
     """The protocol's datasets (see the module docstring), simulated or read from the cache.
 
@@ -184,15 +227,18 @@ def experiment_datasets(
         executor: where the test sets are simulated; default this process.
         progress: show progress bars.
         nthread: MuJoCo threads of the fine-grid structure.
+        augment: the model's ``augment`` ranges; with a ``stiffness`` range the training set
+            also holds its patterns simulated at those spring scales
+            (:func:`stiffness_augmented`).
 
     Returns:
         ``{"train", "val", "uniform", "centre", "smooth"}`` datasets.
     """
     partition = designed.partition
     space = structure.parameter_space
-    augment = None
+    noise = None
     if train_snr:
-        augment = RandomNoise(*(GaussianNoise(snr=s) for s in train_snr))
+        noise = RandomNoise(*(GaussianNoise(snr=s) for s in train_snr))
     grids = [fine_grid(structure.knots[part], fine_knots) for part in space.segments]
     fine = description.build(knots=grids[0] if len(grids) == 1 else grids, nthread=nthread)
     common: dict[str, Any] = {
@@ -201,8 +247,16 @@ def experiment_datasets(
         "progress": progress,
         "executor": executor,
     }
+    train = stiffness_augmented(
+        SimulatedResponses(structure, designed, noise=noise, seed=seed),
+        stiffness_scales(augment),
+        joints=None if description.model_error is None else description.model_error[0],
+        cache=common["cache"],
+        executor=executor,
+        progress=progress,
+    )
     return {
-        "train": SimulatedResponses(structure, designed, noise=augment, seed=seed),
+        "train": train,
         "val": SimulatedResponses(structure, RandomPatterns(space, num_test, seed + 1), **common),
         "uniform": SimulatedResponses(
             structure, RandomPatterns(space, num_test, seed + 2), **common
