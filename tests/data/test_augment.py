@@ -71,7 +71,8 @@ def test_the_draws_follow_the_generator_and_the_noise_comes_after():
         ({"gain": [0.0, 1.0]}, r"augment.gain must be positive"),
         ({"frequency": "1.02"}, r"augment.frequency must be \[low, high\]"),
         ({"shift": [0.0, 10.0]}, r"augment.shift \[0.0, 10.0\] s reaches past the record"),
-        ({"stiffness": 1.02}, r"augment has unknown keys \['stiffness'\]"),
+        ({"mass": 1.02}, r"augment has unknown keys \['mass'\]"),
+        ({"stiffness": [0.0, 1.0]}, r"augment.stiffness must be positive"),
     ],
 )
 def test_bad_ranges_are_refused_by_name(options, message):
