@@ -462,6 +462,45 @@ def robustness_markdown(results: Mapping[str, Any], *, conditions: Any = None) -
     return "\n".join(lines)
 
 
+def robustness_aims_markdown(results: Mapping[str, Any]) -> str:
+    """``benchmarks/robustness.py``'s aims: refine with the nuisances on the aims' own records.
+
+    One row per structure: percent correct with the stiffness group and with the frequency
+    scale, well-specified / stiffness +2 % / gain +10 %, the share of the well-specified score
+    kept, and whether the issue's aims hold.
+    """
+    header = [
+        "structure",
+        "records",
+        "group: well / stiffness +2 % / gain +10 %",
+        "frequency scale: idem",
+        "kept (group)",
+        "aims met",
+    ]
+    lines = [_line(header), _line(["---"] * len(header))]
+    for name, entry in results["structures"].items():
+        rows = entry["aim_conditions"]
+        order = ("well-specified, SNR 30", "stiffness +2 %", "gain +10 %")
+        cells = [
+            " / ".join(_cell(rows[c][key], 0) for c in order)
+            for key in ("refine_nuisance", "refine_frequency")
+        ]
+        kept = entry["aims"]["refine_nuisance_kept"]
+        met = entry["aims"]["keeps_95_percent"] and entry["aims"]["detects_95_percent_at_1_percent"]
+        lines.append(
+            _line(
+                [
+                    name,
+                    str(entry["aim_records"]),
+                    *cells,
+                    ", ".join(f"{_cell(v, 0)} %" for v in kept.values()),
+                    "yes" if met else "no",
+                ]
+            )
+        )
+    return "\n".join(lines)
+
+
 def softening_markdown(results: Mapping[str, Any]) -> str:
     """``benchmarks/softening.py``'s JSON: the damping ratio against amplitude, per fit.
 

@@ -14,21 +14,32 @@ patterns, one exemplar each, as ``benchmarks/hilbert.py`` builds one), and the s
 - ``pink noise``: noise of power density ``1 / f`` at SNR 30 and 15 instead of white.
 
 Each condition is scored for the first stage (the class of the true pattern) and for refine,
-without and with the record's nuisances (``nuisance=True``: gain, offset, time shift and a
-frequency scale fitted with the knot values, :mod:`torchreal.inference.nuisance`)
-(its class, how often its misfit test fires, its median misfit ratio, how often it ran out of
-its simulation budget: a fit that did not converge is no misfit verdict). The misfit test's
-operating curve follows: the share of well-specified records (SNR 100, 30 and 15) flagged
-(false alarms) and of records of another structure flagged (stiffness x 1.25 and masses
-x 0.8: its modes 25 % higher) against the threshold, and both at the threshold the model
-calibrated for a 1 % false alarm. ``aims`` judges the issue's: refine with the nuisances keeps
-at least 95 % of its well-specified accuracy (SNR 30) with the stiffness 2 % off and with the
-gain 10 % off, and the misfit test detects at least 95 % of the other structure's records.
+without and with the record's nuisances (its class, how often its misfit test fires, its
+median misfit ratio, how often it ran out of its simulation budget: a fit that did not
+converge is no misfit verdict). The model's config names every joint with a spring as its
+model-error group (``model_error: {stiffness: [...]}``), so ``nuisance=True`` fits the gain,
+offset, time shift and that group's stiffness scale with the knot values
+(:mod:`torchreal.inference.nuisance`); ``refine_frequency`` is the same fit with the
+frequency scale in the stiffness scale's place, the default of a config that names no group.
+The misfit test's operating curve follows: the share of well-specified records (SNR 100, 30
+and 15) flagged (false alarms) and of records of another structure flagged (stiffness x 1.25
+and masses x 0.8: its modes 25 % higher) against the threshold, and both at the threshold
+the model calibrated for a 1 % false alarm. ``aims`` judges the issue's: refine with the
+nuisances keeps at least 95 % of its well-specified accuracy (SNR 30) with the stiffness 2 %
+off and with the gain 10 % off, and the misfit test detects at least 95 % of the other
+structure's records.
 
-    python benchmarks/robustness.py [--records 8] [--json results/robustness.json]
-        [--plot results/robustness.png]
+The aims need a finer resolution than one record in eight: they are judged on their own
+``--aim-records`` patterns (32 by default, drawn apart from the table's) under the three
+conditions they name (``aim_conditions`` in the JSON); ``--extend`` adds those rows to an
+earlier run's JSON instead of running the table again.
 
-About 30 minutes on one core with the defaults; ``--records 2`` for a quick look.
+    python benchmarks/robustness.py [--records 8] [--aim-records 32]
+        [--json results/robustness.json] [--plot results/robustness.png]
+    python benchmarks/robustness.py --extend results/robustness.json --json ...
+
+About 25 minutes on one core with the defaults (24 measured, 19 of them the station's);
+``--records 2 --aim-records 2`` for a quick look.
 """
 
 from __future__ import annotations
@@ -55,6 +66,7 @@ if __package__ in (None, ""):
 from benchmarks._models import write_small_model
 from torchreal._io import atomic_write
 from torchreal.inference import realize, refine
+from torchreal.inference.nuisance import NUISANCES
 from torchreal.model import load_model
 from torchreal.sim import StructureDescription
 
@@ -63,13 +75,19 @@ STRUCTURES = {
     "appendage": {"appendage": {"duration": 10.0}},
 }
 THRESHOLDS = np.round(np.arange(0.9, 3.01, 0.05), 2)
+# The conditions the aims are judged on, scored again on their own --aim-records patterns.
+AIM_CONDITIONS = ("well-specified, SNR 30", "stiffness +2 %", "gain +10 %")
 # Another structure: stiffer and lighter, its modes sqrt(1.25 / 0.8) = 1.25 times higher.
 OTHER = {"stiffness": 1.25, "inertia": 0.8}
 
 
 def _model(directory: Path, description: StructureDescription) -> None:
-    """A small model directory: 8 classes of 16 patterns, one exemplar each."""
-    write_small_model(directory, description, regions=8, samples=16)
+    """A small model directory: 8 classes of 16 patterns, one exemplar each; its config names
+    every joint with a spring as its model-error group."""
+    springs = description.build(nthread=1).springs
+    options = {**description.options, "model_error": {"stiffness": list(springs)}}
+    grouped = dataclasses.replace(description, options=options)
+    write_small_model(directory, grouped, regions=8, samples=16)
 
 
 def _pink(size: int, rng: np.random.Generator) -> np.ndarray:
@@ -145,7 +163,7 @@ def _refined(fits: list[Any], truth: list[int]) -> dict[str, Any]:
 def _score(model: Any, patterns: np.ndarray, responses: np.ndarray, record: Record, seed: int):
     rng = np.random.default_rng(seed)
     truth = model.partition.classify(patterns)
-    first, fits, nuisance, kept, refused = [], [], [], [], 0
+    first, fits, nuisance, frequency, kept, refused = [], [], [], [], [], 0
     for pattern_class, clean in zip(truth, responses, strict=True):
         values, options = record(clean, rng)
         try:
@@ -158,7 +176,9 @@ def _score(model: Any, patterns: np.ndarray, responses: np.ndarray, record: Reco
         kept.append(int(pattern_class))
         fits.append(refine(values, model, **options))
         nuisance.append(refine(values, model, nuisance=True, **options))
+        frequency.append(refine(values, model, nuisance=list(NUISANCES), **options))
     plain, fitted = _refined(fits, kept), _refined(nuisance, kept)
+    scaled = _refined(frequency, kept)
     share = len(kept) / len(truth)  # a refused record counts as wrong
     return {
         "first_stage": float(np.mean(first)),
@@ -170,6 +190,9 @@ def _score(model: Any, patterns: np.ndarray, responses: np.ndarray, record: Reco
         "median_misfit_ratio_nuisance": fitted["median_misfit_ratio"],
         "not_converged": plain.get("not_converged"),
         "not_converged_nuisance": fitted.get("not_converged"),
+        "refine_frequency": scaled["accuracy"] * share,
+        "misfit_rate_frequency": scaled["misfit_rate"],
+        "not_converged_frequency": scaled.get("not_converged"),
         "refused": refused,
     }
 
@@ -220,19 +243,22 @@ def judge(rows: dict[str, Any], misfit: dict[str, Any]) -> dict[str, Any]:
     }
 
 
-def run_structure(name: str, records: int, workdir: Path) -> dict[str, Any]:
-    began = time.perf_counter()
-    description = StructureDescription.from_config(STRUCTURES[name])
-    directory = workdir / name
-    _model(directory, description)
-    model = load_model(directory)
+def _rows(
+    name: str,
+    model: Any,
+    description: StructureDescription,
+    patterns: np.ndarray,
+    names: tuple[str, ...] | None = None,
+) -> tuple[dict[str, Any], dict[Any, np.ndarray]]:
+    """Each condition's scores on ``patterns`` (only ``names``, if given), and the responses."""
     structure = description.build(nthread=1)
-    patterns = structure.parameter_space.sample(records, np.random.default_rng(2026))
     rows = {}
     simulated: dict[Any, np.ndarray] = {}
     for n, (condition, (source, record)) in enumerate(
         _conditions(description, structure.dt).items()
     ):
+        if names is not None and condition not in names:
+            continue
         key = source if isinstance(source, tuple) else source.mjcf
         if key not in simulated:
             built = (
@@ -241,6 +267,32 @@ def run_structure(name: str, records: int, workdir: Path) -> dict[str, Any]:
             simulated[key] = np.atleast_2d(built.simulate(patterns))
         rows[condition] = _score(model, patterns, simulated[key], record, seed=n)
         print(f"{name:>10}  {condition:<26}  {json.dumps(rows[condition])}", flush=True)
+    return rows, simulated
+
+
+def _setup(name: str, workdir: Path) -> tuple[StructureDescription, Any]:
+    """The structure's description and its small model (deterministic: the same each run)."""
+    description = StructureDescription.from_config(STRUCTURES[name])
+    directory = workdir / name
+    _model(directory, description)
+    return description, load_model(directory)
+
+
+def aim_rows(name: str, aim_records: int, workdir: Path) -> dict[str, Any]:
+    """The aims' conditions scored on ``aim_records`` patterns of their own."""
+    description, model = _setup(name, workdir)
+    space = description.build(nthread=1).parameter_space
+    patterns = space.sample(aim_records, np.random.default_rng(2027))
+    rows, _ = _rows(f"{name} aims", model, description, patterns, AIM_CONDITIONS)
+    return rows
+
+
+def run_structure(name: str, records: int, workdir: Path, aim_records: int = 32) -> dict[str, Any]:
+    began = time.perf_counter()
+    description, model = _setup(name, workdir)
+    structure = description.build(nthread=1)
+    patterns = structure.parameter_space.sample(records, np.random.default_rng(2026))
+    rows, simulated = _rows(name, model, description, patterns)
     clean = simulated[description.mjcf]
     other = np.atleast_2d(description.perturbed(**OTHER).build(nthread=1).simulate(patterns))
     snrs = (100.0, 30.0, 15.0)
@@ -260,13 +312,15 @@ def run_structure(name: str, records: int, workdir: Path) -> dict[str, Any]:
             f"detected {100 * misfit[label]['detection_at_calibrated']:.1f} %",
             flush=True,
         )
-    aims = judge(rows, misfit)
+    aimed = aim_rows(name, aim_records, workdir)
     return {
         "num_classes": model.num_classes,
         "records": records,
         "conditions": rows,
         "misfit": misfit,
-        "aims": aims,
+        "aim_records": aim_records,
+        "aim_conditions": aimed,
+        "aims": judge(aimed, misfit),
         "seconds": time.perf_counter() - began,
     }
 
@@ -280,21 +334,22 @@ def plot_results(output: dict[str, Any], path: Path) -> Path:
     for (bars, curves), (name, result) in zip(axes, structures.items(), strict=True):
         conditions = list(result["conditions"])
         y = np.arange(len(conditions))
-        for offset, (key, label) in zip(
-            (-0.27, 0.0, 0.27),
-            (
-                ("first_stage", "first stage"),
-                ("refine", "refine"),
-                ("refine_nuisance", "refine + nuisances"),
-            ),
-            strict=True,
-        ):
+        series = [
+            ("first_stage", "first stage"),
+            ("refine", "refine"),
+            ("refine_nuisance", "refine + nuisances (stiffness group)"),
+            ("refine_frequency", "refine + nuisances (frequency scale)"),
+        ]
+        series = [(k, label) for k, label in series if k in result["conditions"][conditions[0]]]
+        height = 0.8 / len(series)
+        for n, (key, label) in enumerate(series):
             values = [100 * result["conditions"][c][key] for c in conditions]
-            bars.barh(y + offset, values, height=0.27, label=label)
+            offset = (n - (len(series) - 1) / 2) * height
+            bars.barh(y + offset, values, height=height, label=label)
         bars.set_yticks(y, conditions, fontsize=7)
         bars.invert_yaxis()
         bars.set(xlabel="percent correct", xlim=(0, 100), title=f"{name}: the class")
-        bars.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=3)
+        bars.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2)
         misfit = result["misfit"]
         for key, style in (("refine", "--"), ("refine_nuisance", "-")):
             curve = misfit[key]["curve"]
@@ -326,6 +381,12 @@ def plot_results(output: dict[str, Any], path: Path) -> Path:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--records", type=int, default=8, help="patterns per condition")
+    parser.add_argument(
+        "--aim-records", type=int, default=32, help="patterns per condition the aims judge"
+    )
+    parser.add_argument(
+        "--extend", type=Path, help="add the aims' rows to an earlier run's JSON (with --json)"
+    )
     parser.add_argument("--json", type=Path, help="write the results here")
     parser.add_argument(
         "--structures", nargs="+", default=list(STRUCTURES), choices=list(STRUCTURES)
@@ -340,19 +401,34 @@ def main(argv: list[str] | None = None) -> int:
             parser.error("--from-json draws a figure: give --plot")
         plot_results(json.loads(args.from_json.read_text()), args.plot)
         return 0
-    if args.records < 1:
-        parser.error(f"--records must be at least 1, received {args.records}")
+    if args.records < 1 or args.aim_records < 1:
+        parser.error("--records and --aim-records must be at least 1")
     torch.set_num_threads(1)
     began = time.perf_counter()
-    with tempfile.TemporaryDirectory() as workdir:
-        results = {
-            name: run_structure(name, args.records, Path(workdir)) for name in args.structures
+    if args.extend is not None:
+        if args.json is None:
+            parser.error("--extend writes the extended results: give --json")
+        output = json.loads(args.extend.read_text())
+        with tempfile.TemporaryDirectory() as workdir:
+            for name in args.structures:
+                entry = output["structures"][name]
+                started = time.perf_counter()
+                entry["aim_records"] = args.aim_records
+                entry["aim_conditions"] = aim_rows(name, args.aim_records, Path(workdir))
+                entry["aims"] = judge(entry["aim_conditions"], entry["misfit"])
+                entry["seconds"] += time.perf_counter() - started
+        output["wall_seconds"] += time.perf_counter() - began
+    else:
+        with tempfile.TemporaryDirectory() as workdir:
+            results = {
+                name: run_structure(name, args.records, Path(workdir), args.aim_records)
+                for name in args.structures
+            }
+        output = {
+            "structures": results,
+            "versions": {"torch": torch.__version__, "mujoco": mujoco.__version__},
+            "wall_seconds": time.perf_counter() - began,
         }
-    output = {
-        "structures": results,
-        "versions": {"torch": torch.__version__, "mujoco": mujoco.__version__},
-        "wall_seconds": time.perf_counter() - began,
-    }
     if args.json is not None:
         text = json.dumps(output, indent=2) + "\n"
         atomic_write(args.json, lambda file: file.write(text.encode()))

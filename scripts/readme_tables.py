@@ -34,6 +34,7 @@ from benchmarks._tables import (  # noqa: E402
     refinement_markdown,
     replace_block,
     reproduction_markdown,
+    robustness_aims_markdown,
     robustness_markdown,
     scaling_markdown,
     softening_markdown,
@@ -96,6 +97,7 @@ BLOCKS = {
         "refinement": ("results/refinement.json", refinement_markdown),
         "structures-detail": ("results/structures.json", structures_detail_markdown),
         "robustness-all": ("results/robustness.json", robustness_markdown),
+        "robustness-aims": ("results/robustness.json", robustness_aims_markdown),
         "softening": ("results/softening.json", softening_markdown),
         "structures-options": (
             ("results/structures_16.json", "results/structures_train_snrs.json"),

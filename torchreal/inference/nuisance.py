@@ -96,7 +96,9 @@ def nuisance_names(names: Sequence[str]) -> tuple[str, ...]:
     unknown = [name for name in names if name not in ALL_NUISANCES]
     if unknown:
         raise ValueError(f"nuisance: unknown {unknown}; the nuisances are {list(ALL_NUISANCES)}")
-    if len(set(names)) != len(names) or not names:
+    if not names:
+        raise ValueError(f"nuisance names no nuisance; the nuisances are {list(ALL_NUISANCES)}")
+    if len(set(names)) != len(names):
         raise ValueError(f"nuisance must name each nuisance at most once, received {names}")
     return tuple(name for name in ALL_NUISANCES if name in names)
 

@@ -616,11 +616,11 @@ class Structure:
         """(nq,) the static equilibrium the release is measured from, computed once.
 
         The hinge and slide coordinates where the structure rests with the unknown at the
-        centre of its bounds (:mod:`torchreal.sim._perturb`): the springs' references without
-        gravity, the sag under it.
+        centre of its bounds, the stable one nearest the release (:mod:`torchreal.sim._perturb`):
+        the springs' references without gravity, the sag under it.
 
         Raises:
-            ValueError: no equilibrium near the reference configuration.
+            ValueError: no stable equilibrium near the release or the reference configuration.
         """
         rest = getattr(self, "_rest", None)
         if rest is None:
@@ -681,6 +681,8 @@ class Structure:
             controls=excitation,
         )
         twin.mj_model = twin.plan.model
+        if stiffness != 1.0:
+            twin._rest = None  # other springs rest elsewhere under a load
         if release != 1.0 or (stiffness != 1.0 and names):
             twin._perturbation = (float(release), float(stiffness), names)
         return twin
