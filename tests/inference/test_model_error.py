@@ -142,14 +142,17 @@ def test_the_command_line_names_the_nuisances(model, tmp_path, capsys):
     path = tmp_path / "record.csv"
     np.savetxt(path, np.column_stack([structure.time, signal]), delimiter=",")
     argv = ["realize", "--model", str(model["dir"]), str(path), "--refine"]
-    assert cli([*argv, "--nuisance", "amplitude,shift", "--json"]) == 0
+    assert cli([*argv, "--nuisances", "amplitude,shift", "--json"]) == 0
     refined = json.loads(capsys.readouterr().out)["refined"]
     assert refined["nuisance"]["amplitude"]["estimate"] == pytest.approx(1.2, rel=0.01)
-    assert cli([*argv, "--nuisance", "amplitude,shift"]) == 0
+    assert cli([*argv, "--nuisances", "amplitude,shift"]) == 0
     assert "amplitude 1.2" in capsys.readouterr().out
-    assert cli([*argv, "--nuisance", "amplitude,shift", "--plot", str(tmp_path / "a.png")]) == 0
+    assert cli([*argv, "--nuisances", "amplitude,shift", "--plot", str(tmp_path / "a.png")]) == 0
     assert (tmp_path / "a.png").stat().st_size > 0
     with pytest.raises(SystemExit) as refused:  # argparse's own exit, no traceback
-        cli([*argv, "--nuisance", "amplitude,tilt"])
+        cli([*argv, "--nuisances", "amplitude,tilt"])
     assert refused.value.code == 2
-    assert "error: argument --nuisance: unknown ['tilt']" in capsys.readouterr().err
+    assert "error: argument --nuisances: unknown ['tilt']" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as refused:
+        cli([*argv, "--nuisance", "--nuisances", "gain"])
+    assert "not allowed with argument --nuisance" in capsys.readouterr().err

@@ -29,7 +29,7 @@ __all__ = ["main"]
 
 
 def _nuisance_names(text: str) -> tuple[str, ...]:
-    """``--nuisance gain,amplitude``'s names, checked (argparse's type)."""
+    """``--nuisances gain,amplitude``'s names, checked (argparse's type)."""
     from torchreal.inference.nuisance import nuisance_names  # on use: it imports SciPy
 
     try:
@@ -135,17 +135,21 @@ def _parser() -> argparse.ArgumentParser:
         help="what --refine fits: the time series (default) or its log-envelope, blind to the "
         "phase (a model whose frequency drifts from the record's)",
     )
-    realize.add_argument(
+    nuisances = realize.add_mutually_exclusive_group()
+    nuisances.add_argument(
         "--nuisance",
-        nargs="?",
-        const=True,
-        default=False,
-        type=_nuisance_names,
-        metavar="NAMES",
+        action="store_true",
         help="--refine fits the record's gain, offset, time shift and a frequency scale too "
-        "(the config's model_error stiffness group in the frequency scale's place), or the "
-        "comma-separated NAMES of gain, offset, shift, frequency, amplitude (the release's) "
-        "and stiffness (reported under 'nuisance')",
+        "(the config's model_error stiffness group in the frequency scale's place; reported "
+        "under 'nuisance')",
+    )
+    nuisances.add_argument(
+        "--nuisances",
+        type=_nuisance_names,
+        default=None,
+        metavar="NAMES",
+        help="--refine fits these nuisances too, comma-separated, of gain, offset, shift, "
+        "frequency, amplitude (the release's) and stiffness (the model-error group's springs)",
     )
     realize.add_argument(
         "--level", type=float, default=0.9, help="the band's probability for --refine (0.9)"
@@ -427,7 +431,7 @@ def _realize_many(args: argparse.Namespace) -> int:
         noise=args.noise,
         level=args.level,
         max_simulations=args.max_simulations,
-        nuisance=args.nuisance,
+        nuisance=args.nuisances or args.nuisance,
         objective=args.objective,
         source_dt=args.source_dt,
         jobs=args.jobs,
@@ -504,7 +508,7 @@ def _realize(args: argparse.Namespace) -> int:
             record,
             model,
             noise=args.noise,
-            nuisance=args.nuisance,
+            nuisance=args.nuisances or args.nuisance,
             objective=args.objective,
             max_simulations=args.max_simulations,
             structure=structure,
