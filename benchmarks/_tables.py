@@ -479,10 +479,9 @@ def robustness_aims_markdown(results: Mapping[str, Any]) -> str:
     ]
     lines = [_line(header), _line(["---"] * len(header))]
     for name, entry in results["structures"].items():
-        rows = entry["aim_conditions"]
-        order = ("well-specified, SNR 30", "stiffness +2 %", "gain +10 %")
+        rows = entry["aim_conditions"]  # well-specified, stiffness +2 %, gain +10 %, in order
         cells = [
-            " / ".join(_cell(rows[c][key], 0) for c in order)
+            " / ".join(_cell(row[key], 0) for row in rows.values())
             for key in ("refine_nuisance", "refine_frequency")
         ]
         kept = entry["aims"]["refine_nuisance_kept"]

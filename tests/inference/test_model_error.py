@@ -136,8 +136,6 @@ def test_a_group_is_checked_when_the_config_is_read(tmp_path):
 
 def test_the_command_line_names_the_nuisances(model, tmp_path, capsys):
     loaded, structure = model["loaded"], model["structure"]
-    if loaded.structure.kind != "station":
-        pytest.skip("the command line's wiring, on one structure")
     signal = structure.perturbed(release=1.2).simulate(loaded.partition.regions[0].centre)
     path = tmp_path / "record.csv"
     np.savetxt(path, np.column_stack([structure.time, signal]), delimiter=",")

@@ -44,6 +44,20 @@ def designed(request):
     }
 
 
+def _first_stage(designed, responses, labels, noise):
+    """The noise-aware first stage of the designed classes, fit on ``responses``."""
+    structure = designed["structure"]
+    return fit_variants(
+        responses,
+        labels,
+        designed["classes"].num_classes,
+        noise=noise,
+        features=LogPowerDecay(dt=structure.dt, window=designed["window"]),
+        exemplars_per_class=2,
+        copies=4,
+    )["noise_aware"].eval()
+
+
 def test_copies_with_a_gain_teach_the_first_stage_to_look_past_it(designed):
     structure, x = designed["structure"], designed["x"]
     rms = float(x.pow(2).mean().sqrt())
@@ -51,15 +65,8 @@ def test_copies_with_a_gain_teach_the_first_stage_to_look_past_it(designed):
     gained = RecordAugmentation(dt=structure.dt, gain=1.1)(test)
     changed = {}
     for name, augment in (("plain", None), ("augmented", {"gain": [0.85, 1.15]})):
-        classifier = fit_variants(
-            x,
-            designed["y"],
-            designed["classes"].num_classes,
-            noise=training_noise(rms, augment=augment, dt=structure.dt),
-            features=LogPowerDecay(dt=structure.dt, window=designed["window"]),
-            exemplars_per_class=2,
-            copies=4,
-        )["noise_aware"].eval()
+        noise = training_noise(rms, augment=augment, dt=structure.dt)
+        classifier = _first_stage(designed, x, designed["y"], noise)
         with torch.no_grad():
             changed[name] = float((classifier(gained) != classifier(test)).float().mean())
     # A gain 10 % off moves every log-power feature by 0.19: the plain projection reads it as
@@ -106,15 +113,7 @@ def test_copies_simulated_with_stiffer_springs_teach_it_to_look_past_them(design
     assert torch.equal(augmented.labels, train.labels.repeat(3))
     changed = {}
     for name, data in (("plain", train), ("augmented", augmented)):
-        classifier = fit_variants(
-            data.clean,
-            data.labels,
-            designed["classes"].num_classes,
-            noise=training_noise(rms),
-            features=LogPowerDecay(dt=structure.dt, window=designed["window"]),
-            exemplars_per_class=2,
-            copies=4,
-        )["noise_aware"].eval()
+        classifier = _first_stage(designed, data.clean, data.labels, training_noise(rms))
         with torch.no_grad():
             changed[name] = float((classifier(off) != classifier(test)).float().mean())
     # Springs 5 % stiff change the plain first stage's class on 24 % of the station's records

@@ -92,14 +92,7 @@ class SimulatedResponses(Dataset[tuple[torch.Tensor, torch.Tensor]]):
                 patterns_set = PatternSet(array, array)
             self.patterns = np.atleast_2d(patterns_set.patterns)
             structure.validate(self.patterns)
-            if cache is not None:
-                clean = ResponseCache(cache).simulate(
-                    structure, self.patterns, executor=executor, progress=progress
-                )
-            else:
-                clean = np.atleast_2d(
-                    structure.simulate(self.patterns, executor=executor, progress=progress)
-                )
+            clean = _simulated(structure, self.patterns, cache, executor, progress)
             if partition is None:
                 labels = np.full(self.patterns.shape[0], -1, dtype=np.int64)
             else:
@@ -132,14 +125,7 @@ class SimulatedResponses(Dataset[tuple[torch.Tensor, torch.Tensor]]):
         """
         parts = [self._clean]
         for structure in structures:
-            if cache is not None:
-                clean = ResponseCache(cache).simulate(
-                    structure, self.patterns, executor=executor, progress=progress
-                )
-            else:
-                clean = np.atleast_2d(
-                    structure.simulate(self.patterns, executor=executor, progress=progress)
-                )
+            clean = _simulated(structure, self.patterns, cache, executor, progress)
             parts.append(torch.from_numpy(np.ascontiguousarray(clean, dtype=np.float32)))
         twin: SimulatedResponses = object.__new__(type(self))
         twin.__dict__.update(self.__dict__)
@@ -174,6 +160,21 @@ class SimulatedResponses(Dataset[tuple[torch.Tensor, torch.Tensor]]):
 
     def __repr__(self) -> str:
         return f"SimulatedResponses({len(self)} responses, noise={self.noise!r})"
+
+
+def _simulated(
+    structure: Structure,
+    patterns: NDArray[np.float64],
+    cache: str | os.PathLike[str] | None,
+    executor: object | None,
+    progress: bool,
+) -> NDArray[np.float64]:
+    """(N, T) the responses of ``patterns``, through the response cache where one is given."""
+    if cache is not None:
+        return ResponseCache(cache).simulate(
+            structure, patterns, executor=executor, progress=progress
+        )
+    return np.atleast_2d(structure.simulate(patterns, executor=executor, progress=progress))
 
 
 def _as_patterns(source: ArrayLike) -> NDArray[np.float64]:

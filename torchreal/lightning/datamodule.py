@@ -21,7 +21,7 @@ from torchreal.sim import (
     default_window,
 )
 from torchreal.sim.structure import MAX_THREADS
-from torchreal.training.protocol import design_classes, experiment_datasets
+from torchreal.training.protocol import design_classes, experiment_datasets, require_springs
 
 __all__ = ["ResponseDataModule"]
 
@@ -210,11 +210,8 @@ class ResponseDataModule(L.LightningDataModule):
                 scales = stiffness_scales(augment)
             except ValueError as error:
                 raise ValueError(str(error).replace("augment", "model.augment", 1)) from None
-            if scales and not self.structure.springs:
-                raise ValueError(
-                    "model.augment.stiffness scales the structure's springs, and no joint of "
-                    "it has one (MuJoCo joint stiffness)"
-                )
+            if scales:  # refused before the dichotomy simulates anything
+                require_springs(self.structure)
         self.features = LogPowerDecay(
             dt=self.structure.dt, num_samples=self.structure.num_samples, **self.feature_options
         )

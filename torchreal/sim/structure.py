@@ -33,10 +33,6 @@ MAX_THREADS = 1024
 """The most MuJoCo threads a structure takes (each holds a model copy and four rollout rows)."""
 
 
-def _is_real(value: Any) -> bool:
-    return isinstance(value, int | float | np.integer | np.floating) and not isinstance(value, bool)
-
-
 def _curves(
     unknown: Any,
     knots: ArrayLike | None,
@@ -652,8 +648,10 @@ class Structure:
         if getattr(self, "_perturbation", None) is not None:
             raise ValueError("perturb the structure as built, not a perturbed twin")
         for name, factor in (("release", release), ("stiffness", stiffness)):
-            if not (_is_real(factor) and np.isfinite(factor) and factor > 0):
-                raise ValueError(f"{name} must be a positive factor, received {factor!r}")
+            try:
+                _number(name, factor)
+            except (TypeError, ValueError):
+                raise ValueError(f"{name} must be a positive factor, received {factor!r}") from None
         sprung = self.springs
         names = sprung if joints is None else tuple(joints)
         for name in names:

@@ -47,6 +47,7 @@ __all__ = [
     "design_classes",
     "experiment_datasets",
     "fine_grid",
+    "require_springs",
     "stiffness_augmented",
 ]
 
@@ -163,6 +164,19 @@ def design_classes(
     return designed
 
 
+def require_springs(structure: Structure) -> None:
+    """Refuse a stiffness augmentation of a structure with no spring to scale.
+
+    Raises:
+        ValueError: no joint of ``structure`` has a spring (MuJoCo joint stiffness).
+    """
+    if not structure.springs:
+        raise ValueError(
+            "model.augment.stiffness scales the structure's springs, and no joint of it has "
+            "one (MuJoCo joint stiffness): augment with a frequency scale instead"
+        )
+
+
 def stiffness_augmented(
     train: SimulatedResponses,
     scales: Sequence[float],
@@ -185,11 +199,7 @@ def stiffness_augmented(
     if not scales:
         return train
     structure = train.structure
-    if not structure.springs:
-        raise ValueError(
-            "model.augment.stiffness scales the structure's springs, and no joint of it has "
-            "one (MuJoCo joint stiffness): augment with a frequency scale instead"
-        )
+    require_springs(structure)
     twins = [structure.perturbed(stiffness=s, joints=joints) for s in scales]
     try:
         return train.extended(twins, cache=cache, executor=executor, progress=progress)
