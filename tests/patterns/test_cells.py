@@ -1,7 +1,10 @@
-"""The grid cells of a partition: every cut on every knot, each cell inside one class."""
+"""The grid cells of a partition (every cut on every knot, each cell inside one class) and its
+exemplar grid (nearest-point assignment is the partition's classes exactly)."""
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from torchreal.patterns import (
     Partition,
@@ -10,6 +13,8 @@ from torchreal.patterns import (
     cell_edges,
     dichotomy,
     grid_cells,
+    grid_exemplars,
+    voronoi_centres,
 )
 
 SPACE = PiecewiseLinearSpace([1.0, 2.0, 3.0], [0.0, 0.0, 0.0], [1.0, 2.0, 4.0])
@@ -67,3 +72,46 @@ def test_patterns_outside_the_space_are_refused():
         grid_cells(_partition(), [[0.1, 0.1, 9.0]])
     with pytest.raises(ValueError, match="received shape \\[3\\]"):
         grid_cells(_partition(), [0.1, 0.1, 0.1])
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.floats(0.001, 0.999), max_size=8, unique=True))
+def test_every_edge_is_a_midpoint_of_neighbouring_centres(edges):
+    edges = np.unique(np.round(edges, 6))
+    centres = voronoi_centres(edges, 0.0, 1.0)
+    assert np.all(np.diff(centres) > 0) and centres[0] > 0.0 and centres[-1] < 1.0
+    midpoints = (centres[1:] + centres[:-1]) / 2.0
+    for edge in edges:
+        assert np.abs(midpoints - edge).min() < 1e-9
+    counts = np.histogram(centres, np.concatenate([[0.0], edges, [1.0]]))[0]
+    assert counts.min() >= 1 and counts.max() <= 2  # one or two centres an interval
+
+
+def _nearest(points, theta_unit):
+    return ((theta_unit[:, None, :] - points[None]) ** 2).sum(-1).argmin(1)
+
+
+def test_the_nearest_grid_exemplar_is_the_partitions_class():
+    partition = _partition()
+    points, classes = grid_exemplars(partition)
+    assert points.shape == (2 * 1 * 2, 3)  # one cut on knots 0 and 2, none on knot 1
+    rng = np.random.default_rng(0)
+    unit = rng.random((4000, 3))
+    theta = SPACE.lower + unit * (SPACE.upper - SPACE.lower)
+    np.testing.assert_array_equal(classes[_nearest(points, unit)], partition.classify(theta))
+
+
+def test_the_nearest_grid_exemplar_is_a_dichotomys_class():
+    space = PiecewiseLinearSpace([1.0, 2.0, 3.0], [0.1, 0.1, 0.1], [1.0, 2.0, 3.0])
+
+    def simulate(theta):  # a decay whose rate follows every knot, unequally
+        t = np.linspace(0.0, 1.0, 64)
+        return np.exp(-(theta @ np.array([[1.0], [3.0], [0.5]])) * t[None, :])
+
+    designed = dichotomy(
+        space, simulate, features=np.log, samples_per_region=8, max_regions=8, progress=False
+    )
+    points, classes = grid_exemplars(designed)
+    unit = np.random.default_rng(1).random((4000, 3))
+    theta = space.lower + unit * (space.upper - space.lower)
+    np.testing.assert_array_equal(classes[_nearest(points, unit)], designed.classify(theta))

@@ -6,12 +6,15 @@ from torchreal.nn.fisher import FisherProjection, fisher_directions, scatter_mat
 from torchreal.nn.fit import fit_classifier
 from torchreal.nn.hamming import HammingSimilarity, class_scores, hamming_similarity
 from torchreal.nn.maxnet import MaxNet, MaxNetResult, maxnet
+from torchreal.nn.regression import FeatureCentring, PatternRegression
 
 __all__ = [
+    "FeatureCentring",
     "FisherProjection",
     "HammingSimilarity",
     "MaxNet",
     "MaxNetResult",
+    "PatternRegression",
     "RealizationClassifier",
     "class_scores",
     "fisher_directions",

@@ -1,4 +1,8 @@
-"""The whole realization classifier: features -> Fisher projection -> Hamming layer -> maxnet."""
+"""The whole realization classifier: features -> Fisher projection -> Hamming layer -> maxnet.
+
+With a :class:`~torchreal.nn.PatternRegression` between the projection and the Hamming layer,
+the exemplars sit in the space of the knot values it reads (issue 16).
+"""
 
 import torch
 from torch import Tensor, nn
@@ -8,6 +12,7 @@ from torchreal.features.log_power_decay import LogPowerDecay
 from torchreal.nn.fisher import FisherProjection
 from torchreal.nn.hamming import HammingSimilarity
 from torchreal.nn.maxnet import MaxNet
+from torchreal.nn.regression import FeatureCentring, PatternRegression
 
 __all__ = ["RealizationClassifier"]
 
@@ -32,6 +37,11 @@ class RealizationClassifier(nn.Module):
         similarity: the Hamming layer over ``m``-dimensional exemplars.
         maxnet: the winner-take-all layer. With ``strict=False`` rows whose maxnet does not
             converge are labelled ``-1``.
+        regression: optional, the knot values read off the projection, ``(..., m)`` ->
+            ``(..., K)``; the exemplars are then K-dimensional, in the space's unit
+            coordinates. ``None`` (the paper's form): the exemplars are in the Fisher space.
+        centring: with ``regression``, the features' training mean taken off ahead of the
+            projection (float32 rounding; :class:`~torchreal.nn.FeatureCentring`); default none.
 
     The input contract: responses in the dtype of the weights, of ``features.num_samples``
     samples every ``features.dt`` seconds (the record the model was fitted on;
@@ -53,6 +63,8 @@ class RealizationClassifier(nn.Module):
         projection: FisherProjection,
         similarity: HammingSimilarity,
         maxnet: MaxNet,
+        regression: PatternRegression | None = None,
+        centring: FeatureCentring | None = None,
     ) -> None:
         super().__init__()
         if projection.in_features != features.num_points:
@@ -60,21 +72,40 @@ class RealizationClassifier(nn.Module):
                 f"projection.in_features must equal features.num_points = {features.num_points}, "
                 f"received {projection.in_features} (is the projection fitted?)"
             )
-        if similarity.exemplars.shape[1] != projection.num_components:
+        embedded, stage = projection.num_components, "projection.num_components"
+        if regression is not None:
+            if regression.in_features != projection.num_components:
+                raise ValueError(
+                    f"regression.in_features must equal projection.num_components = "
+                    f"{projection.num_components}, received {regression.in_features}"
+                )
+            embedded, stage = regression.out_features, "regression.out_features"
+        if similarity.exemplars.shape[1] != embedded:
             raise ValueError(
-                f"similarity exemplars must have projection.num_components = "
-                f"{projection.num_components} columns, received shape "
+                f"similarity exemplars must have {stage} = {embedded} columns, received shape "
                 f"{list(similarity.exemplars.shape)}"
             )
         self.features = features
         self.projection = projection
+        if centring is not None and (
+            regression is None or centring.mean.shape[0] != features.num_points
+        ):
+            raise ValueError(
+                f"centring goes with a regression, and its mean must have features.num_points = "
+                f"{features.num_points} values"
+            )
+        # nn.Identity without one: the same code path scripts and exports either way.
+        self.centring: nn.Module = nn.Identity() if centring is None else centring
+        self.regression: nn.Module = nn.Identity() if regression is None else regression
         self.similarity = similarity
         self.maxnet = maxnet
         self.num_classes = similarity.num_classes
 
     @torch.jit.export
     def embed(self, responses: Tensor) -> Tensor:
-        """Projected features Y ``(..., m)`` of ``responses`` ``(..., T)``.
+        """The Hamming layer's input ``(..., m)`` of ``responses`` ``(..., T)``.
+
+        The projected features Y, or with a regression the knot values it reads from them.
 
         Raises:
             TypeError: ``responses`` is not in the dtype of the model's weights.
@@ -82,7 +113,7 @@ class RealizationClassifier(nn.Module):
                 non-finite values.
         """
         _check_dtype(responses, self.projection.weight.dtype, "responses")
-        return self.projection(self.features(responses))
+        return self.regression(self.projection(self.centring(self.features(responses))))
 
     @torch.jit.export
     def exemplar_similarities(self, responses: Tensor) -> Tensor:

@@ -13,6 +13,7 @@ from torchreal.nn.exemplars import init_exemplars
 from torchreal.nn.fisher import FisherProjection
 from torchreal.nn.hamming import HammingSimilarity
 from torchreal.nn.maxnet import MaxNet
+from torchreal.nn.regression import FeatureCentring, PatternRegression
 
 __all__ = ["fit_classifier"]
 
@@ -29,6 +30,10 @@ def fit_classifier(
     noise: float = 0.01,
     generator: torch.Generator | None = None,
     subclasses: Tensor | None = None,
+    targets: Tensor | None = None,
+    grid: tuple[Tensor, Tensor] | None = None,
+    degree: int = 3,
+    ridge: float = 1e-3,
 ) -> RealizationClassifier:
     """A classifier ready for LVQ training, fit to responses (N, T) with classes (N,).
 
@@ -42,6 +47,14 @@ def fit_classifier(
     (m up to S - 1) and ``exemplars_per_class`` exemplars start at each subclass's mean, each
     labelled by its subclass's class: the layers are the same, with more directions and more
     exemplars where a class is large or oddly shaped.
+
+    With ``targets``, each response's knot values in the space's unit coordinates, a
+    :class:`~torchreal.nn.PatternRegression` of degree ``degree`` (ridge ``ridge``) is fit to
+    read them off the projected features (of the features less their mean, for float32's
+    sake: :class:`~torchreal.nn.FeatureCentring`), and the exemplars are ``grid``'s points, each
+    labelled by its class (:func:`torchreal.patterns.grid_exemplars`: nearest-exemplar
+    assignment there is the partition's boxes exactly); ``exemplars_per_class`` and ``noise``
+    are then unused.
 
     Args:
         responses: (N, T) training responses.
@@ -59,10 +72,15 @@ def fit_classifier(
         generator: source of that noise.
         subclasses: (N,) int64 subclass of each response, in ``[0, S)``, every subclass
             holding responses of one class only; ``None`` fits on the classes.
+        targets: (N, K) knot values of each response in unit coordinates: fit a regression.
+        grid: with ``targets``, ``(points (E, K), classes (E,) int64)``, the exemplars.
+        degree: the regression's polynomial degree.
+        ridge: the regression's relative ridge.
 
     Raises:
         ValueError: ``subclasses`` of another shape than ``labels``, or a subclass that holds
-            responses of two classes.
+            responses of two classes; ``targets`` without ``grid``, or either of the wrong
+            shape.
     """
     length = int(responses.shape[-1])
     if features is None:
@@ -88,6 +106,15 @@ def fit_classifier(
         shrinkage=shrinkage,
         num_classes=fit_classes,
     )
+    if targets is not None:
+        centring = FeatureCentring(extracted.mean(dim=0))
+        regression, exemplars, exemplar_labels = _regression(
+            projection(centring(extracted)), targets, grid, degree, ridge
+        )
+        similarity = HammingSimilarity(exemplars, exemplar_labels, num_classes=num_classes)
+        return RealizationClassifier(
+            features, projection, similarity, MaxNet(), regression, centring
+        )
     exemplars, exemplar_labels = init_exemplars(
         projection(extracted),
         fit_labels,
@@ -100,6 +127,36 @@ def fit_classifier(
         exemplar_labels = parents[exemplar_labels]
     similarity = HammingSimilarity(exemplars, exemplar_labels, num_classes=num_classes)
     return RealizationClassifier(features, projection, similarity, MaxNet())
+
+
+def _regression(
+    projected: Tensor,
+    targets: Tensor,
+    grid: tuple[Tensor, Tensor] | None,
+    degree: int,
+    ridge: float,
+) -> tuple[PatternRegression, Tensor, Tensor]:
+    """The fitted regression and the grid's exemplars, in the projection's dtype."""
+    if grid is None:
+        raise ValueError("targets need grid, the exemplars in the knot values' space")
+    points, classes = grid
+    if targets.dim() != 2 or targets.shape[0] != projected.shape[0]:
+        raise ValueError(
+            f"targets must have shape ({projected.shape[0]}, K), one row per response, "
+            f"received shape {list(targets.shape)}"
+        )
+    if (
+        points.dim() != 2
+        or points.shape[1] != targets.shape[1]
+        or classes.shape != points[:, 0].shape
+    ):
+        raise ValueError(
+            f"grid must be points (E, {targets.shape[1]}) and classes (E,), received shapes "
+            f"{list(points.shape)} and {list(classes.shape)}"
+        )
+    regression = PatternRegression(projected.shape[1], targets.shape[1], degree)
+    regression.fit(projected, targets.to(projected.dtype), ridge)
+    return regression, points.to(projected.dtype), classes.to(torch.int64)
 
 
 def _subclass_parents(subclasses: Tensor, labels: Tensor) -> Tensor:

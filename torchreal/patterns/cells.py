@@ -27,7 +27,7 @@ from numpy.typing import ArrayLike, NDArray
 from torchreal.patterns.design import Dichotomy
 from torchreal.patterns.partition import Partition
 
-__all__ = ["cell_edges", "grid_cells"]
+__all__ = ["cell_edges", "grid_cells", "grid_exemplars", "voronoi_centres"]
 
 
 def cell_edges(partition: Partition | Dichotomy, bins: int = 1) -> list[NDArray[np.float64]]:
@@ -104,3 +104,101 @@ def grid_cells(
     classes = np.zeros(occupied.size, dtype=np.int64)
     classes[cells] = labels
     return cells.astype(np.int64), classes
+
+
+def voronoi_centres(edges: ArrayLike, lower: float, upper: float) -> NDArray[np.float64]:
+    """Points on ``(lower, upper)`` whose nearest-point boundaries include every one of ``edges``.
+
+    One centre an interval between edges where it can be: each edge e must be the midpoint of
+    the centres either side of it, so a centre c in one interval fixes 2e - c in the next. The
+    centres are chained left to right over the values every interval so far allows; where a
+    chain can go no further, the interval before the edge gets a second centre (their midpoint
+    lies inside the interval and cuts nothing). Each chain takes the middle of the values its
+    last interval allows.
+
+    Args:
+        edges: the inner edges, increasing, strictly inside ``(lower, upper)``.
+        lower: the range's start.
+        upper: its end.
+
+    Returns:
+        The centres, strictly increasing, one or two in each interval.
+
+    Example:
+        >>> voronoi_centres([0.25], 0.0, 1.0).tolist()
+        [0.125, 0.375]
+        >>> voronoi_centres([0.25, 0.5, 0.75], 0.0, 1.0).tolist()
+        [0.125, 0.375, 0.625, 0.875]
+    """
+    inner = np.asarray(edges, dtype=np.float64).ravel()
+    bounds = [float(lower), *(float(e) for e in inner), float(upper)]
+    intervals = len(bounds) - 1
+    centres: list[float] = []
+    start, low, high = 0, bounds[0], bounds[1]
+
+    def close(last: int) -> None:
+        value = (low + high) / 2.0
+        values = [value]
+        for k in range(last, start, -1):
+            value = 2.0 * bounds[k] - value
+            values.append(value)
+        values.reverse()
+        if start > 0:  # the interval before the chain's first edge: its second centre
+            centres.append(2.0 * bounds[start] - values[0])
+        centres.extend(values)
+
+    for j in range(1, intervals):
+        edge = bounds[j]
+        next_low, next_high = max(2.0 * edge - high, edge), min(2.0 * edge - low, bounds[j + 1])
+        if next_low < next_high:
+            low, high = next_low, next_high
+            continue
+        close(j - 1)
+        start, low, high = j, edge, min(2.0 * edge - centres[-1], bounds[j + 1])
+    close(intervals - 1)
+    return np.asarray(centres, dtype=np.float64)
+
+
+def grid_exemplars(
+    partition: Partition | Dichotomy,
+) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """Points whose nearest-point assignment is the partition's classes exactly, and their classes.
+
+    The product grid of every knot's :func:`voronoi_centres` of its cuts (:func:`cell_edges`):
+    the nearest point of a product grid is the nearest centre on each knot separately (the
+    squared distance is a sum over knots, and stays one under any scaling of each knot), so
+    every point of the space goes to a grid point in the same cell of the cuts, which lies in
+    one class. The points are in the space's unit coordinates, where
+    :class:`torchreal.nn.PatternRegression` reads the knot values.
+
+    Args:
+        partition: the pattern classes (a Dichotomy gives its partition).
+
+    Returns:
+        ``(points, classes)``: (E, K) the grid in unit coordinates, E the product of the
+        centres' counts, and (E,) int64 the class of each.
+
+    Example:
+        >>> from torchreal.patterns import PiecewiseLinearSpace, SplitTree
+        >>> space = PiecewiseLinearSpace([1.0, 2.0], [0.0, 0.0], [1.0, 1.0])
+        >>> tree = SplitTree()
+        >>> tree.split(0, 0, 0.25)
+        1
+        >>> points, classes = grid_exemplars(Partition(space, tree, np.zeros(2), 0.0))
+        >>> points.tolist(), classes.tolist()
+        ([[0.125, 0.5], [0.375, 0.5]], [0, 1])
+    """
+    if isinstance(partition, Dichotomy):
+        partition = partition.partition
+    space = partition.space
+    lower = np.asarray(space.lower, dtype=np.float64)
+    width = np.asarray(space.upper, dtype=np.float64) - lower
+    axes = []
+    for edges, low, span in zip(cell_edges(partition), lower, width, strict=True):
+        if span > 0:
+            axes.append((voronoi_centres(edges, low, low + span) - low) / span)
+        else:  # a knot of zero width: its one value
+            axes.append(np.zeros(1))
+    mesh = np.meshgrid(*axes, indexing="ij")
+    points = np.stack([m.ravel() for m in mesh], axis=1)
+    return points, partition.classify(lower + points * width)
