@@ -26,7 +26,14 @@ from torchreal._config import choice, integer, number, numbers
 from torchreal.data import GaussianNoise, RandomNoise
 from torchreal.data.augment import augment_ranges
 from torchreal.features import LogPowerDecay
-from torchreal.nn import FisherProjection, HammingSimilarity, MaxNet, RealizationClassifier
+from torchreal.nn import (
+    FeatureCentring,
+    FisherProjection,
+    HammingSimilarity,
+    MaxNet,
+    PatternRegression,
+    RealizationClassifier,
+)
 from torchreal.training import DEFAULT_SHRINKAGE, VARIANTS, fit_variants
 from torchreal.training.fitting import TrainingOptions
 from torchreal.training.schedule import (
@@ -71,6 +78,12 @@ class RealizationModule(L.LightningModule):
             knot's range also cut into this many equal parts, with ``exemplars_per_class``
             exemplars per cell (:func:`~torchreal.patterns.grid_cells`); ``None`` (the
             default, the paper's way) fits them on the classes.
+        regression: the degree of a :class:`~torchreal.nn.PatternRegression` between the
+            projection and the Hamming layer, which reads the knot values off the projected
+            features, with the exemplars on :func:`~torchreal.patterns.grid_exemplars`' grid
+            (``exemplars_per_class`` unused); ``None`` (the default, the paper's layers alone):
+            none.
+        regression_ridge: its relative ridge.
     """
 
     def __init__(
@@ -89,6 +102,8 @@ class RealizationModule(L.LightningModule):
         seed: int = 0,
         augment: dict[str, Any] | None = None,
         fisher_cells: int | None = None,
+        regression: int | None = None,
+        regression_ridge: float = 1e-3,
     ) -> None:
         super().__init__()
         self.save_hyperparameters()
@@ -127,6 +142,8 @@ class RealizationModule(L.LightningModule):
             fisher_cells=(
                 None if fisher_cells is None else integer("model.fisher_cells", fisher_cells)
             ),
+            regression=None if regression is None else integer("model.regression", regression),
+            regression_ridge=number("model.regression_ridge", regression_ridge, positive=False),
         )
         self.automatic_optimization = False
         self.shrinkage = dict(self.settings.shrinkage)
@@ -162,10 +179,13 @@ class RealizationModule(L.LightningModule):
         num_classes: int,
         features: LogPowerDecay | None = None,
         subclasses: Tensor | None = None,
+        regression: dict[str, Any] | None = None,
     ) -> None:
         """Fit both variants' projections and initial exemplars on the training set (N, T).
 
         ``subclasses``: (N,) the cells the projections are fit on (``fisher_cells``), or None.
+        ``regression``: the regression's keywords of :func:`fit_variants`
+        (:meth:`TrainingOptions.regression_inputs`), or None.
         """
         h = self.settings
         responses = responses.to(torch.float32)
@@ -182,6 +202,7 @@ class RealizationModule(L.LightningModule):
             copies=h.copies,
             seed=h.seed,
             subclasses=subclasses,
+            **(regression or {}),
         )
         for variant, classifier in fitted.items():
             self.classifiers[variant] = classifier
@@ -200,6 +221,7 @@ class RealizationModule(L.LightningModule):
             data.partition.num_classes,
             features=data.features,
             subclasses=self.settings.subclasses(data.partition, train.patterns),
+            regression=self.settings.regression_inputs(data.partition, train.patterns),
         )
 
     # -- training --------------------------------------------------------------------------------
@@ -340,8 +362,17 @@ class RealizationModule(L.LightningModule):
                 num_classes=checkpoint["num_classes"][variant],
             )
             features = LogPowerDecay(**checkpoint.get("features", {}).get(variant, {}))
+            regression, centring = None, None
+            terms = state.get(prefix + "regression.terms")
+            if terms is not None:
+                regression = PatternRegression(
+                    in_features=weight.shape[0],
+                    out_features=exemplars.shape[1],
+                    degree=terms.shape[1],
+                )
+                centring = FeatureCentring(torch.zeros(weight.shape[1]))
             self.classifiers[variant] = RealizationClassifier(
-                features, projection, similarity, MaxNet()
+                features, projection, similarity, MaxNet(), regression, centring
             )
 
 

@@ -54,7 +54,7 @@ from torchreal.model.manifest import (
     sha256,
     write_json,
 )
-from torchreal.nn import RealizationClassifier
+from torchreal.nn import PatternRegression, RealizationClassifier
 from torchreal.patterns import Partition
 from torchreal.sim import StructureDescription
 
@@ -260,6 +260,7 @@ def _write(
             name: getattr(classifier.features, name)
             for name in ("window", "left", "right", "num_points", "floor")
         },
+        "embedding": _embedding(classifier),
         "structure_fingerprint": fingerprint,
         **(info or {}),
         "files": {
@@ -268,6 +269,18 @@ def _write(
         },
     }
     write_json(out / MANIFEST, manifest)
+
+
+def _embedding(classifier: RealizationClassifier) -> dict[str, Any]:
+    """What the Hamming layer's exemplars are points of: the Fisher space, or the knot values."""
+    regression = classifier.regression
+    if isinstance(regression, PatternRegression):
+        return {
+            "space": "knot_values",
+            "dimensions": regression.out_features,
+            "degree": regression.degree,
+        }
+    return {"space": "fisher", "dimensions": int(classifier.projection.num_components)}
 
 
 def _check_round_trip(out: Path, classifier: RealizationClassifier, probe: Tensor | None) -> None:

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch
 from torch import Tensor
 from torch.utils.data import DataLoader
@@ -29,7 +30,7 @@ from torchreal.data import RandomNoise, SimulatedResponses
 from torchreal.data.augment import augment_ranges
 from torchreal.features import LogPowerDecay
 from torchreal.nn import RealizationClassifier
-from torchreal.patterns import Dichotomy, Partition, grid_cells
+from torchreal.patterns import Dichotomy, Partition, grid_cells, grid_exemplars
 from torchreal.sim import Structure, StructureDescription, default_window
 from torchreal.training.report import write_report
 from torchreal.training.schedule import (
@@ -80,6 +81,11 @@ class TrainingOptions:
             integer b >= 1 fits them on the grid cells of the partition's cuts, each knot's
             range also cut into b equal parts (:func:`~torchreal.patterns.grid_cells`), with
             ``exemplars_per_class`` exemplars per cell.
+        regression: ``None`` (the paper's layers alone), or the degree d of a
+            :class:`~torchreal.nn.PatternRegression` between the projection and the Hamming
+            layer: the knot values read off the projected features, the exemplars on the grid
+            of :func:`~torchreal.patterns.grid_exemplars` (``exemplars_per_class`` unused).
+        regression_ridge: its relative ridge.
     """
 
     exemplars_per_class: int = 4
@@ -98,6 +104,8 @@ class TrainingOptions:
     epochs: int = 20
     batch_size: int = 64
     fisher_cells: int | None = None
+    regression: int | None = None
+    regression_ridge: float = 1e-3
 
     def __post_init__(self) -> None:
         if self.recommended not in VARIANTS:
@@ -112,6 +120,43 @@ class TrainingOptions:
         cells = self.fisher_cells
         if cells is not None and (isinstance(cells, bool) or int(cells) != cells or cells < 1):
             raise ValueError(f"fisher_cells must be None or an integer >= 1, received {cells!r}")
+        degree = self.regression
+        if degree is not None and (isinstance(degree, bool) or int(degree) != degree or degree < 1):
+            raise ValueError(f"regression must be None or an integer >= 1, received {degree!r}")
+        ridge = self.regression_ridge
+        if not (isinstance(ridge, int | float) and math.isfinite(ridge) and ridge >= 0):
+            raise ValueError(f"regression_ridge must be finite and >= 0, received {ridge!r}")
+
+    def regression_inputs(
+        self, partition: Partition | Dichotomy | None, patterns: Any
+    ) -> dict[str, Any]:
+        """``fit_variants``' regression keywords: the targets, the grid, degree and ridge.
+
+        Empty without ``regression``.
+
+        Args:
+            partition: the pattern classes; needed with ``regression``.
+            patterns: (N, K) the training patterns.
+
+        Raises:
+            ValueError: ``regression`` without a partition.
+        """
+        if self.regression is None:
+            return {}
+        if partition is None:
+            raise ValueError(
+                f"regression={self.regression} needs the partition of the training patterns"
+            )
+        space = partition.space
+        width = np.where(space.upper > space.lower, space.upper - space.lower, 1.0)
+        targets = (np.asarray(patterns, dtype=np.float64) - space.lower) / width
+        points, classes = grid_exemplars(partition)
+        return {
+            "targets": torch.from_numpy(targets),
+            "grid": (torch.from_numpy(points), torch.from_numpy(classes)),
+            "degree": int(self.regression),
+            "ridge": float(self.regression_ridge),
+        }
 
     def subclasses(self, partition: Partition | Dichotomy | None, patterns: Any) -> Tensor | None:
         """The cells the projections are fit on (``fisher_cells``), or None for the classes.
@@ -262,6 +307,7 @@ def fit(
         copies=options.copies,
         seed=options.seed,
         subclasses=options.subclasses(partition, train.patterns),
+        **options.regression_inputs(partition, train.patterns),
     )
     train_exemplars(classifiers, train, noise=noise, options=options)
     return Fitted(classifiers, reference_rms)

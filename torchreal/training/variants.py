@@ -113,6 +113,10 @@ def fit_variants(
     copies: int = 4,
     seed: int = 0,
     subclasses: Tensor | None = None,
+    targets: Tensor | None = None,
+    grid: tuple[Tensor, Tensor] | None = None,
+    degree: int = 3,
+    ridge: float = 1e-3,
 ) -> dict[str, RealizationClassifier]:
     """Fit both variants' projections and initial exemplars on the training set.
 
@@ -129,6 +133,13 @@ def fit_variants(
         seed: seed of the copies (``seed``) and of the exemplars' initial spread (``seed + 1``).
         subclasses: (N,) int64 finer labels the projections are fit on, each inside one class
             (:func:`~torchreal.patterns.grid_cells`); ``None`` for the classes.
+        targets: (N, K) each response's knot values in unit coordinates: both variants read
+            them off the projection (:class:`~torchreal.nn.PatternRegression`, ``degree``,
+            ``ridge``) and take ``grid``'s exemplars (:func:`~torchreal.nn.fit_classifier`).
+        grid: with ``targets``, the exemplars and their classes
+            (:func:`~torchreal.patterns.grid_exemplars`).
+        degree: the regression's degree.
+        ridge: its relative ridge.
 
     Returns:
         ``{"noise_aware": classifier, "faithful": classifier}``, ready for LVQ training.
@@ -138,11 +149,14 @@ def fit_variants(
     generator = torch.Generator().manual_seed(seed)
     classifiers = {}
     for variant in VARIANTS:
-        sub = subclasses
+        sub, aim = subclasses, targets
         if variant == "noise_aware":
             x, y = noisy_copies(responses, labels, noise, copies, generator)
-            if sub is not None:  # the copies repeat the responses in order
-                sub = sub.repeat(y.numel() // labels.numel())
+            repeat = y.numel() // labels.numel()  # the copies repeat the responses in order
+            if sub is not None:
+                sub = sub.repeat(repeat)
+            if aim is not None:
+                aim = aim.repeat(repeat, 1)
         else:
             x, y = responses, labels
         classifiers[variant] = fit_classifier(
@@ -155,5 +169,9 @@ def fit_variants(
             features=features,
             generator=torch.Generator().manual_seed(seed + 1),
             subclasses=sub,
+            targets=aim,
+            grid=grid,
+            degree=degree,
+            ridge=ridge,
         )
     return classifiers

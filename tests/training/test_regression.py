@@ -1,0 +1,150 @@
+"""The first stage with the knot values read off the projection (``model.regression``), on two
+structures and through the job: the grid's exemplars, the classes they give, the checkpoint."""
+
+import numpy as np
+import pytest
+import torch
+
+from torchreal.features import LogPowerDecay
+from torchreal.lightning import RealizationModule
+from torchreal.lightning.job import main
+from torchreal.nn import PatternRegression
+from torchreal.patterns import grid_exemplars
+from torchreal.sim import StructureDescription, default_window
+from torchreal.training import TrainingOptions, design_classes, experiment_datasets
+from torchreal.training.fitting import fit
+
+STRUCTURES = {
+    "station": StructureDescription.station(duration=10.0),
+    "appendage": StructureDescription.from_config({"appendage": {"duration": 12.0}}),
+}
+
+
+@pytest.fixture(scope="module", params=sorted(STRUCTURES))
+def problem(request, tmp_path_factory):
+    description = STRUCTURES[request.param]
+    structure = description.build(nthread=1)
+    cache = tmp_path_factory.mktemp("cache")
+    designed = design_classes(
+        structure,
+        features={},
+        samples_per_region=16,
+        max_regions=4,
+        cache_dir=cache,
+        progress=False,
+    )
+    datasets = experiment_datasets(
+        description, structure, designed, num_test=24, fine_knots=8, progress=False, cache_dir=cache
+    )
+    features = LogPowerDecay(
+        dt=structure.dt, window=default_window(structure), num_samples=structure.num_samples
+    )
+    return designed, datasets, features
+
+
+def _accuracy(classifier, dataset):
+    with torch.no_grad():
+        return float((classifier(dataset.clean) == dataset.labels).double().mean())
+
+
+def test_the_exemplars_are_the_grid_and_the_clean_records_read_their_class(problem):
+    designed, datasets, features = problem
+    options = TrainingOptions(
+        copies=1,
+        epochs=1,
+        lr=0.005,
+        fisher_cells=1,
+        num_components=4,
+        regression=2,
+        shrinkage={"noise_aware": 1e-3},
+    )
+    fitted = fit(
+        datasets["train"],
+        designed.num_classes,
+        features=features,
+        options=options,
+        partition=designed,
+    )
+    points, classes = grid_exemplars(designed)
+    for variant, classifier in fitted.classifiers.items():
+        assert isinstance(classifier.regression, PatternRegression), variant
+        assert classifier.regression.degree == 2
+        assert classifier.similarity.exemplar_labels.tolist() == classes.tolist(), variant
+        # One LVQ epoch at a small rate leaves the exemplars near the grid.
+        moved = classifier.similarity.exemplars.detach().double() - torch.from_numpy(points)
+        assert float(moved.abs().max()) < 0.05, variant
+    noise_aware = fitted.classifiers["noise_aware"]
+    # The knot values it reads on its own training patterns, in unit coordinates.
+    space = designed.space
+    train = datasets["train"]
+    with torch.no_grad():
+        read = noise_aware.embed(train.clean).double().numpy()
+    unit = (np.asarray(train.patterns) - space.lower) / (space.upper - space.lower)
+    error = np.sqrt(((read - unit) ** 2).mean(axis=0))
+    axes = np.asarray(designed.partition.tree.axis)
+    cut = np.unique(axes[axes >= 0])
+    assert float(error[cut].max()) < 0.1  # the knots the classes cut are read well
+    assert _accuracy(noise_aware, datasets["uniform"]) >= 0.75
+
+
+def test_the_regression_needs_the_partition(problem):
+    designed, datasets, features = problem
+    with pytest.raises(ValueError, match="regression=3 needs the partition"):
+        fit(
+            datasets["train"],
+            designed.num_classes,
+            features=features,
+            options=TrainingOptions(regression=3),
+        )
+
+
+@pytest.mark.parametrize("degree", [0, 1.5, True])
+def test_the_degree_is_checked(degree):
+    with pytest.raises(ValueError, match="regression must be None or an integer >= 1"):
+        TrainingOptions(regression=degree)
+
+
+def test_the_ridge_is_checked():
+    with pytest.raises(ValueError, match="regression_ridge must be finite and >= 0"):
+        TrainingOptions(regression_ridge=-1.0)
+
+
+TINY = """
+repeats: 1
+trainer:
+  max_epochs: 1
+  accelerator: cpu
+  devices: 1
+  logger: false
+  enable_progress_bar: false
+data:
+  duration: 6.0
+  slew_duration: 4.0
+  samples_per_region: 8
+  max_regions: 3
+  num_test: 4
+  fine_knots: 8
+  batch_size: 8
+  progress: false
+model:
+  copies: 1
+  fisher_cells: 1
+  num_components: 3
+  regression: 2
+  lr: 0.005
+"""
+
+
+def test_the_job_ships_and_restores_a_regression_classifier(tmp_path):
+    config = tmp_path / "tiny.yaml"
+    config.write_text(TINY)
+    out = tmp_path / "out"
+    main(["--config", str(config), "--output-dir", str(out), "--data.cache_dir", str(tmp_path)])
+    restored = RealizationModule.load_from_checkpoint(out / "checkpoint.ckpt", weights_only=True)
+    classifier = restored.classifiers["noise_aware"]
+    assert isinstance(classifier.regression, PatternRegression)
+    x = torch.randn(4, 600, generator=torch.Generator().manual_seed(1)) * 1e-3
+    scripted = torch.jit.load(str(out / "model.pt"))
+    exported = torch.export.load(str(out / "model.pt2")).module()
+    assert torch.equal(classifier(x), scripted(x))
+    assert torch.equal(exported(x), scripted(x))
