@@ -258,3 +258,37 @@ def test_a_knot_of_zero_width_is_held_at_its_bound():
     assert np.allclose(check.sampled_mass[:, 1], above, atol=0.05)
     accuracy = linearized_bayes_accuracy(simulate, partition, pattern[None], [std], draws=4)
     assert np.isfinite(accuracy).all() and 0.5 <= accuracy[0] <= 1.0
+
+
+@pytest.mark.slow
+def test_the_linearised_decision_agrees_with_the_sampled_one_on_the_appendages_weak_knot():
+    """A structure of the suite, the appendage, whose last knot (0.44 rad/s, where the decay
+    barely reaches) is weakly identified at SNR 7.5: cut in half on it (and on the first knot),
+    a pattern at 0.49 and one at 0.51 of its range read each half's mass anywhere from 0.44 to
+    0.93 record by record. The truncated linearised posterior decides as the sampled one does on
+    14 of the 16 records (measured; 12 asserted), and their class masses differ by 0.04 in
+    total variation on average (0.1 asserted; 512 proposal draws, an effective 50: the sampled
+    masses are good to about 0.07)."""
+    from torchreal.sim import StructureDescription
+
+    structure = StructureDescription.from_config({"appendage": {"duration": 12.0}}).build(nthread=1)
+    space = structure.parameter_space
+    tree = SplitTree()
+    tree.split(0, 3, float(space.lower[3] + 0.5 * (space.upper[3] - space.lower[3])))
+    tree.split(1, 0, float(space.lower[0] + 0.5 * (space.upper[0] - space.lower[0])))
+    partition = Partition(space, tree, np.zeros(3), 0.0)
+    middle = structure.simulate(space.lower + 0.5 * (space.upper - space.lower))
+    std = float(np.sqrt((middle**2).mean())) / 7.5
+    rng = np.random.default_rng(3)
+    agree, variation, weak = 0, [], []
+    for unit in ([0.2, 0.5, 0.5, 0.49], [0.7, 0.4, 0.6, 0.51]):
+        pattern = space.lower + np.array(unit) * (space.upper - space.lower)
+        check = sampled_bayes_check(
+            structure.simulate, partition, pattern, std, draws=8, samples=512, rng=rng
+        )
+        agree += int((check.linearized == check.sampled).sum())
+        variation.append(0.5 * np.abs(check.linearized_mass - check.sampled_mass).sum(axis=1))
+        weak.append(check.sampled_mass.max(axis=1))
+    assert agree >= 12, agree
+    assert float(np.concatenate(variation).mean()) < 0.1
+    assert float(np.concatenate(weak).min()) < 0.8  # the weak knot leaves records undecided
