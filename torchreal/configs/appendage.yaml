@@ -23,7 +23,9 @@ data:
   num_test: 64
   cache_dir: outputs/cache
 model:
-  exemplars_per_class: 4
-  lr: 0.05
+  fisher_cells: 1                                 # the projection fit on the cells of the cuts,
+  num_components: 10                              # its ten leading directions, and the knot
+  regression: 3                                   # values read off them (issue 16): the
+  lr: 0.005                                       # exemplars start exact, LVQ at a small rate
   attract_epochs: 2
   copies: 4
