@@ -34,6 +34,7 @@ from torchreal.nn import (
     PatternRegression,
     RealizationClassifier,
 )
+from torchreal.nn.regression import DEFAULT_RIDGE
 from torchreal.training import DEFAULT_SHRINKAGE, VARIANTS, fit_variants
 from torchreal.training.fitting import TrainingOptions
 from torchreal.training.schedule import (
@@ -103,7 +104,7 @@ class RealizationModule(L.LightningModule):
         augment: dict[str, Any] | None = None,
         fisher_cells: int | None = None,
         regression: int | None = None,
-        regression_ridge: float = 1e-3,
+        regression_ridge: float = DEFAULT_RIDGE,
     ) -> None:
         super().__init__()
         self.save_hyperparameters()

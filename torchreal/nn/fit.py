@@ -13,7 +13,7 @@ from torchreal.nn.exemplars import init_exemplars
 from torchreal.nn.fisher import FisherProjection
 from torchreal.nn.hamming import HammingSimilarity
 from torchreal.nn.maxnet import MaxNet
-from torchreal.nn.regression import FeatureCentring, PatternRegression
+from torchreal.nn.regression import DEFAULT_RIDGE, FeatureCentring, PatternRegression
 
 __all__ = ["fit_classifier"]
 
@@ -33,7 +33,7 @@ def fit_classifier(
     targets: Tensor | None = None,
     grid: tuple[Tensor, Tensor] | None = None,
     degree: int = 3,
-    ridge: float = 1e-3,
+    ridge: float = DEFAULT_RIDGE,
 ) -> RealizationClassifier:
     """A classifier ready for LVQ training, fit to responses (N, T) with classes (N,).
 

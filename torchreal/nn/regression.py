@@ -26,7 +26,11 @@ import math
 import torch
 from torch import Tensor, nn
 
-__all__ = ["FeatureCentring", "PatternRegression"]
+__all__ = ["DEFAULT_RIDGE", "FeatureCentring", "PatternRegression"]
+
+DEFAULT_RIDGE = 1e-6
+"""The regression's relative ridge: at 1e-3 the suite's station read 2-3 points fewer records
+right on its validation set than at 1e-5 to 1e-8, where it levels off (the appendage 1-2)."""
 
 
 class FeatureCentring(nn.Module):
@@ -128,7 +132,9 @@ class PatternRegression(nn.Module):
         shape = list(z.shape[:-1]) + [self.terms.shape[0], self.terms.shape[1]]
         return picked.reshape(shape).prod(dim=-1)
 
-    def fit(self, projected: Tensor, targets: Tensor, ridge: float = 1e-3) -> "PatternRegression":
+    def fit(
+        self, projected: Tensor, targets: Tensor, ridge: float = DEFAULT_RIDGE
+    ) -> "PatternRegression":
         r"""Fit the weights by ridge least squares; the buffers take the data's dtype.
 
         The ridge is relative: :math:`(A^T A + \lambda\, \mathrm{tr}(A^T A)/P\, I) W^T = A^T U`

@@ -30,6 +30,7 @@ from torchreal.data import RandomNoise, SimulatedResponses
 from torchreal.data.augment import augment_ranges
 from torchreal.features import LogPowerDecay
 from torchreal.nn import RealizationClassifier
+from torchreal.nn.regression import DEFAULT_RIDGE
 from torchreal.patterns import Dichotomy, Partition, grid_cells, grid_exemplars
 from torchreal.sim import Structure, StructureDescription, default_window
 from torchreal.training.report import write_report
@@ -105,7 +106,7 @@ class TrainingOptions:
     batch_size: int = 64
     fisher_cells: int | None = None
     regression: int | None = None
-    regression_ridge: float = 1e-3
+    regression_ridge: float = DEFAULT_RIDGE
 
     def __post_init__(self) -> None:
         if self.recommended not in VARIANTS:

@@ -19,6 +19,7 @@ from torchreal.data.augment import RecordAugmentation
 from torchreal.data.noise import GaussianNoise, NoiseTransform, ProportionalNoise, RandomNoise
 from torchreal.features import LogPowerDecay
 from torchreal.nn import RealizationClassifier, fit_classifier
+from torchreal.nn.regression import DEFAULT_RIDGE
 
 __all__ = [
     "DEFAULT_SHRINKAGE",
@@ -116,7 +117,7 @@ def fit_variants(
     targets: Tensor | None = None,
     grid: tuple[Tensor, Tensor] | None = None,
     degree: int = 3,
-    ridge: float = 1e-3,
+    ridge: float = DEFAULT_RIDGE,
 ) -> dict[str, RealizationClassifier]:
     """Fit both variants' projections and initial exemplars on the training set.
 
