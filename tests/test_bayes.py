@@ -86,6 +86,31 @@ def test_linearized_correct_matches_the_exact_accuracy_of_a_linear_response():
     assert accuracy == [float(c.mean()) for c in few]
 
 
+def test_the_records_another_method_saw_are_decided_as_the_exact_posterior_decides():
+    """Given the noisy records themselves (records=), each is decided by its own posterior:
+    on x = a theta with one cut at 0.5, the side of the cut its least-squares estimate falls
+    on, record by record, not merely at the same rate (where it falls 0.02 or more from the
+    cut; nearer, the two sides' masses are within the importance sampling's error)."""
+    partition = _halves()
+    simulate = lambda theta: np.atleast_2d(theta)[:, :1] * A  # noqa: E731
+    patterns = np.array([[0.45], [0.52], [0.8]])
+    std = 0.1 * float(np.linalg.norm(A))
+    rng = np.random.default_rng(12)
+    records = simulate(patterns)[:, None, :] + std * rng.standard_normal((3, 40, A.size))
+    correct = linearized_bayes_correct(
+        simulate, partition, patterns, [std, 0.0], records=[records, records], samples=2000
+    )
+    estimate = records @ A / (A @ A)  # (3, 40) least squares
+    expected = (estimate > 0.5) == (patterns[:, :1] > 0.5)
+    assert correct.shape == (2, 3, 40) and correct[1].all()
+    clear = np.abs(estimate - 0.5) >= 0.02
+    assert clear.mean() > 0.8
+    assert np.array_equal(correct[0][clear], expected[clear])
+    assert 0 < expected.mean() < 1  # some records fall on the wrong side
+    with pytest.raises(ValueError, match=r"one \(N, D, T\) array per std"):
+        linearized_bayes_correct(simulate, partition, patterns, [std], records=[records[:2]])
+
+
 def test_sampled_check_equals_the_exact_posterior_of_a_linear_response():
     """Linear response: both posteriors are the exact one; their class masses agree with a grid."""
     partition = _halves()

@@ -162,6 +162,8 @@ class LinearizedOptions(TypedDict, total=False):
         step: finite-difference step as a fraction of each knot's range (1e-3).
         seed: seed (or :class:`numpy.random.SeedSequence`) of the draws (0).
         responses: (N, T) the patterns' responses if already simulated (None: simulated).
+        records: per std, (N, D, T) the noisy records themselves, to decide exactly the records
+            another method saw (then ``draws`` is D; None: drawn).
     """
 
     draws: int
@@ -169,6 +171,7 @@ class LinearizedOptions(TypedDict, total=False):
     step: float
     seed: int | np.random.SeedSequence
     responses: NDArray[np.float64] | None
+    records: Sequence[NDArray[np.floating]] | None
 
 
 def linearized_bayes_correct(
@@ -191,11 +194,14 @@ def linearized_bayes_correct(
         partition: the pattern classes.
         patterns: (N, K) test patterns inside the space.
         stds: white-noise standard deviations.
-        **options: ``draws``, ``samples``, ``step``, ``seed``, ``responses``
+        **options: ``draws``, ``samples``, ``step``, ``seed``, ``responses``, ``records``
             (:class:`LinearizedOptions`).
 
     Returns:
         (S, N, draws) booleans.
+
+    Raises:
+        ValueError: ``records`` of another count or shape than the stds and patterns.
     """
     unknown = sorted(set(options) - LinearizedOptions.__optional_keys__)
     if unknown:
@@ -209,6 +215,21 @@ def linearized_bayes_correct(
     theta = np.atleast_2d(np.asarray(patterns, dtype=np.float64))
     truth = partition.classify(theta)
     base = simulate(theta) if responses is None else np.asarray(responses, dtype=np.float64)
+    given = options.get("records")
+    if given is not None:
+        given = [np.asarray(r, dtype=np.float64) for r in given]
+        shapes = {r.shape[::2] for r in given}
+        if (
+            len(given) != len(stds)
+            or shapes != {(theta.shape[0], base.shape[1])}
+            or len({r.shape[1] for r in given}) != 1
+        ):
+            raise ValueError(
+                f"records must be one (N, D, T) array per std, N = {theta.shape[0]} patterns "
+                f"and T = {base.shape[1]} samples, the same D for all; received "
+                f"{len(given)} arrays of shapes {[list(r.shape) for r in given]}"
+            )
+        draws = given[0].shape[1]
     jacobian = _jacobian(simulate, partition, theta, base, options.get("step", 1e-3))
     rng = np.random.default_rng(options.get("seed", 0))
     correct = np.zeros((len(stds), theta.shape[0], draws), dtype=bool)
@@ -219,7 +240,10 @@ def linearized_bayes_correct(
         for n in range(theta.shape[0]):
             precision = jacobian[n].T @ jacobian[n] / std**2
             # The scores J^T (y - x) / std^2 of records y = x + std eps, linearised.
-            scores = rng.standard_normal((draws, base.shape[1])) @ jacobian[n] / std
+            if given is None:
+                scores = rng.standard_normal((draws, base.shape[1])) @ jacobian[n] / std
+            else:
+                scores = (given[s][n] - base[n]) @ jacobian[n] / std**2
             masses = _truncated_class_masses(partition, theta[n], precision, scores, samples, rng)
             correct[s, n] = masses.argmax(axis=1) == truth[n]
     return correct
