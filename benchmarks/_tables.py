@@ -666,18 +666,24 @@ def structures_detail_markdown(results: Mapping[str, Any]) -> str:
                 continue
             records = entry["records"].get(row, "-")
             lines.append(_line([f"{name}, {row}", str(records), *(_cell(values[s]) for s in snrs)]))
-        subset = entry["first_stage_on_refine_records"]
-        lines.append(
-            _line(
-                [f"{name}, first-stage on refine's records", str(entry["records"]["refine"])]
-                + [_cell(subset[s]) for s in snrs]
+        for label, key in (
+            ("first-stage", "first_stage_on_refine_records"),
+            ("bayes-estimate", "bayes_on_refine_records"),
+        ):
+            subset = entry.get(key)
+            if subset is None:  # a JSON from before the paired estimate
+                continue
+            lines.append(
+                _line(
+                    [f"{name}, {label} on refine's records", str(entry["records"]["refine"])]
+                    + [_cell(subset[s]) for s in snrs]
+                )
             )
-        )
     header = [
         "structure",
         "first stage - Bayes, worst",
         "cleaner worse by",
-        "refine - Bayes, worst",
+        "refine - Bayes on its records, worst",
         "band holds, per knot %",
         "refine converged %",
         "simulations / record",

@@ -188,8 +188,17 @@ def noise_aware_method(model: TrainedModel, fit_seconds: float | None, probe: ND
     by about 2e-4), so the check allows float32 rounding of the scores, not bit equality, and
     that rounding over the calibration's temperature in the probabilities (a softmax moves by
     at most half its logits' largest change; a small temperature magnifies the rounding).
+    A model whose exemplars are knot values (``model.regression``; the manifest's
+    ``embedding``) reads them through a polynomial that standardises each Fisher direction,
+    which carries the projection's float32 rounding into the knot values at about 1e-4 of their
+    range (5e-5 measured on the suite's station): its scores are allowed that much times the
+    exemplars' reach, the unit box's diagonal.
     """
     temperature = model.calibration.temperature
+    embedding = model.manifest.get("embedding", {})
+    knot_rounding = 0.0
+    if embedding.get("space") == "knot_values":
+        knot_rounding = 1e-4 * math.sqrt(int(embedding["dimensions"]))
 
     def scored(records):
         x = torch.from_numpy(records)
@@ -202,7 +211,7 @@ def noise_aware_method(model: TrainedModel, fit_seconds: float | None, probe: ND
     classes, probabilities, scores = scored(probe)
     for n, record in enumerate(probe):
         single = realize(record, model)
-        rounding = 1e-5 * float(np.abs(single.scores).max())
+        rounding = max(1e-5 * float(np.abs(single.scores).max()), knot_rounding)
         if single.class_index != classes[n] or not (
             np.allclose(single.scores, scores[n], rtol=0, atol=rounding)
             and np.allclose(

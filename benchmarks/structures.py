@@ -5,8 +5,9 @@
         [--set KEY=VALUE ...]
 
 Every structure of :data:`SUITE` is trained by the training job (:func:`torchreal.train`) from
-its small config ``benchmarks/structures/NAME.yaml`` (64 samples per region, at most 8 classes,
-128 test cases, 8 LVQ epochs, the projection fit on the cells of the cuts: ``model.fisher_cells``),
+its small config ``benchmarks/structures/NAME.yaml`` (192 samples per region, at most 8 classes,
+128 test cases, 8 LVQ epochs, the projection fit on the cells of the cuts, ``model.fisher_cells``,
+and the knot values read off its ten leading directions, ``model.regression``),
 into ``--output-dir``/NAME; a model directory that is complete
 and was trained from the same config and options is used again, so a killed run resumes. Then,
 on the uniform test patterns and the very same noisy records (``benchmarks/_peers/records.py``:
@@ -18,7 +19,8 @@ one ``SeedSequence``, a stream per setting and draw) at SNR inf, 100, 30, 15 and
   draw (the simulations per record are the cost), with the share of true knot values inside its
   90 % band, per knot, pooled over the settings;
 - ``bayes-estimate``: :func:`torchreal.evaluation.linearized_bayes_accuracy` on the same test
-  patterns (its own noise draws);
+  patterns (its own noise draws), and the Bayes decision on exactly refine's records, which
+  refine is judged against;
 - ``sbi-npe``: sbi's neural posterior estimation on the log-power features
   (``benchmarks/_peers/npe.py``), when sbi is importable; otherwise the row is absent and the
   JSON's ``notes`` say why.
@@ -70,6 +72,7 @@ from benchmarks.accuracy import (
 )
 from torchreal import train
 from torchreal.evaluation import linearized_bayes_accuracy
+from torchreal.evaluation.bayes import linearized_bayes_correct
 from torchreal.inference import refine
 from torchreal.model import ModelDirectoryError, load_model
 
@@ -153,21 +156,29 @@ def trained(name: str, args: argparse.Namespace) -> tuple[Path, float | None]:
 # -- evaluating -------------------------------------------------------------------------------
 
 
-def aims(rows: dict[str, dict[str, float]], coverage: list[float]) -> dict[str, Any]:
+def aims(
+    rows: dict[str, dict[str, float]],
+    coverage: list[float],
+    paired: dict[str, float] | None = None,
+) -> dict[str, Any]:
     """Each aim of the issue, with the numbers it is judged on.
 
     Args:
         rows: ``{row: {snr: accuracy}}`` with ``first-stage``, ``bayes-estimate`` and
             ``refine``.
         coverage: the band's coverage per knot.
+        paired: ``{snr: accuracy}`` of the Bayes decision on exactly refine's records, which
+            refine is judged against (a record on a class's face is a coin for both; the
+            estimate over every case has its own noise draws); None: ``rows``' estimate.
     """
     first, bayes, fit = rows["first-stage"], rows["bayes-estimate"], rows["refine"]
+    against = bayes if paired is None else paired
     below = {s: first[s] - bayes[s] for s in SNRS}
     # The most the first stage loses on a cleaner record than on a noisier one.
     worse = max(
         [first[SNRS[j]] - first[SNRS[i]] for i in range(len(SNRS)) for j in range(i + 1, len(SNRS))]
     )
-    refined = {s: fit[s] - bayes[s] for s in SNRS}
+    refined = {s: fit[s] - against[s] for s in SNRS}
     return {
         "first_stage_minus_bayes": below,
         "first_stage_within_3_of_bayes": all(v >= -FIRST_STAGE_GAP - 1e-9 for v in below.values()),
@@ -224,6 +235,18 @@ def evaluate(name: str, directory: Path, args: argparse.Namespace) -> dict[str, 
         structure.simulate, model.partition, patterns, stds, draws=args.draws, seed=0
     )
     accuracy["bayes-estimate"] = dict(zip(SNRS, bayes, strict=True))
+    # The Bayes decision on exactly the records refine saw (first draw, first cases).
+    seen = args.refine_records
+    paired = linearized_bayes_correct(
+        structure.simulate,
+        model.partition,
+        patterns[:seen],
+        stds,
+        records=[tests["uniform"].records[s][:1, :seen].transpose(1, 0, 2) for s in SNRS],
+        responses=clean[:seen],
+        seed=0,
+    )
+    bayes_on_refine = {s: float(paired[i].mean()) for i, s in enumerate(SNRS)}
     space = model.partition.space
     band = refinement_summary(outcomes["refine"], space.upper - space.lower)
     assert band is not None  # refine's results carry a band
@@ -243,8 +266,9 @@ def evaluate(name: str, directory: Path, args: argparse.Namespace) -> dict[str, 
         "first_stage_on_refine_records": outcomes["first-stage"].accuracy(
             "uniform", args.refine_records, 1
         ),
+        "bayes_on_refine_records": bayes_on_refine,
         "refine": band,
-        "aims": aims(accuracy, band["knot_coverage_per_knot"]),
+        "aims": aims(accuracy, band["knot_coverage_per_knot"], bayes_on_refine),
         "notes": notes,
         "seconds": time.perf_counter() - start,
     }
@@ -275,7 +299,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     )
     parser.add_argument("--draws", type=int, help="noise draws per case (default 3, quick 2)")
     parser.add_argument(
-        "--refine-records", type=int, help="cases refine sees per SNR (default 8, quick 2)"
+        "--refine-records", type=int, help="cases refine sees per SNR (default 32, quick 2)"
     )
     parser.add_argument("--sbi-epochs", type=int, default=30, help="most sbi epochs")
     parser.add_argument(
@@ -298,7 +322,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         help="a training job option for every structure (model.train_snrs=[.inf,300,100,30])",
     )
     args = parser.parse_args(argv)
-    for name, (quick, full) in {"draws": (2, 3), "refine_records": (2, 8)}.items():
+    for name, (quick, full) in {"draws": (2, 3), "refine_records": (2, 32)}.items():
         if getattr(args, name) is None:
             setattr(args, name, quick if args.quick else full)
     for name in ("draws", "refine_records", "sbi_epochs"):

@@ -132,6 +132,21 @@ def _entry(first, refine, bayes, coverage):
     }
 
 
+def test_refine_is_judged_against_the_bayes_decision_on_its_own_records():
+    from benchmarks.structures import SNRS, aims
+
+    rows = {
+        "first-stage": dict.fromkeys(SNRS, 1.0),
+        "refine": dict.fromkeys(SNRS, 0.96875),  # one record of 32 on a class's face
+        "bayes-estimate": dict.fromkeys(SNRS, 0.995),
+    }
+    assert not aims(rows, [0.9] * 4)["refine_within_1_of_bayes"]
+    paired = dict.fromkeys(SNRS, 0.96875)  # the Bayes decision misses that record too
+    judged = aims(rows, [0.9] * 4, paired)
+    assert judged["refine_within_1_of_bayes"]
+    assert judged["refine_minus_bayes"] == dict.fromkeys(SNRS, 0.0)
+
+
 def test_the_suite_aims_are_judged_on_the_numbers():
     held = _entry([1.0, 0.99, 0.98, 0.95, 0.9], [1.0] * 5, [1.0, 1.0, 1.0, 0.97, 0.92], [0.9] * 4)
     assert held["aims"]["first_stage_within_3_of_bayes"]
@@ -161,6 +176,10 @@ def test_the_suite_json_renders_as_its_tables():
     assert "| slider, first-stage | 416 | 100.0 | 87.5 | 90.0 | 85.0 | 80.0 |" in detail
     assert "| slider | -20.0 (missed) | 2.5 (missed) | 0.0 | 90, 50, 95, 100 (missed) |" in detail
     assert "sbi-npe," not in detail  # an absent row is not rendered
+    assert "bayes-estimate on refine's records" not in detail  # none in this JSON
+    entry["bayes_on_refine_records"] = dict.fromkeys(SNRS, 0.975)
+    detail = structures_detail_markdown(results)
+    assert "| slider, bayes-estimate on refine's records | 40 | 97.5 | 97.5 |" in detail
 
 
 def test_the_suite_runs_with_other_training_options_render_side_by_side():

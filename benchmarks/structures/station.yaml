@@ -12,13 +12,15 @@ data:
   structure:
     station:
       duration: 30.0
-  samples_per_region: 64           # the dichotomy's samples: the classifier's training set
+  samples_per_region: 192          # the dichotomy's samples: the classifier's training set
   relative_threshold: 0.05
   max_regions: 8
   num_test: 128                  # test cases: one is 0.8 points (of 32, one was 3.1)
   cache_dir: outputs/cache
 model:
   fisher_cells: 1                # the projection fit on the cells of the cuts (issue 16)
-  exemplars_per_class: 2         # per cell
+  num_components: 10             # its ten leading directions
+  regression: 3                  # the knot values read off them, a cubic (issue 16)
+  lr: 0.005                      # LVQ from the grid exemplars, which are exact already
   shrinkage: {noise_aware: 1.0e-5}
   copies: 2
