@@ -733,3 +733,18 @@ def structures_options_markdown(runs: Mapping[str, Mapping[str, Any]]) -> str:
             worse = entry["aims"]["cleaner_worse_by_at_most"]
             lines.append(_line([name, label, *(_cell(values[s]) for s in snrs), _cell(worse)]))
     return "\n".join(lines)
+
+
+def first_stage_markdown(result: Mapping[str, Any], which: str = "uniform") -> str:
+    """``benchmarks/first_stage.py``'s JSON: a line per structure and first stage, percent
+    correct on the ``which`` set per SNR."""
+    snrs = result["snrs"]
+    header = ["structure", "first stage", "patterns", *(f"SNR {s}" for s in snrs)]
+    lines = ["| " + " | ".join(header) + " |", "| " + " | ".join(["---"] * len(header)) + " |"]
+    for name, rows in result["structures"].items():
+        for variant, row in rows.items():
+            cells = [f"{100 * row[which][s]:.1f}" for s in snrs]
+            lines.append(
+                "| " + " | ".join([name, variant, str(row["training_patterns"]), *cells]) + " |"
+            )
+    return "\n".join(lines)

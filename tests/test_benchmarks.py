@@ -9,6 +9,8 @@ import pytest
 MODEL_BENCHMARKS = ("accuracy", "bayes_check", "curves", "refinement")
 # The benchmarks that train their own model directories (checked below, not with --model).
 TRAINING_BENCHMARKS = ("robustness", "softening", "structures")
+# The benchmarks that read the suite's model directories (benchmarks/structures.py's).
+SUITE_BENCHMARKS = ("first_stage",)
 
 
 @pytest.mark.parametrize("name", MODEL_BENCHMARKS)
@@ -37,7 +39,27 @@ def test_every_benchmark_that_loads_a_model_is_checked_here():
         for path in root.glob("*.py")
         if any(call in path.read_text() for call in ("load_model(", "model_or_exit("))
     }
-    assert loading == set(MODEL_BENCHMARKS) | set(TRAINING_BENCHMARKS)
+    assert loading == set(MODEL_BENCHMARKS) | set(TRAINING_BENCHMARKS) | set(SUITE_BENCHMARKS)
+
+
+def test_the_first_stages_levers_need_the_suites_models(tmp_path, capsys):
+    from benchmarks.first_stage import main
+
+    (tmp_path / "station").mkdir()  # a directory without a model
+    with pytest.raises(SystemExit) as stopped:
+        main(["--models", str(tmp_path), "--structures", "station", "slider"])
+    assert stopped.value.code == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: no suite model of station, slider under {tmp_path}"), err
+    assert "python benchmarks/structures.py --output-dir" in err
+
+
+def test_the_first_stages_levers_render_as_a_table():
+    from benchmarks._tables import first_stage_markdown as markdown
+
+    row = {"training_patterns": 512, "uniform": {"inf": 0.96875, "30": 0.9}}
+    table = markdown({"snrs": ["inf", "30"], "structures": {"slider": {"regression": row}}})
+    assert table.splitlines()[2] == "| slider | regression | 512 | 96.9 | 90.0 |"
 
 
 # -- benchmarks/structures.py: the suite of structures ---------------------------------------

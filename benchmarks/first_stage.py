@@ -1,0 +1,187 @@
+"""The first stage's levers on the suite of structures: the paper's layers, the regression, data.
+
+    python benchmarks/first_stage.py [--models DIR] [--structures NAME ...] [--json PATH]
+
+For every structure the suite has trained (``benchmarks/structures.py``'s ``--output-dir``,
+default ``outputs/structures``), the noise-aware first stage is fit again in plain torch
+(:func:`torchreal.training.fitting.fit`) on the very training set of the suite's model, with
+the suite's noise, copies, shrinkage and 8 LVQ epochs, and one lever changed at a time:
+
+- ``paper layers``: the projection on the cells of the cuts, 2 exemplars per cell started at
+  the cells' means, LVQ at 0.05 (the suite's first stage before ``model.regression``);
+- ``regression, ridge 1e-3``: the knot values read off the projection's ten leading
+  directions, a cubic, with the ridge first tried;
+- ``regression``: the same at the default ridge (1e-6), the suite's configuration;
+- ``regression, 64 per class``: the same on the first 64 training patterns of every class
+  (the suite's earlier size, on the same classes).
+
+Each is scored on the validation set (the protocol's ``val``: where the choices were made)
+and on the uniform test set (the suite's cases), clean and at SNR 100, 30, 15 and 7.5 (white
+noise at the training set's rms over the SNR), 3 draws a case from one ``SeedSequence``.
+About 5 minutes for the five structures on one core.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from threadpoolctl import threadpool_limits
+
+if __package__ in (None, ""):
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from benchmarks._peers import report
+from benchmarks._peers.paper import model_data, model_or_exit, write_json
+from benchmarks._tables import first_stage_markdown
+from torchreal.data import SimulatedResponses
+from torchreal.features import LogPowerDecay
+from torchreal.training.fitting import TrainingOptions, fit
+
+ROOT = Path(__file__).resolve().parents[1]
+SUITE = ("station", "appendage", "slider", "pendulum", "beam")
+SNRS = (float("inf"), 100.0, 30.0, 15.0, 7.5)
+SETS = ("val", "uniform")
+DRAWS = 3
+# The suite's training options (benchmarks/structures/*.yaml) besides the lever.
+COMMON: dict[str, Any] = {
+    "shrinkage": {"noise_aware": 1e-5},
+    "copies": 2,
+    "epochs": 8,
+    "fisher_cells": 1,
+}
+VARIANTS: dict[str, dict[str, Any]] = {
+    "paper layers": {"exemplars_per_class": 2, "lr": 0.05},
+    "regression, ridge 1e-3": {
+        "num_components": 10,
+        "regression": 3,
+        "lr": 0.005,
+        "regression_ridge": 1e-3,
+    },
+    "regression": {"num_components": 10, "regression": 3, "lr": 0.005},
+    "regression, 64 per class": {"num_components": 10, "regression": 3, "lr": 0.005},
+}
+SMALL = 64
+
+
+def _first_per_class(train: SimulatedResponses, count: int) -> SimulatedResponses:
+    """The first ``count`` training patterns of every class, with their responses as they are.
+
+    A shallow copy holding those rows (the dataset has no subset of its own; simulating them
+    again would cost the station a minute for the same numbers).
+    """
+    labels = train.labels.numpy()
+    keep = np.sort(np.concatenate([np.flatnonzero(labels == c)[:count] for c in np.unique(labels)]))
+    subset = copy.copy(train)
+    subset.patterns = np.asarray(train.patterns)[keep]
+    subset._clean = train.clean[torch.from_numpy(keep)]
+    subset.labels = train.labels[torch.from_numpy(keep)]
+    return subset
+
+
+def _records(clean: np.ndarray, rms: float, seed: np.random.SeedSequence) -> dict[float, Any]:
+    """(DRAWS, n, T) float32 records at every SNR, one stream a SNR."""
+    out = {}
+    for snr, child in zip(SNRS, seed.spawn(len(SNRS)), strict=True):
+        rng = np.random.default_rng(child)
+        count = 1 if np.isinf(snr) else DRAWS
+        noise = 0.0 if np.isinf(snr) else rms / snr
+        out[snr] = np.stack(
+            [clean + noise * rng.standard_normal(clean.shape) for _ in range(count)]
+        ).astype(np.float32)
+    return out
+
+
+def structure_rows(name: str, directory: Path, cache_dir: Path) -> dict[str, Any]:
+    """Every variant's accuracy on both sets, per SNR, for one structure."""
+    model = model_or_exit(directory)
+    data = model_data(model, directory, cache_dir)
+    train = data.datasets["train"]
+    partition = data.partition
+    assert partition is not None  # set up by model_data
+    rms = float(train.clean.pow(2).mean().sqrt())
+    features = LogPowerDecay(dt=model.dt, num_samples=model.num_samples, **model.feature_options)
+    root = np.random.SeedSequence([2026, SUITE.index(name)])
+    sets = {}
+    for key, child in zip(SETS, root.spawn(len(SETS)), strict=True):
+        dataset = data.datasets[key]
+        sets[key] = (dataset.labels.numpy(), _records(dataset.clean.double().numpy(), rms, child))
+    rows: dict[str, Any] = {}
+    for variant, lever in VARIANTS.items():
+        source = _first_per_class(train, SMALL) if variant.endswith("per class") else train
+        options = TrainingOptions(**{**COMMON, **lever})
+        start = time.perf_counter()
+        fitted = fit(
+            source, partition.num_classes, features=features, options=options, partition=partition
+        )
+        seconds = time.perf_counter() - start
+        classifier = fitted.classifiers["noise_aware"]
+        rows[variant] = {"training_patterns": len(source), "fit_seconds": seconds}
+        for key, (labels, records) in sets.items():
+            accuracy = {}
+            for snr, batch in records.items():
+                with torch.no_grad():
+                    hits = [
+                        (classifier(torch.from_numpy(r)).numpy() == labels).mean() for r in batch
+                    ]
+                accuracy["inf" if np.isinf(snr) else f"{snr:g}"] = float(np.mean(hits))
+            rows[variant][key] = accuracy
+        print(
+            f"[{name}] {variant:26} "
+            + " ".join(f"{100 * v:6.1f}" for v in rows[variant]["uniform"].values())
+            + f"   ({len(source)} patterns, {seconds:.0f} s)",
+            flush=True,
+        )
+    return rows
+
+
+def main(argv: list[str] | None = None) -> dict[str, Any]:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument(
+        "--models", type=Path, default=ROOT / "outputs" / "structures", help="the suite's models"
+    )
+    parser.add_argument(
+        "--cache-dir", type=Path, default=ROOT / "outputs" / "cache", help="response cache"
+    )
+    parser.add_argument("--structures", nargs="+", choices=SUITE, default=list(SUITE))
+    parser.add_argument("--json", type=Path, help="write the results here")
+    args = parser.parse_args(argv)
+    missing = [n for n in args.structures if not (args.models / n / "manifest.json").is_file()]
+    if missing:
+        parser.exit(
+            2,
+            f"error: no suite model of {', '.join(missing)} under {args.models}; train them "
+            f"with python benchmarks/structures.py --output-dir {args.models}\n",
+        )
+    torch.set_num_threads(1)
+    start = time.perf_counter()
+    with threadpool_limits(1):
+        structures = {
+            name: structure_rows(name, args.models / name, args.cache_dir)
+            for name in args.structures
+        }
+    result = {
+        "structures": structures,
+        "snrs": ["inf" if np.isinf(s) else f"{s:g}" for s in SNRS],
+        "sets": list(SETS),
+        "draws": DRAWS,
+        "common": COMMON,
+        "variants": VARIANTS,
+        "versions": report.versions(),
+        "wall_seconds": time.perf_counter() - start,
+    }
+    print(first_stage_markdown(result))
+    if args.json:
+        write_json(args.json, result)
+        print(f"wrote {args.json}")
+    return result
+
+
+if __name__ == "__main__":
+    main()
