@@ -96,6 +96,8 @@ def test_realization_scores_probabilities_and_distance(model, centre_responses):
     assert result.distance == pytest.approx(np.linalg.norm(q - y, axis=1).min(), rel=1e-6)
     encoded = json.loads(json.dumps(result.to_dict()))
     assert encoded["class_index"] == 1 and len(encoded["probabilities"]) == 4
+    # The paper's layers read no knot values (model.regression does: tests/training).
+    assert result.estimate is None and "estimate" not in encoded
 
 
 def test_pure_noise_is_rejected(model):

@@ -1,6 +1,8 @@
 """The first stage with the knot values read off the projection (``model.regression``), on two
 structures and through the job: the grid's exemplars, the classes they give, the checkpoint."""
 
+import json
+
 import numpy as np
 import pytest
 import torch
@@ -148,3 +150,24 @@ def test_the_job_ships_and_restores_a_regression_classifier(tmp_path):
     exported = torch.export.load(str(out / "model.pt2")).module()
     assert torch.equal(classifier(x), scripted(x))
     assert torch.equal(exported(x), scripted(x))
+    # The first stage's reading of the knot values, and refine starting from it.
+    from torchreal.inference import realize, refine
+    from torchreal.model import load_model
+
+    model = load_model(out)
+    assert json.loads((out / "manifest.json").read_text())["embedding"] == {
+        "space": "knot_values",
+        "dimensions": 4,
+        "degree": 2,
+    }
+    structure = model.build_structure(nthread=1)
+    space = model.partition.space
+    pattern = space.lower + np.array([0.3, 0.6, 0.4, 0.7]) * (space.upper - space.lower)
+    record = structure.simulate(pattern[None])[0]
+    realization = realize(record, model)
+    assert realization.estimate is not None and realization.estimate.shape == (4,)
+    assert np.all((realization.estimate >= space.lower) & (realization.estimate <= space.upper))
+    assert realization.to_dict()["estimate"] == realization.estimate.tolist()
+    fitted = refine(record, model, structure=structure)
+    assert fitted.converged
+    np.testing.assert_allclose(fitted.values, pattern, atol=0.02 * float(space.upper.max()))

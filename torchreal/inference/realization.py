@@ -93,6 +93,10 @@ class Realization:
         record: what was done to a measured record to make it the input (its release, the
             trimming, the offset and drift removed); None for an array of the model's length
             realized as it is.
+        estimate: ``(K,)`` the knot values the first stage reads off its projection, in the
+            unknown's units, clipped to the space (a model trained with
+            ``model.regression``: its exemplars are knot values); None for the paper's layers.
+            Refine starts from it.
     """
 
     class_index: int
@@ -108,6 +112,7 @@ class Realization:
     record: MeasuredRecord | None = None
     sizes: tuple[int, ...] | None = None
     """The knots of each curve of an unknown of several, in order; None for one curve."""
+    estimate: NDArray[np.float64] | None = None
 
     @property
     def num_classes(self) -> int:
@@ -138,6 +143,8 @@ class Realization:
             fields["record"] = self.record.to_dict()
         if self.sizes is not None:
             fields["sizes"] = list(self.sizes)
+        if self.estimate is not None:
+            fields["estimate"] = self.estimate.tolist()
         return fields
 
 
@@ -308,6 +315,11 @@ def realize(
     region = model.partition.regions[class_index]
     probabilities = torch.softmax(scores / model.calibration.temperature, dim=0)
     reject = distance > model.calibration.reject_distance
+    estimate = None
+    if model.manifest.get("embedding", {}).get("space") == "knot_values":
+        space = model.partition.space
+        unit = np.clip(embedded.numpy(), 0.0, 1.0)
+        estimate = space.lower + unit * (space.upper - space.lower)
     return Realization(
         class_index=class_index,
         knots=np.array(model.partition.space.knots),
@@ -321,6 +333,7 @@ def realize(
         reject=reject,
         record=record if isinstance(record, MeasuredRecord) else None,
         sizes=None if model.partition.space.num_curves == 1 else model.partition.space.sizes,
+        estimate=estimate,
     )
 
 

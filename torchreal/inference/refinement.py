@@ -698,7 +698,11 @@ def refine(
         record_model,
         stiffness_joints=group,
     )
+    # The knot values the first stage reads, where it reads them (model.regression); else the
+    # centre of its class.
     centre = model.partition.regions[initial.class_index].centre
+    if initial.estimate is not None:
+        centre = initial.estimate
     start_values = model.partition.space.resample(centre, space)
     z0 = np.clip((start_values - space.lower) / (space.upper - space.lower), 0.0, 1.0)
     if objective == "envelope":
