@@ -297,6 +297,8 @@ def test_the_cited_scripts_exist_and_take_the_cited_options():
         script = ROOT / command.split()[1]
         assert script.is_file(), f"{page}: {command}: no {script.name}"
         source = script.read_text()
+        if "add_model_arguments(parser)" in source:  # benchmarks/_peers/paper.py's options
+            source += (ROOT / "benchmarks" / "_peers" / "paper.py").read_text()
         for option in _options(command):
             assert f'"{option}"' in source, f"{page}: {command}: {script.name} has no {option}"
 
