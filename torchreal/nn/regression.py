@@ -29,8 +29,9 @@ from torch import Tensor, nn
 __all__ = ["DEFAULT_RIDGE", "FeatureCentring", "PatternRegression"]
 
 DEFAULT_RIDGE = 1e-6
-"""The regression's relative ridge: at 1e-3 the suite's station read 2-3 points fewer records
-right on its validation set than at 1e-5 to 1e-8, where it levels off (the appendage 1-2)."""
+"""The regression's relative ridge. At 1e-3 the cubic's terms shrink enough to cost the suite
+of structures up to 2.4 points on clean records (``benchmarks/first_stage.py``,
+``results/first_stage.json``)."""
 
 
 class FeatureCentring(nn.Module):
