@@ -115,3 +115,15 @@ def test_the_nearest_grid_exemplar_is_a_dichotomys_class():
     unit = np.random.default_rng(1).random((4000, 3))
     theta = space.lower + unit * (space.upper - space.lower)
     np.testing.assert_array_equal(classes[_nearest(points, unit)], designed.classify(theta))
+
+
+def test_a_grid_too_large_for_a_hamming_layer_is_refused():
+    space = PiecewiseLinearSpace([1.0, 2.0, 3.0, 4.0], [0.0] * 4, [1.0] * 4)
+    tree = SplitTree()
+    leaf = 0
+    for axis in range(4):  # 20 cuts on every knot, each at a point the others leave free
+        for j in range(20):
+            leaf = tree.split(leaf, axis, (j + 1) / 21.5)
+    partition = Partition(space, tree, np.zeros(tree.num_leaves), 0.0)
+    with pytest.raises(ValueError, match="the exemplar grid of this partition would hold"):
+        grid_exemplars(partition)

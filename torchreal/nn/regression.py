@@ -181,7 +181,11 @@ class PatternRegression(nn.Module):
         self.terms = self.terms.to(projected.device)
         a = self.expand(data)
         gram = a.T @ a
-        gram += ridge * gram.diagonal().mean() * torch.eye(gram.shape[0], dtype=gram.dtype)
+        gram += (
+            ridge
+            * gram.diagonal().mean()
+            * torch.eye(gram.shape[0], dtype=gram.dtype, device=gram.device)
+        )
         self.weight = torch.linalg.solve(gram, a.T @ targets.double()).T.contiguous()
         self.mean, self.scale, self.weight = (
             self.mean.to(dtype),

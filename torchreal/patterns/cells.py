@@ -27,7 +27,12 @@ from numpy.typing import ArrayLike, NDArray
 from torchreal.patterns.design import Dichotomy
 from torchreal.patterns.partition import Partition
 
-__all__ = ["cell_edges", "grid_cells", "grid_exemplars", "voronoi_centres"]
+__all__ = ["MAX_GRID_EXEMPLARS", "cell_edges", "grid_cells", "grid_exemplars", "voronoi_centres"]
+
+MAX_GRID_EXEMPLARS = 1 << 17
+"""The most points :func:`grid_exemplars` builds (131072: 2 MB of float32 exemplars for 4
+knots). The grid is the product of every knot's centres, so a partition of many classes cut on
+every knot would grow it past what a Hamming layer should hold; it is refused instead."""
 
 
 def cell_edges(partition: Partition | Dichotomy, bins: int = 1) -> list[NDArray[np.float64]]:
@@ -178,6 +183,9 @@ def grid_exemplars(
         ``(points, classes)``: (E, K) the grid in unit coordinates, E the product of the
         centres' counts, and (E,) int64 the class of each.
 
+    Raises:
+        ValueError: a grid of more than :data:`MAX_GRID_EXEMPLARS` points.
+
     Example:
         >>> from torchreal.patterns import PiecewiseLinearSpace, SplitTree
         >>> space = PiecewiseLinearSpace([1.0, 2.0], [0.0, 0.0], [1.0, 1.0])
@@ -199,6 +207,13 @@ def grid_exemplars(
             axes.append((voronoi_centres(edges, low, low + span) - low) / span)
         else:  # a knot of zero width: its one value
             axes.append(np.zeros(1))
+    counts = [a.size for a in axes]
+    if int(np.prod(counts, dtype=np.float64)) > MAX_GRID_EXEMPLARS:
+        raise ValueError(
+            f"the exemplar grid of this partition would hold {' x '.join(map(str, counts))} "
+            f"points, more than {MAX_GRID_EXEMPLARS}: train fewer classes (data.max_regions) "
+            "or leave model.regression out"
+        )
     mesh = np.meshgrid(*axes, indexing="ij")
     points = np.stack([m.ravel() for m in mesh], axis=1)
     return points, partition.classify(lower + points * width)
