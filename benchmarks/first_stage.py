@@ -39,14 +39,16 @@ if __package__ in (None, ""):
 
 from benchmarks._peers import report
 from benchmarks._peers.paper import model_data, model_or_exit, write_json
+from benchmarks._peers.records import noisy
 from benchmarks._tables import first_stage_markdown
+from benchmarks.accuracy import window_samples
+from benchmarks.structures import SNRS, suite_settings
 from torchreal.data import SimulatedResponses
 from torchreal.features import LogPowerDecay
 from torchreal.training.fitting import TrainingOptions, fit
 
 ROOT = Path(__file__).resolve().parents[1]
 SUITE = ("station", "appendage", "slider", "pendulum", "beam")
-SNRS = (float("inf"), 100.0, 30.0, 15.0, 7.5)
 SETS = ("val", "uniform")
 DRAWS = 3
 # The suite's training options (benchmarks/structures/*.yaml) besides the lever.
@@ -85,16 +87,17 @@ def _first_per_class(train: SimulatedResponses, count: int) -> SimulatedResponse
     return subset
 
 
-def _records(clean: np.ndarray, rms: float, seed: np.random.SeedSequence) -> dict[float, Any]:
-    """(DRAWS, n, T) float32 records at every SNR, one stream a SNR."""
+def _records(
+    clean: np.ndarray, rms: float, seed: np.random.SeedSequence, window: int
+) -> dict[str, Any]:
+    """``{setting key: (DRAWS, n, T) float32}`` at the suite's SNRs, one stream a setting."""
+    settings = suite_settings()
     out = {}
-    for snr, child in zip(SNRS, seed.spawn(len(SNRS)), strict=True):
+    for setting, child in zip(settings, seed.spawn(len(settings)), strict=True):
         rng = np.random.default_rng(child)
-        count = 1 if np.isinf(snr) else DRAWS
-        noise = 0.0 if np.isinf(snr) else rms / snr
-        out[snr] = np.stack(
-            [clean + noise * rng.standard_normal(clean.shape) for _ in range(count)]
-        ).astype(np.float32)
+        count = 1 if setting.clean else DRAWS
+        draws = [noisy(clean, setting, rms, rng, window_samples=window) for _ in range(count)]
+        out[setting.key] = np.stack(draws).astype(np.float32)
     return out
 
 
@@ -111,7 +114,8 @@ def structure_rows(name: str, directory: Path, cache_dir: Path) -> dict[str, Any
     sets = {}
     for key, child in zip(SETS, root.spawn(len(SETS)), strict=True):
         dataset = data.datasets[key]
-        sets[key] = (dataset.labels.numpy(), _records(dataset.clean.double().numpy(), rms, child))
+        clean = dataset.clean.double().numpy()
+        sets[key] = (dataset.labels.numpy(), _records(clean, rms, child, window_samples(model)))
     rows: dict[str, Any] = {}
     for variant, lever in VARIANTS.items():
         source = _first_per_class(train, SMALL) if variant.endswith("per class") else train
@@ -125,12 +129,12 @@ def structure_rows(name: str, directory: Path, cache_dir: Path) -> dict[str, Any
         rows[variant] = {"training_patterns": len(source), "fit_seconds": seconds}
         for key, (labels, records) in sets.items():
             accuracy = {}
-            for snr, batch in records.items():
+            for setting, batch in records.items():
                 with torch.no_grad():
                     hits = [
                         (classifier(torch.from_numpy(r)).numpy() == labels).mean() for r in batch
                     ]
-                accuracy["inf" if np.isinf(snr) else f"{snr:g}"] = float(np.mean(hits))
+                accuracy[setting] = float(np.mean(hits))
             rows[variant][key] = accuracy
         print(
             f"[{name}] {variant:26} "
@@ -168,7 +172,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         }
     result = {
         "structures": structures,
-        "snrs": ["inf" if np.isinf(s) else f"{s:g}" for s in SNRS],
+        "snrs": list(SNRS),
         "sets": list(SETS),
         "draws": DRAWS,
         "common": COMMON,

@@ -102,7 +102,8 @@ COVERAGE = (0.85, 0.95)
 _STAMP = "suite.json"  # beside a model the suite trained: the config and options it came from
 
 
-def _settings() -> tuple[Any, ...]:
+def suite_settings() -> tuple[Any, ...]:
+    """The suite's settings (:data:`SNRS`), in order: white noise at each SNR."""
     by_key = {s.key: s for s in SETTINGS + MORE_SNRS}
     return tuple(by_key[key] for key in SNRS)
 
@@ -196,7 +197,7 @@ def evaluate(name: str, directory: Path, args: argparse.Namespace) -> dict[str, 
     problem = load_problem(directory, args.cache_dir, None)  # every test case
     model = problem.model
     structure = model.build_structure(nthread=1)
-    settings = _settings()
+    settings = suite_settings()
     patterns, labels, clean = problem.tests["uniform"]
     tests = {
         "uniform": draw_records(

@@ -4,34 +4,24 @@ import numpy as np
 import pytest
 import torch
 
+from tests.training._problems import STRUCTURES, structure_problem
 from torchreal.features import LogPowerDecay
 from torchreal.nn import fit_classifier
 from torchreal.patterns import grid_cells
-from torchreal.sim import StructureDescription, default_window
-from torchreal.training import TrainingOptions, design_classes, experiment_datasets
+from torchreal.training import TrainingOptions
 from torchreal.training.fitting import fit
-
-STRUCTURES = {
-    "station": StructureDescription.station(duration=10.0),
-    "appendage": StructureDescription.from_config({"appendage": {"duration": 12.0}}),
-}
 
 
 @pytest.fixture(scope="module", params=sorted(STRUCTURES))
 def problem(request, tmp_path_factory):
-    description = STRUCTURES[request.param]
-    structure = description.build(nthread=1)
-    cache = tmp_path_factory.mktemp("cache")
-    designed = design_classes(
-        structure, features={}, samples_per_region=8, max_regions=3, cache_dir=cache, progress=False
+    designed, datasets, features = structure_problem(
+        request.param,
+        tmp_path_factory.mktemp("cache"),
+        samples_per_region=8,
+        max_regions=3,
+        num_test=2,
     )
-    train = experiment_datasets(
-        description, structure, designed, num_test=2, fine_knots=8, progress=False, cache_dir=cache
-    )["train"]
-    features = LogPowerDecay(
-        dt=structure.dt, window=default_window(structure), num_samples=structure.num_samples
-    )
-    return designed, train, features
+    return designed, datasets["train"], features
 
 
 def test_each_variant_separates_the_cells_and_keeps_exemplars_in_every_cell(problem):

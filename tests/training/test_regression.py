@@ -7,41 +7,25 @@ import numpy as np
 import pytest
 import torch
 
-from torchreal.features import LogPowerDecay
+from tests.lightning.test_training import TINY
+from tests.training._problems import STRUCTURES, structure_problem
 from torchreal.lightning import RealizationModule
 from torchreal.lightning.job import main
 from torchreal.nn import PatternRegression
 from torchreal.patterns import grid_exemplars
-from torchreal.sim import StructureDescription, default_window
-from torchreal.training import TrainingOptions, design_classes, experiment_datasets
+from torchreal.training import TrainingOptions
 from torchreal.training.fitting import fit
-
-STRUCTURES = {
-    "station": StructureDescription.station(duration=10.0),
-    "appendage": StructureDescription.from_config({"appendage": {"duration": 12.0}}),
-}
 
 
 @pytest.fixture(scope="module", params=sorted(STRUCTURES))
 def problem(request, tmp_path_factory):
-    description = STRUCTURES[request.param]
-    structure = description.build(nthread=1)
-    cache = tmp_path_factory.mktemp("cache")
-    designed = design_classes(
-        structure,
-        features={},
+    return structure_problem(
+        request.param,
+        tmp_path_factory.mktemp("cache"),
         samples_per_region=16,
         max_regions=4,
-        cache_dir=cache,
-        progress=False,
+        num_test=24,
     )
-    datasets = experiment_datasets(
-        description, structure, designed, num_test=24, fine_knots=8, progress=False, cache_dir=cache
-    )
-    features = LogPowerDecay(
-        dt=structure.dt, window=default_window(structure), num_samples=structure.num_samples
-    )
-    return designed, datasets, features
 
 
 def _accuracy(classifier, dataset):
@@ -111,37 +95,27 @@ def test_the_ridge_is_checked():
         TrainingOptions(regression_ridge=-1.0)
 
 
-TINY = """
-repeats: 1
-trainer:
-  max_epochs: 1
-  accelerator: cpu
-  devices: 1
-  logger: false
-  enable_progress_bar: false
-data:
-  duration: 6.0
-  slew_duration: 4.0
-  samples_per_region: 8
-  max_regions: 3
-  num_test: 4
-  fine_knots: 8
-  batch_size: 8
-  progress: false
-model:
-  copies: 1
-  fisher_cells: 1
-  num_components: 3
-  regression: 2
-  lr: 0.005
-"""
+# The slow job tests' tiny station, smaller still, and its first stage reading the knot values.
+REGRESSION = {
+    "--trainer.max_epochs": "1",
+    "--data.samples_per_region": "8",
+    "--data.num_test": "4",
+    "--model.fisher_cells": "1",
+    "--model.num_components": "3",
+    "--model.regression": "2",
+    "--model.lr": "0.005",
+}
 
 
 def test_the_job_ships_and_restores_a_regression_classifier(tmp_path):
     config = tmp_path / "tiny.yaml"
     config.write_text(TINY)
     out = tmp_path / "out"
-    main(["--config", str(config), "--output-dir", str(out), "--data.cache_dir", str(tmp_path)])
+    overrides = [word for pair in REGRESSION.items() for word in pair]
+    main(
+        ["--config", str(config), "--output-dir", str(out), "--data.cache_dir", str(tmp_path)]
+        + overrides
+    )
     restored = RealizationModule.load_from_checkpoint(out / "checkpoint.ckpt", weights_only=True)
     classifier = restored.classifiers["noise_aware"]
     assert isinstance(classifier.regression, PatternRegression)

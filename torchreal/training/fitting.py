@@ -144,10 +144,7 @@ class TrainingOptions:
         """
         if self.regression is None:
             return {}
-        if partition is None:
-            raise ValueError(
-                f"regression={self.regression} needs the partition of the training patterns"
-            )
+        partition = _required(partition, f"regression={self.regression}")
         space = partition.space
         width = np.where(space.upper > space.lower, space.upper - space.lower, 1.0)
         targets = (np.asarray(patterns, dtype=np.float64) - space.lower) / width
@@ -171,10 +168,7 @@ class TrainingOptions:
         """
         if self.fisher_cells is None:
             return None
-        if partition is None:
-            raise ValueError(
-                f"fisher_cells={self.fisher_cells} needs the partition of the training patterns"
-            )
+        partition = _required(partition, f"fisher_cells={self.fisher_cells}")
         cells, _ = grid_cells(partition, patterns, self.fisher_cells)
         return torch.from_numpy(cells)
 
@@ -210,6 +204,13 @@ class TrainingOptions:
             "floor": self.train_floor if self.train_levels else None,
             "augment": augment_ranges(self.augment) if self.augment else None,
         }
+
+
+def _required(partition: Partition | Dichotomy | None, option: str) -> Partition | Dichotomy:
+    """``partition``, or the error that ``option`` needs it."""
+    if partition is None:
+        raise ValueError(f"{option} needs the partition of the training patterns")
+    return partition
 
 
 @dataclass(frozen=True)
