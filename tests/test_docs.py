@@ -337,6 +337,22 @@ def test_the_cited_commands_take_the_cited_options():
 # -- the site -------------------------------------------------------------------------------------
 
 
+def test_an_api_page_that_lists_its_members_lists_every_exported_name():
+    """The fast half of the site's coverage check: a page with a members list names all of
+    ``__all__`` (a page without one documents the whole module)."""
+    for page in (ROOT / "docs" / "api").glob("*.md"):
+        module = "torchreal" if page.stem == "index" else f"torchreal.{page.stem}"
+        text = page.read_text()
+        lists = re.findall(r"members: \[([^\]]*)\]", text)
+        if not lists:
+            continue
+        listed = {name.strip() for names in lists for name in names.split(",")}
+        listed |= {path.rsplit(".", 1)[-1] for path in re.findall(r"^::: (\S+)", text, re.M)}
+        exported = importlib.import_module(module).__all__
+        missing = [n for n in exported if n not in listed]
+        assert not missing, f"{page.name} lists no {missing}"
+
+
 @pytest.mark.slow  # CI builds the site with .ci/docs as well; this adds the API's coverage
 def test_the_site_builds_strict_and_documents_every_public_name(tmp_path):
     pytest.importorskip("mkdocs", reason="the docs extra is not installed")
