@@ -134,7 +134,7 @@ def test_fig_10s_floor_is_the_stations_or_as_far_below_the_rms(station, tmp_path
     monkeypatch.setattr(figures, "ProportionalNoise", recording)
     t = 0.01 * np.arange(600)
     clean = torch.from_numpy(np.exp(-0.1 * t) * np.sin(2 * np.pi * 1.47 * t)).float()
-    structure = type("Timed", (), {"time": t})()
+    structure = type("Timed", (), {"time": t, "response_label": "tip rate (rad/s)"})()
     features = LogPowerDecay(window=1.36, num_samples=600)
     rms = 0.5
     figures._plot_responses(structure, features, clean, rms, tmp_path, paper=station)

@@ -76,3 +76,77 @@ def test_drawing_keeps_the_backend_and_writes_the_png(tmp_path, svg_backend, nam
     image = matplotlib.image.imread(path)
     assert image.shape[:2] == (round(height * dpi), round(width * dpi))
     assert image[..., :3].std() > 0.05  # something was drawn, not a blank canvas
+
+
+def _published_slider():
+    gymnasium = pytest.importorskip("gymnasium", reason="the published models (dev extra)")
+    from importlib import resources
+
+    from torchreal.sim import StructureDescription
+
+    del gymnasium
+    mjcf = resources.files("gymnasium") / "envs" / "mujoco" / "assets"
+    return StructureDescription.from_config(
+        {
+            "mjcf": str(mjcf / "inverted_double_pendulum.xml"),
+            "joints": ["slider"],
+            "sensors": ["qacc:slider"],
+            "initial": {"qpos": {"hinge": 2.94}},
+            "knots": [0.05, 0.1],
+            "upper": 20.0,
+            "duration": 1.0,
+        }
+    ).build()
+
+
+@pytest.mark.parametrize(
+    "structure, expected",
+    [
+        (None, ("rate", "f(rate)")),
+        (SpaceStation, ("gimbal rate (mrad/s)", "damping torque (N m)")),
+        (_published_slider, ("slider rate (m/s)", "damping force (N)")),
+    ],
+    ids=["no structure", "station", "published slide joint"],
+)
+def test_the_realization_axes_are_the_structures(
+    tmp_path, svg_backend, monkeypatch, structure, expected
+):
+    import torchreal.inference.realization as module
+
+    drawn = []
+    monkeypatch.setattr(module, "save_figure", lambda figure, path: drawn.append(figure) or path)
+    given = None if structure is None else structure()
+    plot_realization(realization(), np.sin(np.arange(500.0)), tmp_path / "r.png", structure=given)
+    band = drawn[0].axes[1]
+    assert (band.get_xlabel(), band.get_ylabel()) == expected
+    # An argument still wins over the structure's label.
+    plot_realization(
+        realization(), np.zeros(50), tmp_path / "r.png", structure=given, x_label="w (rad/s)"
+    )
+    assert drawn[1].axes[1].get_xlabel() == "w (rad/s)"
+
+
+@pytest.mark.parametrize(
+    "structure, expected",
+    [
+        (
+            SpaceStation,
+            ("gimbal rate (mrad/s)", "damping torque (N m)", "panels' angular acceleration"),
+        ),
+        (_published_slider, ("slider rate (m/s)", "damping force (N)", "slider acceleration")),
+    ],
+    ids=["station", "published slide joint"],
+)
+def test_the_responses_axes_are_the_structures(
+    tmp_path, svg_backend, monkeypatch, structure, expected
+):
+    import torchreal.sim.plots as module
+
+    drawn = []
+    monkeypatch.setattr(module, "save_figure", lambda figure, path, dpi: drawn.append(figure))
+    built = structure()
+    torques = built.parameter_space.sample(2, np.random.default_rng(0))
+    plot_responses(built, torques, np.zeros((2, built.time.size)), tmp_path / "r.png")
+    unknown, response = drawn[0].axes
+    assert (unknown.get_xlabel(), unknown.get_ylabel()) == expected[:2]
+    assert response.get_ylabel().startswith(expected[2]), response.get_ylabel()

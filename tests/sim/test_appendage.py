@@ -60,6 +60,8 @@ def test_model_size_and_record(appendage, bound_responses):
     assert bound_responses.shape == (3, 2000) and bound_responses.dtype == np.float64
     # The root's own damping is 1 % of the lower bound: the unknown dominates.
     assert appendage.mj_model.dof_damping[0] == pytest.approx(0.01 * LOWER)
+    # A MuJoCo sensor's unit is the model's: its figures name the sensor alone.
+    assert appendage.response_label == "sensor tip_angacc"
 
 
 def test_fundamental_mode_is_the_root_hinge(appendage):

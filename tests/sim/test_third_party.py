@@ -87,6 +87,19 @@ def test_the_response_is_the_mean_of_its_entries():
     np.testing.assert_allclose(_pendulum(entries).simulate(PATTERN), parts.mean(axis=0), 1e-12)
 
 
+@pytest.mark.parametrize(
+    ("sensors", "label"),
+    [
+        (["qpos:slider"], "slider position (m)"),
+        (["qacc:hinge2"], "hinge2 angular acceleration (rad/s$^2$)"),
+        (["qvel:hinge", "qvel:hinge2"], "mean rate of hinge, hinge2 (rad/s)"),
+        (["qpos:slider", "qvel:hinge"], "response (mean of qpos:slider, qvel:hinge)"),
+    ],
+)
+def test_the_response_label_names_the_quantity_the_joints_and_the_unit(sensors, label):
+    assert _pendulum(sensors).response_label == label
+
+
 def test_qacc_under_active_joint_limits_is_the_solvers_to_its_tolerance():
     # The pole of the unedited inverted pendulum falls onto its 90 degree limit.
     structure = _pendulum(

@@ -59,8 +59,7 @@ def _plot_responses(
         ax.plot(structure.time, x, lw=0.5)
         ax.set_title(name)
     axes[-1].set_xlabel("time after the release (s)")
-    for ax in axes:
-        ax.set_ylabel("response")
+    axes[len(axes) // 2].set_ylabel(structure.response_label)
     fig.tight_layout()
     save_figure(fig, out / "response.png")
 

@@ -57,6 +57,7 @@ from torchreal.inference.measured import (
 from torchreal.model import Calibration, TrainedModel, as_model
 from torchreal.model import load_model as load_model  # 0.2's torchreal.realize.load_model
 from torchreal.patterns import Partition, PiecewiseLinearSpace
+from torchreal.sim import Structure
 from torchreal.sim.station import ACCELEROMETERS
 
 __all__ = ["Realization", "plot_realization", "realize"]
@@ -337,6 +338,15 @@ def realize(
     )
 
 
+def _per_curve(value: Any, defaults: list[Any]) -> list[Any]:
+    """An axis argument of :func:`plot_realization`, one per curve: ``defaults`` for None."""
+    if value is None:
+        return list(defaults)
+    if isinstance(value, str | int | float):
+        return [value] * len(defaults)
+    return list(value)
+
+
 def plot_realization(
     realization: Realization,
     response: ArrayLike,
@@ -344,9 +354,9 @@ def plot_realization(
     *,
     partition: Partition | None = None,
     dt: float = 0.01,
-    x_label: str | Sequence[str] = "gimbal rate (mrad/s)",
-    x_scale: float | Sequence[float] = 1e3,
-    y_label: str | Sequence[str] = "damping torque (N m)",
+    x_label: str | Sequence[str] | None = None,
+    x_scale: float | Sequence[float] | None = None,
+    y_label: str | Sequence[str] | None = None,
     response_label: str = "response",
     curve: Curve | Sequence[Curve] | None = None,
     curve_label: str = "fitted curve",
@@ -357,6 +367,7 @@ def plot_realization(
     frequency: tuple[ArrayLike, ArrayLike, ArrayLike, ArrayLike] | None = None,
     notes: str | None = None,
     amplitude_scale: float | None = None,
+    structure: Structure | None = None,
 ) -> Path:
     """Draw the response over time and its class's band of damping curves; save a PNG.
 
@@ -372,9 +383,12 @@ def plot_realization(
         path: where to write the figure.
         partition: the model's partition, for the admissible region; optional.
         dt: the response's sampling interval, s.
-        x_label: the rate axis' label.
-        x_scale: factor from rad/s to the rate axis' unit.
-        y_label: the unknown's axis label (with its unit).
+        x_label: the rate axis' label; default ``structure``'s
+            (:meth:`~torchreal.sim.Structure.axis_labels`), or "rate" without one.
+        x_scale: factor from the knots' unit to the rate axis' unit; default ``structure``'s,
+            or 1.
+        y_label: the unknown's axis label (with its unit); default ``structure``'s, or
+            "f(rate)".
         response_label: the response axis' label (with its unit).
         curve: ``(rates (M,), estimate (M,), lower (M,), upper (M,))``, a fitted curve and its
             band (rates in rad/s) drawn over the class's band, such as
@@ -397,6 +411,8 @@ def plot_realization(
         notes: a line under the residual panel's title (the fitted nuisances).
         amplitude_scale: the amplitudes' factor to their axis' unit; default the first
             curve's ``x_scale``.
+        structure: the structure realized, whose joints and units label the axes the
+            arguments above leave unset (the station's: gimbal rate in mrad/s).
 
     Returns:
         Path: ``path``.
@@ -409,9 +425,15 @@ def plot_realization(
             realization.knots, realization.lower, realization.upper, sizes=realization.sizes
         )
     count = space.num_curves
-    x_labels = [x_label] * count if isinstance(x_label, str) else list(x_label)
-    x_scales = [x_scale] * count if isinstance(x_scale, int | float) else list(x_scale)
-    y_labels = [y_label] * count if isinstance(y_label, str) else list(y_label)
+    given = [
+        structure.axis_labels(None if count == 1 else index)
+        if structure is not None
+        else ("rate", 1.0, "f(rate)")
+        for index in range(count)
+    ]
+    x_labels = _per_curve(x_label, [g[0] for g in given])
+    x_scales = _per_curve(x_scale, [g[1] for g in given])
+    y_labels = _per_curve(y_label, [g[2] for g in given])
     curves: list[Curve | None]
     if curve is None:
         curves = [None] * count

@@ -21,15 +21,17 @@ def plot_class_bands(
     partition: Partition | Dichotomy,
     path: str | os.PathLike[str],
     *,
-    x_label: str | Sequence[str] = "gimbal rate (mrad/s)",
-    x_scale: float | Sequence[float] = 1e3,
-    y_label: str | Sequence[str] = "damping torque (N m)",
+    x_label: str | Sequence[str] = "rate",
+    x_scale: float | Sequence[float] = 1.0,
+    y_label: str | Sequence[str] = "f(rate)",
 ) -> Path:
     """One panel per class: its band of curves inside the admissible region, with its samples.
 
     A box of knot values is a band of piecewise-linear curves whose edges are the curves through
     its two corners (interpolation weights are non-negative). An unknown of several curves
     draws each class as one panel per curve, side by side; the labels are then one per curve.
+    A partition knows no structure: pass its labels, ``zip(*(structure.axis_labels(c) for c
+    in range(len(structure.curves))))`` (:meth:`torchreal.sim.Structure.axis_labels`).
     """
     space = partition.space
     count = space.num_curves

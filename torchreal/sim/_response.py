@@ -149,3 +149,38 @@ def response_weights(
         adr, dim = model.sensor_adr[sensor], model.sensor_dim[sensor]
         sensor_weights[adr : adr + dim] += (axis if dim == 3 else 1.0) / len(entries)
     return sensor_weights, qacc_weights
+
+
+_WORDS = {
+    "qpos": ("angle", "position"),
+    "qvel": ("rate", "velocity"),
+    "qacc": (
+        "angular acceleration",
+        "acceleration",
+    ),
+}
+_UNITS = {"qpos": ("rad", "m"), "qvel": ("rad/s", "m/s"), "qacc": ("rad/s$^2$", "m/s$^2$")}
+
+
+def response_label(model: mujoco.MjModel, entries: Sequence[ResponseEntry]) -> str:
+    """A figure's label of the response the entries give (their mean), with its unit.
+
+    ``"tip angular acceleration (rad/s$^2$)"`` for ``["qacc:tip"]``, ``"mean rate of hinge,
+    hinge2 (rad/s)"`` for two joints' rates; a sensor has no unit the model states, so
+    ``"sensor tip_angacc"`` (``"mean of sensors a, b"``) names it alone.
+    """
+    if any(entry.quantity is None for entry in entries):
+        names = ", ".join(entry.spelling for entry in entries)
+        return f"sensor {names}" if len(entries) == 1 else f"mean of sensors {names}"
+    kinds = set()
+    for entry in entries:
+        joint = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, entry.target)
+        kinds.add((entry.quantity, int(model.jnt_type[joint] == mujoco.mjtJoint.mjJNT_SLIDE)))
+    if len(kinds) > 1:  # a mean of different quantities or joint types
+        return "response (mean of " + ", ".join(entry.spelling for entry in entries) + ")"
+    ((quantity, slide),) = kinds
+    assert quantity is not None
+    word, unit = _WORDS[quantity][slide], _UNITS[quantity][slide]
+    if len(entries) == 1:
+        return f"{entries[0].target} {word} ({unit})"
+    return f"mean {word} of {', '.join(entry.target for entry in entries)} ({unit})"

@@ -23,6 +23,9 @@ def plot_responses(
 ) -> Path:
     """Save a figure of the unknown's curves inside its bounds and the responses they give.
 
+    The axes are the structure's: :meth:`~torchreal.sim.Structure.axis_labels` for each curve
+    of the unknown (a panel each) and :attr:`~torchreal.sim.Structure.response_label`.
+
     Args:
         structure: the structure simulated.
         torques: (N, K) patterns at the knots.
@@ -32,27 +35,35 @@ def plot_responses(
     """
     torques, responses = np.atleast_2d(torques), np.atleast_2d(responses)
     space = structure.parameter_space
-    rates = np.linspace(0.0, 1.05 * structure.knots[-1], 200)
-    fig, (left, right) = subplots(1, 2, figsize=(12, 4.2), width_ratios=(1, 2))
-    milli = 1e3 * rates  # rates in mrad/s keep the axis readable
-    left.fill_between(
-        milli,
-        space.curve(space.lower, rates),
-        space.curve(space.upper, rates),
-        color="0.85",
-        label="admissible region",
+    count = space.num_curves
+    fig, axes = subplots(
+        1, count + 1, figsize=(4 * count + 8, 4.2), width_ratios=(1,) * count + (2,)
     )
     names = labels or [f"pattern {i}" for i in range(torques.shape[0])]
-    for theta, response, name in zip(torques, responses, names, strict=True):
-        (line,) = left.plot(milli, space.curve(theta, rates), label=name)
-        right.plot(structure.time, response, lw=0.6, color=line.get_color(), label=name)
-    left.plot(1e3 * structure.knots, np.zeros_like(structure.knots), "k|", ms=12, label="knots")
-    left.set(xlabel="gimbal rate (mrad/s)", ylabel="damping torque (N m)", title="unknown f(w)")
-    left.legend(fontsize=8)
+    right = axes[-1]
+    for index, (left, part) in enumerate(zip(axes[:-1], space.segments, strict=True)):
+        x_label, scale, y_label = structure.axis_labels(None if count == 1 else index)
+        knots = space.knots[part]
+        rates = np.linspace(0.0, 1.05 * knots[-1], 200)
+        left.fill_between(
+            scale * rates,
+            space.curve(space.lower, rates, index=index),
+            space.curve(space.upper, rates, index=index),
+            color="0.85",
+            label="admissible region",
+        )
+        for n, theta in enumerate(torques):
+            left.plot(scale * rates, space.curve(theta, rates, index=index), color=f"C{n % 10}")
+        left.plot(scale * knots, np.zeros_like(knots), "k|", ms=12, label="knots")
+        left.set(xlabel=x_label, ylabel=y_label, title="the unknown's curves")
+        left.legend(fontsize=8)
+    for n, (response, name) in enumerate(zip(responses, names, strict=True)):
+        right.plot(structure.time, response, lw=0.6, color=f"C{n % 10}", label=name)
     right.set(
-        xlabel="time after servo shut-off (s)",
-        ylabel="angular acceleration (rad/s$^2$)",
-        title="free decay, solar-panel accelerometers",
+        xlabel="time after the release (s)",
+        ylabel=structure.response_label,
+        title="free decay",
     )
+    right.legend(fontsize=8)
     fig.tight_layout()
     return save_figure(fig, path, dpi=120)

@@ -133,6 +133,11 @@ class SpaceStation(Structure):
         self._curve(index)  # the station's unknown is one curve: index None or 0
         return "gimbal rate (mrad/s)", 1e3, "damping torque (N m)"
 
+    @property
+    def response_label(self) -> str:
+        """The four accelerometers' mean: the panels' angular acceleration about the gimbals."""
+        return "panels' angular acceleration (rad/s$^2$)"
+
     def slew_reference(
         self, t: ArrayLike
     ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:

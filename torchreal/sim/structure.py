@@ -273,6 +273,7 @@ class Structure:
             )
         sensor_weights, qacc_weights = _response.response_weights(self.mj_model, entries, axis)
         self._quantities = tuple(e.spelling for e in entries if e.quantity is not None)
+        self._response_label = _response.response_label(self.mj_model, entries)
         self._prelude = _build.check_prelude(prelude, own_actuators)
         self.plan = SimulationPlan.build(
             self.mj_model,
@@ -389,6 +390,15 @@ class Structure:
         if curve.kind == "damping":
             return f"{name} rate ({abscissa})", 1.0, f"damping {load} ({value})"
         return f"{name} deflection ({abscissa})", 1.0, f"stiffness {load} ({value})"
+
+    @property
+    def response_label(self) -> str:
+        """How figures label the response, with its unit where the response states one.
+
+        ``"tip angular acceleration (rad/s$^2$)"`` for ``sensors: ["qacc:tip"]``; a MuJoCo
+        sensor's unit is the model's to know, so ``"sensor tip_angacc"`` names it alone.
+        """
+        return self._response_label
 
     def units(self, index: int | None = None) -> tuple[str, str]:
         """The SI units of the unknown's abscissa and of its value, by joint type and unknown.
