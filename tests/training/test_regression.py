@@ -107,7 +107,7 @@ REGRESSION = {
 }
 
 
-def test_the_job_ships_and_restores_a_regression_classifier(tmp_path):
+def test_the_job_ships_and_restores_a_regression_classifier(tmp_path, capsys):
     config = tmp_path / "tiny.yaml"
     config.write_text(TINY)
     out = tmp_path / "out"
@@ -142,6 +142,16 @@ def test_the_job_ships_and_restores_a_regression_classifier(tmp_path):
     assert realization.estimate is not None and realization.estimate.shape == (4,)
     assert np.all((realization.estimate >= space.lower) & (realization.estimate <= space.upper))
     assert realization.to_dict()["estimate"] == realization.estimate.tolist()
+    # The command line prints the reading beside the class's band, a column of the table.
+    from torchreal.cli import main as torchreal
+
+    np.save(tmp_path / "record.npy", record)
+    capsys.readouterr()
+    assert torchreal(["realize", str(tmp_path / "record.npy"), "--model", str(out)]) == 0
+    printed = capsys.readouterr().out.splitlines()
+    head = next(n for n, line in enumerate(printed) if "read (N m)" in line)
+    read = [float(line.split()[-1]) for line in printed[head + 1 : head + 5]]
+    np.testing.assert_allclose(read, realization.estimate, rtol=1e-3)
     fitted = refine(record, model, structure=structure)
     assert fitted.converged
     np.testing.assert_allclose(fitted.values, pattern, atol=0.02 * float(space.upper.max()))

@@ -278,17 +278,27 @@ def _summary(result: dict, response: str, record: str = "", labels: Any = None) 
         "verdict: "
         + ("REJECTED - the response fits no class well" if result["reject"] else "accepted"),
     ]
+    read = result.get("estimate")  # the knot values a model with a regression reads
     for part, axes in curves:
         x_label, x_scale, kind, unit = _axes(axes)
         width = max(14, len(x_label))
+        head = f"  {x_label:>{width}}  {f'lower ({unit})':>14}  {f'upper ({unit})':>14}"
         lines += [
-            f"{kind} band at the knots:",
-            f"  {x_label:>{width}}  {f'lower ({unit})':>14}  {f'upper ({unit})':>14}",
+            f"{kind} band at the knots"
+            + ("" if read is None else ", and the values read off the projection")
+            + ":",
+            head + ("" if read is None else f"  {f'read ({unit})':>14}"),
         ]
-        for rate, low, high in zip(
-            result["knots"][part], result["lower"][part], result["upper"][part], strict=True
+        values = [None] * len(result["knots"][part]) if read is None else read[part]
+        for rate, low, high, value in zip(
+            result["knots"][part],
+            result["lower"][part],
+            result["upper"][part],
+            values,
+            strict=True,
         ):
-            lines.append(f"  {x_scale * rate:>{width}.4g}  {low:>14.4g}  {high:>14.4g}")
+            row = f"  {x_scale * rate:>{width}.4g}  {low:>14.4g}  {high:>14.4g}"
+            lines.append(row + ("" if value is None else f"  {value:>14.4g}"))
     lines.append(
         "class probabilities: "
         + ", ".join(f"{c}: {p:.3f}" for c, p in enumerate(result["probabilities"]))
