@@ -748,3 +748,30 @@ def first_stage_markdown(result: Mapping[str, Any], which: str = "uniform") -> s
                 "| " + " | ".join([name, variant, str(row["training_patterns"]), *cells]) + " |"
             )
     return "\n".join(lines)
+
+
+def refine_regulariser_markdown(result: Mapping[str, Any]) -> str:
+    """``benchmarks/refine_regulariser.py``'s JSON: a line per structure and factor."""
+    header = [
+        "structure",
+        "regulariser factor",
+        "correct %",
+        "converged %",
+        "simulations, mean",
+        "simulations, most",
+        "s per record",
+    ]
+    lines = ["| " + " | ".join(header) + " |", "| " + " | ".join(["---"] * len(header)) + " |"]
+    for name, rows in result["structures"].items():
+        for factor, row in rows.items():
+            cells = [
+                name,
+                factor,
+                f"{100 * row['correct']:.1f}",
+                f"{100 * row['converged']:.1f}",
+                f"{row['mean_simulations']:.1f}",
+                str(row["most_simulations"]),
+                f"{row['mean_seconds']:.2f}",
+            ]
+            lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)

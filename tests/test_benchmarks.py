@@ -10,7 +10,7 @@ MODEL_BENCHMARKS = ("accuracy", "bayes_check", "curves", "refinement")
 # The benchmarks that train their own model directories (checked below, not with --model).
 TRAINING_BENCHMARKS = ("robustness", "softening", "structures")
 # The benchmarks that read the suite's model directories (benchmarks/structures.py's).
-SUITE_BENCHMARKS = ("first_stage",)
+SUITE_BENCHMARKS = ("first_stage", "refine_regulariser")
 
 
 @pytest.mark.parametrize("name", MODEL_BENCHMARKS)
@@ -37,14 +37,16 @@ def test_every_benchmark_that_loads_a_model_is_checked_here():
     loading = {
         path.stem
         for path in root.glob("*.py")
-        if any(call in path.read_text() for call in ("load_model(", "model_or_exit("))
+        if any(
+            call in path.read_text() for call in ("load_model(", "model_or_exit(", "load_problem(")
+        )
     }
     assert loading == set(MODEL_BENCHMARKS) | set(TRAINING_BENCHMARKS) | set(SUITE_BENCHMARKS)
 
 
-def test_the_first_stages_levers_need_the_suites_models(tmp_path, capsys):
-    from benchmarks.first_stage import main
-
+@pytest.mark.parametrize("name", SUITE_BENCHMARKS)
+def test_the_benchmarks_of_the_suites_models_need_them(name, tmp_path, capsys):
+    main = importlib.import_module(f"benchmarks.{name}").main
     (tmp_path / "station").mkdir()  # a directory without a model
     with pytest.raises(SystemExit) as stopped:
         main(["--models", str(tmp_path), "--structures", "station", "slider"])
@@ -60,6 +62,22 @@ def test_the_first_stages_levers_render_as_a_table():
     row = {"training_patterns": 512, "uniform": {"inf": 0.96875, "30": 0.9}}
     table = markdown({"snrs": ["inf", "30"], "structures": {"slider": {"regression": row}}})
     assert table.splitlines()[2] == "| slider | regression | 512 | 96.9 | 90.0 |"
+
+
+def test_the_regulariser_benchmark_renders_as_a_table():
+    from benchmarks._tables import refine_regulariser_markdown as markdown
+
+    row = {
+        "correct": 0.979,
+        "converged": 0.948,
+        "mean_simulations": 22.12,
+        "most_simulations": 60,
+        "mean_seconds": 1.9,
+    }
+    table = markdown({"structures": {"beam": {"mujoco default 10^0.1": row}}})
+    assert (
+        table.splitlines()[2] == "| beam | mujoco default 10^0.1 | 97.9 | 94.8 | 22.1 | 60 | 1.90 |"
+    )
 
 
 # -- benchmarks/structures.py: the suite of structures ---------------------------------------

@@ -193,6 +193,24 @@ def test_the_budget_is_kept(model, patterns):
         refine(record, model["loaded"], noise="pink")
 
 
+def test_the_fit_raises_its_regulariser_by_torchreals_factor(model, patterns, monkeypatch):
+    # A rejected trial step costs a simulation: the regulariser climbs by 10**0.5 per step,
+    # not mujoco.minimize's 10**0.1 (benchmarks/refine_regulariser.py measures the two).
+    from torchreal.inference import refinement
+
+    seen = []
+    solve = refinement.minimize.least_squares
+
+    def spy(*args, **kwargs):
+        seen.append(kwargs.get("mu_factor"))
+        return solve(*args, **kwargs)
+
+    monkeypatch.setattr(refinement.minimize, "least_squares", spy)
+    record = model["structure"].simulate(patterns[2])
+    refine(record, model["loaded"], structure=model["structure"])
+    assert seen and set(seen) == {refinement.MU_FACTOR} and refinement.MU_FACTOR == 10**0.5
+
+
 def test_an_executor_runs_the_fits_batches_with_the_same_result(model, patterns):
     from concurrent.futures import ThreadPoolExecutor
 

@@ -78,6 +78,13 @@ Objective = Literal["time", "envelope"]
 # Forward-difference step in the unit box: far above the simulator's rounding (its responses
 # are deterministic to the last bit) and small beside the curvature of the response.
 _STEP = 1e-5
+# Levenberg-Marquardt's regulariser grows by this factor per rejected trial step. A trial step
+# is a simulation here, and from no regularisation mujoco.minimize's own 10**0.1 took about 70
+# of them to reach the 10**1.4 that a start far along a weakly identified knot needed: on 96
+# records each, the suite's beam ran out of its 60 simulations on 5, the slider and the
+# pendulum on 1; at 10**0.5 every fit converged, in 52 at most, and the mean is the same or
+# lower (benchmarks/refine_regulariser.py, results/refine_regulariser.json).
+MU_FACTOR = 10.0**0.5
 
 
 class _Budget(Exception):
@@ -416,6 +423,7 @@ class _Problem:
                 self.residual,
                 bounds=[np.zeros_like(z0), np.ones_like(z0)],
                 jacobian=self.fd_jacobian,
+                mu_factor=MU_FACTOR,
                 xtol=tolerance,
                 gtol=1e-10,
                 max_iter=self.budget,
