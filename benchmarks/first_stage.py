@@ -13,7 +13,10 @@ the suite's noise, copies, shrinkage and 8 LVQ epochs, and one lever changed at 
   directions, a cubic, with the ridge first tried;
 - ``regression``: the same at the default ridge (1e-6), the suite's configuration;
 - ``regression, 64 per class``: the same on the first 64 training patterns of every class
-  (the suite's earlier size, on the same classes).
+  (the suite's earlier size, on the same classes);
+- ``regression, no LVQ``: the suite's configuration with its exemplars as fit, the grid of
+  :func:`torchreal.patterns.grid_exemplars` on which the nearest exemplar is the partition's
+  class of the knot values read (what LVQ's 8 epochs add, or take away).
 
 Each is scored on the validation set (the protocol's ``val``: where the choices were made)
 and on the uniform test set (the suite's cases), clean and at SNR 100, 30, 15 and 7.5 (white
@@ -45,6 +48,7 @@ from benchmarks.accuracy import window_samples
 from benchmarks.structures import SNRS, suite_settings
 from torchreal.data import SimulatedResponses
 from torchreal.features import LogPowerDecay
+from torchreal.training import fit_variants
 from torchreal.training.fitting import TrainingOptions, fit
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -68,6 +72,7 @@ VARIANTS: dict[str, dict[str, Any]] = {
     },
     "regression": {"num_components": 10, "regression": 3, "lr": 0.005},
     "regression, 64 per class": {"num_components": 10, "regression": 3, "lr": 0.005},
+    "regression, no LVQ": {"num_components": 10, "regression": 3, "lr": 0.005},
 }
 SMALL = 64
 
@@ -85,6 +90,30 @@ def _first_per_class(train: SimulatedResponses, count: int) -> SimulatedResponse
     subset._clean = train.clean[torch.from_numpy(keep)]
     subset.labels = train.labels[torch.from_numpy(keep)]
     return subset
+
+
+def _as_fit(
+    train: SimulatedResponses, partition: Any, features: LogPowerDecay, options: TrainingOptions
+) -> Any:
+    """The noise-aware classifier as :func:`~torchreal.training.fitting.fit` fits it, before
+    its LVQ epochs (the same noise, copies, seed and regression)."""
+    clean = train.clean.to(torch.float32)
+    rms = float(clean.pow(2).mean().sqrt())
+    noise = options.noise(rms, window_samples=features.window_samples, dt=features.dt)
+    return fit_variants(
+        clean,
+        train.labels,
+        partition.num_classes,
+        noise=noise,
+        features=features,
+        exemplars_per_class=options.exemplars_per_class,
+        num_components=options.num_components,
+        shrinkage=options.shrinkage,
+        copies=options.copies,
+        seed=options.seed,
+        subclasses=options.subclasses(partition, train.patterns),
+        **options.regression_inputs(partition, train.patterns),
+    )["noise_aware"]
 
 
 def _records(
@@ -121,11 +150,18 @@ def structure_rows(name: str, directory: Path, cache_dir: Path) -> dict[str, Any
         source = _first_per_class(train, SMALL) if variant.endswith("per class") else train
         options = TrainingOptions(**{**COMMON, **lever})
         start = time.perf_counter()
-        fitted = fit(
-            source, partition.num_classes, features=features, options=options, partition=partition
-        )
+        if variant.endswith("no LVQ"):
+            classifier = _as_fit(source, partition, features, options)
+        else:
+            fitted = fit(
+                source,
+                partition.num_classes,
+                features=features,
+                options=options,
+                partition=partition,
+            )
+            classifier = fitted.classifiers["noise_aware"]
         seconds = time.perf_counter() - start
-        classifier = fitted.classifiers["noise_aware"]
         rows[variant] = {"training_patterns": len(source), "fit_seconds": seconds}
         for key, (labels, records) in sets.items():
             accuracy = {}
