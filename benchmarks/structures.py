@@ -115,7 +115,9 @@ def _stamp(config: Path, overrides: dict[str, Any]) -> dict[str, Any]:
     text = config.read_bytes() + b"".join(
         (CONFIGS / name).read_bytes() for name in sorted(_mjcf_files(config))
     )
-    return {"config": str(config), "sha256": hashlib.sha256(text).hexdigest(), **overrides}
+    # The config by its place in the checkout: a copy of the checkout elsewhere resumes.
+    name = config.relative_to(ROOT) if config.is_relative_to(ROOT) else config
+    return {"config": str(name), "sha256": hashlib.sha256(text).hexdigest(), **overrides}
 
 
 def _mjcf_files(config: Path) -> list[str]:

@@ -293,3 +293,12 @@ def test_the_robustness_benchmark_runs_end_to_end(tmp_path):
     assert set(results["conditions"]) >= {"stiffness +2 %", "trigger +0.1 s", "pink noise, SNR 15"}
     assert results["misfit"]["refine_nuisance"]["curve"]["threshold"][0] == 0.9
     assert plot.stat().st_size > 0
+
+
+def test_the_suites_stamp_names_its_config_inside_the_checkout():
+    # A copy of the checkout elsewhere (a snapshot a long run reads) resumes its models.
+    from benchmarks.structures import CONFIGS, _stamp
+
+    stamp = _stamp(CONFIGS / "slider.yaml", {"data.max_regions": 4})
+    assert stamp["config"] == "benchmarks/structures/slider.yaml"
+    assert stamp["data.max_regions"] == 4 and len(stamp["sha256"]) == 64
