@@ -102,9 +102,19 @@ def _published_slider():
 @pytest.mark.parametrize(
     "structure, expected",
     [
-        (None, ("rate", "f(rate)")),
-        (SpaceStation, ("gimbal rate (mrad/s)", "damping torque (N m)")),
-        (_published_slider, ("slider rate (m/s)", "damping force (N)")),
+        (None, ("rate", "f(rate)", "response")),
+        (
+            SpaceStation,
+            (
+                "gimbal rate (mrad/s)",
+                "damping torque (N m)",
+                "panels' angular acceleration (rad/s$^2$)",
+            ),
+        ),
+        (
+            _published_slider,
+            ("slider rate (m/s)", "damping force (N)", "slider acceleration (m/s$^2$)"),
+        ),
     ],
     ids=["no structure", "station", "published slide joint"],
 )
@@ -117,8 +127,8 @@ def test_the_realization_axes_are_the_structures(
     monkeypatch.setattr(module, "save_figure", lambda figure, path: drawn.append(figure) or path)
     given = None if structure is None else structure()
     plot_realization(realization(), np.sin(np.arange(500.0)), tmp_path / "r.png", structure=given)
-    band = drawn[0].axes[1]
-    assert (band.get_xlabel(), band.get_ylabel()) == expected
+    record, band = drawn[0].axes[:2]
+    assert (band.get_xlabel(), band.get_ylabel(), record.get_ylabel()) == expected
     # An argument still wins over the structure's label.
     plot_realization(
         realization(), np.zeros(50), tmp_path / "r.png", structure=given, x_label="w (rad/s)"

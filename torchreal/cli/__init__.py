@@ -569,6 +569,7 @@ def _realize(args: argparse.Namespace) -> int:
             x_label=x_labels,
             x_scale=x_scales,
             y_label=y_labels,
+            structure=structure,  # built when refining: it labels the response
             **extra,
         )
         result["plot"] = str(path)

@@ -357,7 +357,7 @@ def plot_realization(
     x_label: str | Sequence[str] | None = None,
     x_scale: float | Sequence[float] | None = None,
     y_label: str | Sequence[str] | None = None,
-    response_label: str = "response",
+    response_label: str | None = None,
     curve: Curve | Sequence[Curve] | None = None,
     curve_label: str = "fitted curve",
     fitted: ArrayLike | None = None,
@@ -389,7 +389,8 @@ def plot_realization(
             or 1.
         y_label: the unknown's axis label (with its unit); default ``structure``'s, or
             "f(rate)".
-        response_label: the response axis' label (with its unit).
+        response_label: the response axis' label (with its unit); default ``structure``'s
+            (:attr:`~torchreal.sim.Structure.response_label`), or "response" without one.
         curve: ``(rates (M,), estimate (M,), lower (M,), upper (M,))``, a fitted curve and its
             band (rates in rad/s) drawn over the class's band, such as
             :meth:`torchreal.inference.Refinement.curve` gives.
@@ -431,6 +432,8 @@ def plot_realization(
         else ("rate", 1.0, "f(rate)")
         for index in range(count)
     ]
+    if response_label is None:
+        response_label = "response" if structure is None else structure.response_label
     x_labels = _per_curve(x_label, [g[0] for g in given])
     x_scales = _per_curve(x_scale, [g[1] for g in given])
     y_labels = _per_curve(y_label, [g[2] for g in given])

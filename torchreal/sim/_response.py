@@ -151,13 +151,11 @@ def response_weights(
     return sensor_weights, qacc_weights
 
 
+# A joint quantity's name and unit in a figure, for a hinge and for a slide joint.
 _WORDS = {
     "qpos": ("angle", "position"),
     "qvel": ("rate", "velocity"),
-    "qacc": (
-        "angular acceleration",
-        "acceleration",
-    ),
+    "qacc": ("angular acceleration", "acceleration"),
 }
 _UNITS = {"qpos": ("rad", "m"), "qvel": ("rad/s", "m/s"), "qacc": ("rad/s$^2$", "m/s$^2$")}
 
