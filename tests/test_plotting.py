@@ -79,12 +79,11 @@ def test_drawing_keeps_the_backend_and_writes_the_png(tmp_path, svg_backend, nam
 
 
 def _published_slider():
-    gymnasium = pytest.importorskip("gymnasium", reason="the published models (dev extra)")
+    pytest.importorskip("gymnasium", reason="the published models (dev extra)")
     from importlib import resources
 
     from torchreal.sim import StructureDescription
 
-    del gymnasium
     mjcf = resources.files("gymnasium") / "envs" / "mujoco" / "assets"
     return StructureDescription.from_config(
         {
