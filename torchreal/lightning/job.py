@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+import pickle
 import sys
 import time
 import warnings
@@ -182,7 +183,16 @@ def _run(cli: TrainCLI, repeats: int) -> Any:
     start = time.perf_counter()
     output = Path(cli.config["output_dir"])
     module, data = cli.model, cli.datamodule
-    cli.trainer.fit(module, datamodule=data, ckpt_path=cli.config["ckpt_path"])
+    resume = cli.config["ckpt_path"]
+    try:
+        # weights_only: the restricted unpickler, whatever torch's default or its environment
+        # says; the job's own checkpoints hold only tensors and plain containers.
+        cli.trainer.fit(module, datamodule=data, ckpt_path=resume, weights_only=True)
+    except pickle.UnpicklingError:
+        raise ValueError(
+            f"--ckpt-path {resume} holds objects other than tensors and plain containers: "
+            "not a checkpoint of this job, and unpickling it could run code, so it is not loaded"
+        ) from None
     # Everything (optimiser and loop states too), so the job can resume from it.
     cli.trainer.save_checkpoint(output / "checkpoint.ckpt", weights_only=False)
     if not cli.trainer.is_global_zero:
