@@ -740,13 +740,11 @@ def first_stage_markdown(result: Mapping[str, Any], which: str = "uniform") -> s
     correct on the ``which`` set per SNR."""
     snrs = result["snrs"]
     header = ["structure", "first stage", "patterns", *(f"SNR {s}" for s in snrs)]
-    lines = ["| " + " | ".join(header) + " |", "| " + " | ".join(["---"] * len(header)) + " |"]
+    lines = [_line(header), _line(["---"] * len(header))]
     for name, rows in result["structures"].items():
         for variant, row in rows.items():
             cells = [f"{100 * row[which][s]:.1f}" for s in snrs]
-            lines.append(
-                "| " + " | ".join([name, variant, str(row["training_patterns"]), *cells]) + " |"
-            )
+            lines.append(_line([name, variant, str(row["training_patterns"]), *cells]))
     return "\n".join(lines)
 
 
@@ -761,17 +759,17 @@ def refine_regulariser_markdown(result: Mapping[str, Any]) -> str:
         "simulations, most",
         "s per record",
     ]
-    lines = ["| " + " | ".join(header) + " |", "| " + " | ".join(["---"] * len(header)) + " |"]
+    lines = [_line(header), _line(["---"] * len(header))]
     for name, rows in result["structures"].items():
         for factor, row in rows.items():
             cells = [
                 name,
                 factor,
-                f"{100 * row['correct']:.1f}",
-                f"{100 * row['converged']:.1f}",
+                _cell(row["correct"]),
+                _cell(row["converged"]),
                 f"{row['mean_simulations']:.1f}",
                 str(row["most_simulations"]),
                 f"{row['mean_seconds']:.2f}",
             ]
-            lines.append("| " + " | ".join(cells) + " |")
+            lines.append(_line(cells))
     return "\n".join(lines)

@@ -45,10 +45,9 @@ from benchmarks._peers.paper import model_data, model_or_exit, write_json
 from benchmarks._peers.records import noisy
 from benchmarks._tables import first_stage_markdown
 from benchmarks.accuracy import window_samples
-from benchmarks.structures import SNRS, suite_settings
+from benchmarks.structures import SNRS, require_suite_models, suite_settings
 from torchreal.data import SimulatedResponses
 from torchreal.features import LogPowerDecay
-from torchreal.training import fit_variants
 from torchreal.training.fitting import TrainingOptions, fit
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -92,30 +91,6 @@ def _first_per_class(train: SimulatedResponses, count: int) -> SimulatedResponse
     return subset
 
 
-def _as_fit(
-    train: SimulatedResponses, partition: Any, features: LogPowerDecay, options: TrainingOptions
-) -> Any:
-    """The noise-aware classifier as :func:`~torchreal.training.fitting.fit` fits it, before
-    its LVQ epochs (the same noise, copies, seed and regression)."""
-    clean = train.clean.to(torch.float32)
-    rms = float(clean.pow(2).mean().sqrt())
-    noise = options.noise(rms, window_samples=features.window_samples, dt=features.dt)
-    return fit_variants(
-        clean,
-        train.labels,
-        partition.num_classes,
-        noise=noise,
-        features=features,
-        exemplars_per_class=options.exemplars_per_class,
-        num_components=options.num_components,
-        shrinkage=options.shrinkage,
-        copies=options.copies,
-        seed=options.seed,
-        subclasses=options.subclasses(partition, train.patterns),
-        **options.regression_inputs(partition, train.patterns),
-    )["noise_aware"]
-
-
 def _records(
     clean: np.ndarray, rms: float, seed: np.random.SeedSequence, window: int
 ) -> dict[str, Any]:
@@ -150,17 +125,15 @@ def structure_rows(name: str, directory: Path, cache_dir: Path) -> dict[str, Any
         source = _first_per_class(train, SMALL) if variant.endswith("per class") else train
         options = TrainingOptions(**{**COMMON, **lever})
         start = time.perf_counter()
-        if variant.endswith("no LVQ"):
-            classifier = _as_fit(source, partition, features, options)
-        else:
-            fitted = fit(
-                source,
-                partition.num_classes,
-                features=features,
-                options=options,
-                partition=partition,
-            )
-            classifier = fitted.classifiers["noise_aware"]
+        fitted = fit(
+            source,
+            partition.num_classes,
+            features=features,
+            options=options,
+            partition=partition,
+            lvq=not variant.endswith("no LVQ"),
+        )
+        classifier = fitted.classifiers["noise_aware"]
         seconds = time.perf_counter() - start
         rows[variant] = {"training_patterns": len(source), "fit_seconds": seconds}
         for key, (labels, records) in sets.items():
@@ -192,13 +165,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser.add_argument("--structures", nargs="+", choices=SUITE, default=list(SUITE))
     parser.add_argument("--json", type=Path, help="write the results here")
     args = parser.parse_args(argv)
-    missing = [n for n in args.structures if not (args.models / n / "manifest.json").is_file()]
-    if missing:
-        parser.exit(
-            2,
-            f"error: no suite model of {', '.join(missing)} under {args.models}; train them "
-            f"with python benchmarks/structures.py --output-dir {args.models}\n",
-        )
+    require_suite_models(parser, args.models, args.structures)
     torch.set_num_threads(1)
     start = time.perf_counter()
     with threadpool_limits(1):

@@ -33,8 +33,9 @@ if __package__ in (None, ""):
 from benchmarks._peers import report
 from benchmarks._peers.paper import write_json
 from benchmarks._peers.records import draw_records
+from benchmarks._tables import refine_regulariser_markdown
 from benchmarks.accuracy import is_station, load_problem, window_samples
-from benchmarks.structures import SNRS, SUITE, suite_settings
+from benchmarks.structures import SNRS, SUITE, require_suite_models, suite_settings
 from torchreal.inference import refine, refinement
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -97,22 +98,6 @@ def run_structure(directory: Path, cache_dir: Path, cases: int) -> dict[str, Any
     return results
 
 
-def table(result: dict[str, Any]) -> str:
-    """The console's table: one row per structure and factor."""
-    lines = [
-        f"{'structure':11}{'factor':24}{'correct %':>10}{'converged %':>12}"
-        f"{'sims mean':>10}{'sims most':>10}{'s/record':>9}"
-    ]
-    for name, rows in result["structures"].items():
-        for factor, row in rows.items():
-            lines.append(
-                f"{name:11}{factor:24}{100 * row['correct']:>10.1f}{100 * row['converged']:>12.1f}"
-                f"{row['mean_simulations']:>10.1f}{row['most_simulations']:>10d}"
-                f"{row['mean_seconds']:>9.2f}"
-            )
-    return "\n".join(lines)
-
-
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument(
@@ -132,13 +117,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     args = parser.parse_args(argv)
     if args.cases < 1:
         parser.error(f"--cases must be at least 1, received {args.cases}")
-    missing = [n for n in args.structures if not (args.models / n / "manifest.json").is_file()]
-    if missing:
-        parser.exit(
-            2,
-            f"error: no suite model of {', '.join(missing)} under {args.models}; train them "
-            f"with python benchmarks/structures.py --output-dir {args.models}\n",
-        )
+    require_suite_models(parser, args.models, args.structures)
     return args
 
 
@@ -159,7 +138,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         "versions": report.versions(),
         "wall_seconds": time.perf_counter() - start,
     }
-    print(table(result))
+    print(refine_regulariser_markdown(result))
     if args.json:
         write_json(args.json, result)
         print(f"wrote {args.json}")

@@ -156,6 +156,20 @@ def trained(name: str, args: argparse.Namespace) -> tuple[Path, float | None]:
     return directory, time.perf_counter() - start
 
 
+def require_suite_models(parser: argparse.ArgumentParser, models: Path, names: list[str]) -> None:
+    """End with ``error: ...`` and exit status 2 unless ``models`` holds each suite model.
+
+    For the benchmarks that read the models this script trains (``--output-dir``).
+    """
+    missing = [n for n in names if not (models / n / "manifest.json").is_file()]
+    if missing:
+        parser.exit(
+            2,
+            f"error: no suite model of {', '.join(missing)} under {models}; train them "
+            f"with python benchmarks/structures.py --output-dir {models}\n",
+        )
+
+
 # -- evaluating -------------------------------------------------------------------------------
 
 

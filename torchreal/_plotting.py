@@ -60,3 +60,15 @@ def save_figure(figure: Figure, path: str | os.PathLike[str], dpi: int = 110) ->
     path.parent.mkdir(parents=True, exist_ok=True)
     figure.savefig(path, dpi=dpi)
     return path
+
+
+def per_curve(value: Any, defaults: list[Any]) -> list[Any]:
+    """A figure's axis argument, one entry per curve of the unknown.
+
+    A single label or scale is every curve's, a sequence gives one each, None ``defaults``.
+    """
+    if value is None:
+        return list(defaults)
+    if isinstance(value, str | int | float):
+        return [value] * len(defaults)
+    return list(value)

@@ -59,6 +59,19 @@ def test_the_exemplars_are_the_grid_and_the_clean_records_read_their_class(probl
         # One LVQ epoch at a small rate leaves the exemplars near the grid.
         moved = classifier.similarity.exemplars.detach().double() - torch.from_numpy(points)
         assert float(moved.abs().max()) < 0.05, variant
+        assert float(moved.abs().max()) > 0.0, variant  # but moves them
+    # Without LVQ (fit(lvq=False)) the exemplars are the grid exactly.
+    kept = fit(
+        datasets["train"],
+        designed.num_classes,
+        features=features,
+        options=options,
+        partition=designed,
+        lvq=False,
+    )
+    for variant, classifier in kept.classifiers.items():
+        exemplars = classifier.similarity.exemplars.detach().double()
+        np.testing.assert_allclose(exemplars.numpy(), points, atol=1e-6, err_msg=variant)
     noise_aware = fitted.classifiers["noise_aware"]
     # The knot values it reads on its own training patterns, in unit coordinates.
     space = designed.space

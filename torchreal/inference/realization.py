@@ -46,7 +46,7 @@ import torch
 from numpy.typing import ArrayLike, NDArray
 from scipy.signal import hilbert
 
-from torchreal._plotting import save_figure, subplots
+from torchreal._plotting import per_curve, save_figure, subplots
 from torchreal.inference.measured import (
     Detrend,
     MeasuredRecord,
@@ -338,15 +338,6 @@ def realize(
     )
 
 
-def _per_curve(value: Any, defaults: list[Any]) -> list[Any]:
-    """An axis argument of :func:`plot_realization`, one per curve: ``defaults`` for None."""
-    if value is None:
-        return list(defaults)
-    if isinstance(value, str | int | float):
-        return [value] * len(defaults)
-    return list(value)
-
-
 def plot_realization(
     realization: Realization,
     response: ArrayLike,
@@ -434,9 +425,9 @@ def plot_realization(
     ]
     if response_label is None:
         response_label = "response" if structure is None else structure.response_label
-    x_labels = _per_curve(x_label, [g[0] for g in given])
-    x_scales = _per_curve(x_scale, [g[1] for g in given])
-    y_labels = _per_curve(y_label, [g[2] for g in given])
+    x_labels = per_curve(x_label, [g[0] for g in given])
+    x_scales = per_curve(x_scale, [g[1] for g in given])
+    y_labels = per_curve(y_label, [g[2] for g in given])
     curves: list[Curve | None]
     if curve is None:
         curves = [None] * count

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from torchreal._plotting import colormap, save_figure, subplots
+from torchreal._plotting import colormap, per_curve, save_figure, subplots
 from torchreal.patterns.design import Dichotomy
 from torchreal.patterns.partition import Partition
 
@@ -21,28 +21,29 @@ def plot_class_bands(
     partition: Partition | Dichotomy,
     path: str | os.PathLike[str],
     *,
-    x_label: str | Sequence[str] = "rate",
-    x_scale: float | Sequence[float] = 1.0,
-    y_label: str | Sequence[str] = "f(rate)",
+    x_label: str | Sequence[str] | None = None,
+    x_scale: float | Sequence[float] | None = None,
+    y_label: str | Sequence[str] | None = None,
 ) -> Path:
     """One panel per class: its band of curves inside the admissible region, with its samples.
 
     A box of knot values is a band of piecewise-linear curves whose edges are the curves through
     its two corners (interpolation weights are non-negative). An unknown of several curves
     draws each class as one panel per curve, side by side; the labels are then one per curve.
-    A partition knows no structure: pass its labels, ``zip(*(structure.axis_labels(c) for c
+    The labels default to "rate" and "f(rate)" at scale 1. A partition knows no structure:
+    pass its labels, ``zip(*(structure.axis_labels(c) for c
     in range(len(structure.curves))))`` (:meth:`torchreal.sim.Structure.axis_labels`).
     """
     space = partition.space
     count = space.num_curves
-    labels = [
-        (
-            x_label if isinstance(x_label, str) else x_label[c],
-            x_scale if isinstance(x_scale, int | float) else x_scale[c],
-            y_label if isinstance(y_label, str) else y_label[c],
+    labels = list(
+        zip(
+            per_curve(x_label, ["rate"] * count),
+            per_curve(x_scale, [1.0] * count),
+            per_curve(y_label, ["f(rate)"] * count),
+            strict=True,
         )
-        for c in range(count)
-    ]
+    )
     grids = [np.linspace(0.0, 1.05 * space.knots[part][-1], 200) for part in space.segments]
     per_row = max(1, 4 // count)
     cols = count * min(per_row, partition.num_classes)

@@ -276,6 +276,7 @@ def fit(
     features: LogPowerDecay | None = None,
     options: TrainingOptions | None = None,
     partition: Partition | Dichotomy | None = None,
+    lvq: bool = True,
 ) -> Fitted:
     """Fit both variants on the training set and train their exemplars, without Lightning.
 
@@ -287,6 +288,8 @@ def fit(
         options: how to train; default :class:`TrainingOptions`.
         partition: the classes of the training patterns; needed with
             ``options.fisher_cells``.
+        lvq: train the exemplars over ``options.epochs``; False keeps them as fit (what the
+            LVQ epochs change, ``benchmarks/first_stage.py`` measures).
 
     Returns:
         The trained classifiers, ready for :func:`~torchreal.training.report.write_report`.
@@ -311,7 +314,8 @@ def fit(
         subclasses=options.subclasses(partition, train.patterns),
         **options.regression_inputs(partition, train.patterns),
     )
-    train_exemplars(classifiers, train, noise=noise, options=options)
+    if lvq:
+        train_exemplars(classifiers, train, noise=noise, options=options)
     return Fitted(classifiers, reference_rms)
 
 
