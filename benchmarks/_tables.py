@@ -34,6 +34,7 @@ __all__ = [
     "reproduction_markdown",
     "scaling_markdown",
     "structures_detail_markdown",
+    "structures_sampling_markdown",
     "structures_options_markdown",
     "structures_markdown",
 ]
@@ -772,4 +773,52 @@ def refine_regulariser_markdown(result: Mapping[str, Any]) -> str:
                 f"{row['mean_seconds']:.2f}",
             ]
             lines.append(_line(cells))
+    return "\n".join(lines)
+
+
+_SAMPLED_AIMS = {
+    "first_stage_minus_bayes": "first stage - Bayes estimate (aim >= -3)",
+    "first_stage_minus_sbi": "first stage - sbi-npe (aim >= 0)",
+    "refine_minus_bayes": "refine - Bayes on its records (aim >= -1)",
+}
+
+
+def structures_sampling_markdown(results: Mapping[str, Any]) -> str:
+    """``benchmarks/structures.py``'s aims with their sampling error, percentage points.
+
+    Each cell is a difference and the half-width of its interval (``z`` standard errors, the
+    test cases the sampling units), marked where the aim is missed, and whether by less than
+    that half-width (within sampling error); then the band's coverage per knot, likewise.
+    """
+    snrs = results["snrs"]
+    marks = {"met": "", "within sampling error": " (within error)", "missed": " (missed)"}
+
+    def cell(value: float, se: float, z: float, verdict: str, digits: int = 1) -> str:
+        return f"{_cell(value, digits)} ± {_cell(z * se, digits)}{marks[verdict]}"
+
+    header = ["structure, aim", *(f"SNR {s}" for s in snrs)]
+    lines = [_line(header), _line(["---"] * len(header))]
+    widest = 0
+    for name, entry in results["structures"].items():
+        sampled = entry["sampling"]
+        for key, label in _SAMPLED_AIMS.items():
+            if key not in sampled:
+                continue
+            by_snr, verdicts = sampled[key], sampled["verdicts"][key]
+            cells = [
+                cell(by_snr[s]["difference"], by_snr[s]["se"], sampled["z"], verdicts[s])
+                for s in snrs
+            ]
+            lines.append(_line([f"{name}, {label}", *cells]))
+        widest = max(widest, len(sampled["coverage_per_knot"]))
+    header = ["structure", *(f"knot {k + 1}" for k in range(widest))]
+    lines += ["", _line(header), _line(["---"] * len(header))]
+    for name, entry in results["structures"].items():
+        sampled = entry["sampling"]
+        shares, verdicts = sampled["coverage_per_knot"], sampled["verdicts"]["coverage_per_knot"]
+        cells = [
+            cell(c["share"], c["se"], sampled["z"], v, 0)
+            for c, v in zip(shares, verdicts, strict=True)
+        ]
+        lines.append(_line([name, *cells, *([""] * (widest - len(cells)))]))
     return "\n".join(lines)

@@ -27,7 +27,10 @@ one ``SeedSequence``, a stream per setting and draw) at SNR inf, 100, 30, 15 and
 
 The JSON also holds each structure's aims (the first stage within 3 points of the Bayes
 estimate, never more than 2 points worse on a cleaner record than on a noisier one, refine
-within 1 point of the Bayes estimate, the band's coverage 85-95 % at every knot), met or not.
+within 1 point of the Bayes estimate, the band's coverage 85-95 % at every knot), met or not,
+and under ``sampling`` each of those differences with its standard error, the test cases the
+sampling units (:func:`paired_difference`), and a verdict: met, missed by less than
+:data:`SAMPLING_Z` standard errors (within sampling error), or missed.
 ``--set KEY=VALUE`` passes a job option to every training (``--set
 model.train_snrs=[.inf,300,100,30,15,10,7.5]``; give another ``--output-dir``). ``--quick``: 8
 samples per region, at most 4 classes, 16 test cases, 3 epochs, 2 draws, refine on 2 records.
@@ -47,6 +50,7 @@ from typing import Any
 import numpy as np
 import torch
 import yaml
+from numpy.typing import NDArray
 from threadpoolctl import threadpool_limits
 
 # Run as a script, only benchmarks/ is on the path; the helpers live in benchmarks._peers.
@@ -71,7 +75,6 @@ from benchmarks.accuracy import (
     window_samples,
 )
 from torchreal import train
-from torchreal.evaluation import linearized_bayes_accuracy
 from torchreal.evaluation.bayes import linearized_bayes_correct
 from torchreal.inference import refine
 from torchreal.model import ModelDirectoryError, load_model
@@ -99,6 +102,7 @@ FIRST_STAGE_GAP = 0.03  # the aims, as fractions
 CLEANER_WORSE = 0.02
 REFINE_GAP = 0.01
 COVERAGE = (0.85, 0.95)
+SAMPLING_Z = 1.96  # an aim missed by less than this many standard errors: within sampling error
 _STAMP = "suite.json"  # beside a model the suite trained: the config and options it came from
 
 
@@ -207,6 +211,119 @@ def aims(
     }
 
 
+def paired_difference(first: NDArray, second: NDArray) -> dict[str, float]:
+    """The mean of ``first - second`` and its standard error, the test cases the sampling units.
+
+    Both are ``(cases, ...)``: a row per test case, its records (noise draws, settings) after
+    it; the two may hold other records of the same cases (the Bayes estimate draws its own
+    noise). A case's records share its pattern, so they are not independent: the error is that
+    of the mean over cases of each case's mean difference (a cluster, or paired, standard
+    error), zero where every case differs alike.
+    """
+    a = np.asarray(first, dtype=np.float64)
+    b = np.asarray(second, dtype=np.float64)
+    if a.shape[0] != b.shape[0] or a.shape[0] < 2:
+        raise ValueError(
+            f"first and second need the same cases, two or more: {a.shape[0]} and {b.shape[0]}"
+        )
+    per_case = a.reshape(a.shape[0], -1).mean(axis=1) - b.reshape(b.shape[0], -1).mean(axis=1)
+    return {
+        "difference": float(per_case.mean()),
+        "se": float(per_case.std(ddof=1) / np.sqrt(per_case.size)),
+    }
+
+
+def verdict(value: float, se: float, low: float, high: float = np.inf) -> str:
+    """``"met"``, ``"within sampling error"`` or ``"missed"``: ``value`` against ``[low, high]``.
+
+    Within sampling error: outside the range, but by less than :data:`SAMPLING_Z` standard
+    errors ``se``, so these records cannot tell it from an aim met.
+    """
+    reach = SAMPLING_Z * se
+    if low - 1e-9 <= value <= high + 1e-9:
+        return "met"
+    if value + reach >= low - 1e-9 and value - reach <= high + 1e-9:
+        return "within sampling error"
+    return "missed"
+
+
+def sampling(
+    per_case: dict[str, dict[str, NDArray]],
+    refine_correct: dict[str, NDArray],
+    bayes_on_refine: dict[str, NDArray],
+    inside: NDArray,
+) -> dict[str, Any]:
+    """The aims' differences with their standard errors, and a verdict for each (the JSON's).
+
+    Args:
+        per_case: ``{row: {snr: (cases, records) correct}}`` for ``first-stage``,
+            ``bayes-estimate`` and, where it ran, ``sbi-npe``, on the same test cases.
+        refine_correct: ``{snr: (cases,)}`` refine's records, right or not.
+        bayes_on_refine: ``{snr: (cases,)}`` the Bayes decision on exactly those records.
+        inside: ``(cases, settings, K)`` whether each of refine's bands holds the true value.
+    """
+    first = per_case["first-stage"]
+    gaps: dict[str, dict[str, dict[str, float]]] = {
+        "first_stage_minus_bayes": {
+            s: paired_difference(first[s], per_case["bayes-estimate"][s]) for s in SNRS
+        },
+        "refine_minus_bayes": {
+            s: paired_difference(refine_correct[s], bayes_on_refine[s]) for s in SNRS
+        },
+    }
+    if "sbi-npe" in per_case:
+        gaps["first_stage_minus_sbi"] = {
+            s: paired_difference(first[s], per_case["sbi-npe"][s]) for s in SNRS
+        }
+    # Each pair of settings, cleaner minus noisier (the same cases, other noise).
+    cleaner = {
+        f"{SNRS[i]} - {SNRS[j]}": paired_difference(first[SNRS[i]], first[SNRS[j]])
+        for i in range(len(SNRS))
+        for j in range(i + 1, len(SNRS))
+    }
+    coverage = []
+    for k in range(inside.shape[2]):
+        # A share is its difference from none: the same cluster error over the cases.
+        share = paired_difference(inside[:, :, k], np.zeros(inside.shape[:2]))
+        coverage.append({"share": share["difference"], "se": share["se"]})
+    bounds = {
+        "first_stage_minus_bayes": -FIRST_STAGE_GAP,
+        "refine_minus_bayes": -REFINE_GAP,
+        "first_stage_minus_sbi": 0.0,
+    }
+    verdicts: dict[str, Any] = {
+        name: {s: verdict(e["difference"], e["se"], bounds[name]) for s, e in by_snr.items()}
+        for name, by_snr in gaps.items()
+    }
+    verdicts["cleaner_minus_noisier"] = {
+        k: verdict(e["difference"], e["se"], -CLEANER_WORSE) for k, e in cleaner.items()
+    }
+    verdicts["coverage_per_knot"] = [verdict(c["share"], c["se"], *COVERAGE) for c in coverage]
+    return {
+        "z": SAMPLING_Z,
+        "cases": int(next(iter(first.values())).shape[0]),
+        "refine_cases": int(inside.shape[0]),
+        **gaps,
+        "cleaner_minus_noisier": cleaner,
+        "coverage_per_knot": coverage,
+        "verdicts": verdicts,
+    }
+
+
+def _band_hits(outcome: Outcome, patterns: NDArray, cases: int) -> NDArray:
+    """``(cases, settings, K)``: whether refine's band held each true knot value, by test case."""
+    extras = {k: np.concatenate(v) for k, v in outcome.extras.items()}
+    truth = extras["patterns"]
+    hits = (extras["band_lower"] <= truth) & (truth <= extras["band_upper"])
+    grid = np.zeros((cases, len(SNRS), truth.shape[1]), dtype=bool)
+    for n, key in enumerate(SNRS):
+        rows = np.flatnonzero(extras["setting"] == key)
+        if rows.size != cases or not np.array_equal(truth[rows], patterns[:cases]):
+            raise ValueError(f"refine's records at SNR {key} are not the first {cases} cases")
+        grid[:, n] = hits[rows]
+    return grid
+
+
 def evaluate(name: str, directory: Path, args: argparse.Namespace) -> dict[str, Any]:
     """Every row of one structure on its records (see the module docstring)."""
     start = time.perf_counter()
@@ -248,10 +365,11 @@ def evaluate(name: str, directory: Path, args: argparse.Namespace) -> dict[str, 
     accuracy = {row: o.accuracy("uniform") for row, o in outcomes.items()}
     print(f"[{name}] bayes-estimate")
     stds = [0.0 if s.clean else problem.reference_rms / s.snr for s in settings]
-    bayes = linearized_bayes_accuracy(
+    # linearized_bayes_accuracy's figures, kept per case for their standard errors.
+    bayes = linearized_bayes_correct(
         structure.simulate, model.partition, patterns, stds, draws=args.draws, seed=0
     )
-    accuracy["bayes-estimate"] = dict(zip(SNRS, bayes, strict=True))
+    accuracy["bayes-estimate"] = {s: float(c.mean()) for s, c in zip(SNRS, bayes, strict=True)}
     # The Bayes decision on exactly the records refine saw (first draw, first cases).
     seen = args.refine_records
     paired = linearized_bayes_correct(
@@ -264,6 +382,18 @@ def evaluate(name: str, directory: Path, args: argparse.Namespace) -> dict[str, 
         seed=0,
     )
     bayes_on_refine = {s: float(paired[i].mean()) for i, s in enumerate(SNRS)}
+    per_case = {  # (cases, draws) each
+        row: {s: o.correct["uniform"][s].T for s in SNRS}
+        for row, o in outcomes.items()
+        if row != "refine"
+    }
+    per_case["bayes-estimate"] = dict(zip(SNRS, bayes, strict=True))
+    errors = sampling(
+        per_case,
+        {s: outcomes["refine"].correct["uniform"][s][0, :seen] for s in SNRS},
+        {s: paired[i][:, 0] for i, s in enumerate(SNRS)},
+        _band_hits(outcomes["refine"], patterns, seen),
+    )
     space = model.partition.space
     band = refinement_summary(outcomes["refine"], space.upper - space.lower)
     assert band is not None  # refine's results carry a band
@@ -286,6 +416,7 @@ def evaluate(name: str, directory: Path, args: argparse.Namespace) -> dict[str, 
         "bayes_on_refine_records": bayes_on_refine,
         "refine": band,
         "aims": aims(accuracy, band["knot_coverage_per_knot"], bayes_on_refine),
+        "sampling": errors,
         "notes": notes,
         "seconds": time.perf_counter() - start,
     }

@@ -43,6 +43,7 @@ from benchmarks._tables import (  # noqa: E402
     structures_detail_markdown,
     structures_markdown,
     structures_options_markdown,
+    structures_sampling_markdown,
 )
 
 PROTOCOLS = {
@@ -98,6 +99,7 @@ BLOCKS = {
         "curves": ("results/curves.json", curves_markdown),
         "refinement": ("results/refinement.json", refinement_markdown),
         "structures-detail": ("results/structures.json", structures_detail_markdown),
+        "structures-sampling": ("results/structures.json", structures_sampling_markdown),
         "bayes-check-appendage": ("results/bayes_check_appendage.json", bayes_check_markdown),
         "first-stage-levers": ("results/first_stage.json", first_stage_markdown),
         "refine-regulariser": ("results/refine_regulariser.json", refine_regulariser_markdown),

@@ -222,6 +222,122 @@ def test_the_suite_json_renders_as_its_tables():
     assert "| slider, bayes-estimate on refine's records | 40 | 97.5 | 97.5 |" in detail
 
 
+def test_a_paired_difference_takes_the_test_cases_as_its_sampling_units():
+    import numpy as np
+
+    from benchmarks.structures import paired_difference
+
+    # Four cases, two records each: case means 1, 0.5, 0, 1 against 1, 1, 0, 0.
+    first = np.array([[1, 1], [1, 0], [0, 0], [1, 1]], dtype=bool)
+    second = np.array([[1, 1], [1, 1], [0, 0], [0, 0]], dtype=bool)
+    per_case = np.array([0.0, -0.5, 0.0, 1.0])
+    got = paired_difference(first, second)
+    assert got["difference"] == pytest.approx(per_case.mean())
+    assert got["se"] == pytest.approx(per_case.std(ddof=1) / 2)
+    # Other records of the same cases (the Bayes estimate's own draws): one record a case.
+    assert paired_difference(first, second[:, :1])["difference"] == pytest.approx(0.125)
+    assert paired_difference(first, first)["se"] == 0.0  # every case alike: no error
+    with pytest.raises(ValueError, match="the same cases"):
+        paired_difference(first, second[:3])
+
+
+def test_an_aim_missed_by_less_than_its_sampling_error_is_told_apart():
+    from benchmarks.structures import SAMPLING_Z, verdict
+
+    assert verdict(-0.02, 0.01, -0.03) == "met"
+    assert verdict(-0.04, 0.01, -0.03) == "within sampling error"  # 1 se short
+    assert verdict(-0.03 - 1.01 * SAMPLING_Z * 0.01, 0.01, -0.03) == "missed"
+    assert verdict(-0.04, 0.0, -0.03) == "missed"  # no spread: a miss is a miss
+    assert verdict(0.96, 0.02, 0.85, 0.95) == "within sampling error"  # above the range
+    assert verdict(0.99, 0.01, 0.85, 0.95) == "missed"
+    assert verdict(0.82, 0.02, 0.85, 0.95) == "within sampling error"  # below it
+
+
+def _sampled_entry(gap=0.0, spread=False, seed=0):
+    """A suite entry's ``sampling`` from 128 cases: the first stage about ``gap`` below Bayes."""
+    import numpy as np
+
+    from benchmarks.structures import SNRS, sampling
+
+    rng = np.random.default_rng(seed)
+    cases = 128
+    bayes = {s: np.ones((cases, 3), dtype=bool) for s in SNRS}
+    # Spread: each case right with probability 1 - gap, its three records alike. Else the
+    # first of every case's three records wrong: all cases alike.
+    first = {}
+    for s in SNRS:
+        if spread:
+            first[s] = np.repeat(rng.random((cases, 1)) >= gap, 3, axis=1)
+        else:
+            first[s] = np.tile([False, True, True], (cases, 1))
+    refine = {s: np.ones(32, dtype=bool) for s in SNRS}
+    inside = np.ones((32, len(SNRS), 2), dtype=bool)
+    inside[:3, :, 1] = False  # knot 2 covered 90.6 %, knot 1 always
+    return sampling({"first-stage": first, "bayes-estimate": bayes}, refine, refine, inside)
+
+
+def test_the_suite_judges_each_aim_against_its_sampling_error():
+    from benchmarks.structures import SNRS
+
+    spread = _sampled_entry(0.04, spread=True)  # whole cases wrong: a wide interval
+    assert spread["cases"] == 128 and spread["refine_cases"] == 32
+    gaps = spread["first_stage_minus_bayes"]
+    assert all(gaps[s]["se"] > 0.01 for s in SNRS)
+    # 4 points below on average: a 3-point aim missed by less than its error somewhere.
+    assert "within sampling error" in spread["verdicts"]["first_stage_minus_bayes"].values()
+    even = _sampled_entry()  # one record in three wrong in every case alike
+    gap = even["first_stage_minus_bayes"]["inf"]
+    assert gap["difference"] == pytest.approx(-1 / 3) and gap["se"] == pytest.approx(0.0, abs=1e-12)
+    assert set(even["verdicts"]["first_stage_minus_bayes"].values()) == {"missed"}
+    assert even["verdicts"]["refine_minus_bayes"] == dict.fromkeys(SNRS, "met")
+    assert "first_stage_minus_sbi" not in even  # sbi did not run
+    coverage = even["coverage_per_knot"]
+    assert coverage[0] == {"share": 1.0, "se": 0.0}
+    assert coverage[1]["share"] == pytest.approx(29 / 32)
+    assert even["verdicts"]["coverage_per_knot"] == ["missed", "met"]  # 100 % with no spread
+
+
+def test_refines_bands_are_read_back_by_test_case():
+    import numpy as np
+
+    from benchmarks.accuracy import Outcome
+    from benchmarks.structures import SNRS, _band_hits
+
+    patterns = np.arange(6.0).reshape(3, 2)
+    outcome = Outcome()
+    for key in SNRS:
+        outcome.extras.setdefault("patterns", []).append(patterns[:2])
+        outcome.extras.setdefault("setting", []).append(np.array([key, key]))
+        outcome.extras.setdefault("band_lower", []).append(patterns[:2] - 0.5)
+        outcome.extras.setdefault("band_upper", []).append(patterns[:2] + [[0.5, -0.1], [1, 1]])
+    hits = _band_hits(outcome, patterns, 2)
+    assert hits.shape == (2, len(SNRS), 2)
+    assert hits[0, :, 1].sum() == 0 and hits[1].all() and hits[0, :, 0].all()
+    outcome.extras["patterns"][2] = patterns[1:]  # another case's record at SNR 30
+    with pytest.raises(ValueError, match="SNR 30 are not the first 2 cases"):
+        _band_hits(outcome, patterns, 2)
+
+
+def test_the_suite_renders_its_aims_with_their_sampling_error():
+    from benchmarks._tables import structures_sampling_markdown
+    from benchmarks.structures import SNRS
+
+    results = {
+        "snrs": list(SNRS),
+        "structures": {"pendulum": {"sampling": _sampled_entry()}},
+    }
+    table = structures_sampling_markdown(results).splitlines()
+    assert table[0] == "| structure, aim | SNR inf | SNR 100 | SNR 30 | SNR 15 | SNR 7.5 |"
+    gap = "| pendulum, first stage - Bayes estimate (aim >= -3) |" + " -33.3 ± 0.0 (missed) |" * 5
+    assert table[2] == gap
+    assert (
+        table[3] == "| pendulum, refine - Bayes on its records (aim >= -1) |" + " 0.0 ± 0.0 |" * 5
+    )
+    assert "sbi-npe" not in "\n".join(table)  # no sbi row where sbi did not run
+    assert table[-3:-1] == ["| structure | knot 1 | knot 2 |", "| --- | --- | --- |"]
+    assert table[-1].startswith("| pendulum | 100 ± 0 (missed) | 91 ± ")
+
+
 def test_the_suite_runs_with_other_training_options_render_side_by_side():
     from benchmarks._tables import structures_options_markdown
     from benchmarks.structures import SNRS
