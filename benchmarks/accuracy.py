@@ -181,6 +181,9 @@ def faithful_method(directory: Path, fit_seconds: float | None) -> Method | str:
     )
 
 
+ROUNDING_MARGIN = 10.0  # the batched scores may differ from one record's by this many ulp-moves
+
+
 def noise_aware_method(model: TrainedModel, fit_seconds: float | None, probe: NDArray) -> Method:
     """The model directory's programs, batched; checked against :func:`realize` on ``probe``.
 
@@ -192,7 +195,10 @@ def noise_aware_method(model: TrainedModel, fit_seconds: float | None, probe: ND
     ``embedding``) reads them through a polynomial that standardises each Fisher direction,
     which carries the projection's float32 rounding into the knot values at about 1e-4 of their
     range (5e-5 measured on the suite's station): its scores are allowed that much times the
-    exemplars' reach, the unit box's diagonal.
+    exemplars' reach, the unit box's diagonal. A small model's polynomial can magnify the
+    rounding more (8 samples per region, ``benchmarks/structures.py --quick``): the scores'
+    change when the probe moves by one float32 ulp, times :data:`ROUNDING_MARGIN`, is allowed
+    where it is larger.
     """
     temperature = model.calibration.temperature
     embedding = model.manifest.get("embedding", {})
@@ -209,9 +215,14 @@ def noise_aware_method(model: TrainedModel, fit_seconds: float | None, probe: ND
         return classes, torch.softmax(scores / temperature, dim=1).numpy(), scores.numpy()
 
     classes, probabilities, scores = scored(probe)
+    # The program's own sensitivity to rounding: its scores with the probe one ulp off.
+    ulp = np.spacing(np.abs(probe).astype(np.float32))
+    signs = np.random.default_rng(0).choice(np.array([-1.0, 1.0], np.float32), size=probe.shape)
+    moved = scored(np.ascontiguousarray(probe + signs * ulp, dtype=np.float32))[2]
+    sensitivity = ROUNDING_MARGIN * np.abs(moved - scores).max(axis=1)
     for n, record in enumerate(probe):
         single = realize(record, model)
-        rounding = max(1e-5 * float(np.abs(single.scores).max()), knot_rounding)
+        rounding = max(1e-5 * float(np.abs(single.scores).max()), knot_rounding, sensitivity[n])
         if single.class_index != classes[n] or not (
             np.allclose(single.scores, scores[n], rtol=0, atol=rounding)
             and np.allclose(

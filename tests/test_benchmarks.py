@@ -411,6 +411,35 @@ def test_the_robustness_benchmark_runs_end_to_end(tmp_path):
     assert plot.stat().st_size > 0
 
 
+@pytest.mark.slow
+def test_the_suite_runs_end_to_end_quick(tmp_path):
+    # --quick: 8 samples per region, 16 cases, refine on 2 records (its small polynomial
+    # once magnified float32 rounding past the batched path's check: an AssertionError).
+    import importlib.util
+    import json
+
+    from benchmarks import structures
+
+    output = tmp_path / "structures.json"
+    argv = ["--quick", "--structures", "slider", "--output-dir", str(tmp_path / "models")]
+    structures.main([*argv, "--cache-dir", str(tmp_path / "cache"), "--json", str(output)])
+    entry = json.loads(output.read_text())["structures"]["slider"]
+    sampled = entry["sampling"]
+    assert sampled["cases"] == 16 and sampled["refine_cases"] == 2
+    has_sbi = importlib.util.find_spec("sbi") is not None
+    assert ("first_stage_minus_sbi" in sampled) == has_sbi
+    for snr, accuracy in entry["accuracy"]["first-stage"].items():  # the same records
+        gap = sampled["first_stage_minus_bayes"][snr]["difference"]
+        assert gap == pytest.approx(accuracy - entry["accuracy"]["bayes-estimate"][snr])
+    shares = [c["share"] for c in sampled["coverage_per_knot"]]
+    assert shares == pytest.approx(entry["refine"]["knot_coverage_per_knot"])
+    assert set(sampled["verdicts"]["refine_minus_bayes"].values()) <= {
+        "met",
+        "within sampling error",
+        "missed",
+    }
+
+
 def test_the_suites_stamp_names_its_config_inside_the_checkout():
     # A copy of the checkout elsewhere (a snapshot a long run reads) resumes its models.
     from benchmarks.structures import CONFIGS, _stamp
