@@ -16,12 +16,19 @@ the suite's noise, copies, shrinkage and 8 LVQ epochs, and one lever changed at 
   (the suite's earlier size, on the same classes);
 - ``regression, no LVQ``: the suite's configuration with its exemplars as fit, the grid of
   :func:`torchreal.patterns.grid_exemplars` on which the nearest exemplar is the partition's
-  class of the knot values read (what LVQ's 8 epochs add, or take away).
+  class of the knot values read (what LVQ's 8 epochs add, or take away);
+- ``MLP on all 256 features`` and ``MLP on the waveform``: not first stages but probes of
+  what the records hold for a reader trained on these simulations: scikit-learn's
+  ``MLPClassifier`` (two hidden layers of 256, at most 200 epochs) decides the class from all
+  256 log-power features, or from the record itself (standardised, their 40 leading principal
+  components, whitened), trained on the same noisy copies as the regression. Where neither
+  does better than the regression on ten Fisher directions, the gap to the Bayes estimate
+  (which weighs each record against the simulator itself) is not the regression's alone.
 
 Each is scored on the validation set (the protocol's ``val``: where the choices were made)
 and on the uniform test set (the suite's cases), clean and at SNR 100, 30, 15 and 7.5 (white
 noise at the training set's rms over the SNR), 3 draws a case from one ``SeedSequence``.
-About 5 minutes for the five structures on one core.
+About 10 minutes for the five structures on one core.
 """
 
 from __future__ import annotations
@@ -30,12 +37,14 @@ import argparse
 import copy
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 from threadpoolctl import threadpool_limits
+from torch import Tensor
 
 if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -49,6 +58,7 @@ from benchmarks.structures import SNRS, require_suite_models, suite_settings
 from torchreal.data import SimulatedResponses
 from torchreal.features import LogPowerDecay
 from torchreal.training.fitting import TrainingOptions, fit
+from torchreal.training.variants import noisy_copies
 
 ROOT = Path(__file__).resolve().parents[1]
 SUITE = ("station", "appendage", "slider", "pendulum", "beam")
@@ -74,6 +84,8 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "regression, no LVQ": {"num_components": 10, "regression": 3, "lr": 0.005},
 }
 SMALL = 64
+PROBES = {"MLP on all 256 features": "features", "MLP on the waveform": "waveform"}
+PROBE_OPTIONS: dict[str, Any] = {"components": 40, "hidden": (256, 256), "epochs": 200, "seed": 0}
 
 
 def _first_per_class(train: SimulatedResponses, count: int) -> SimulatedResponses:
@@ -145,13 +157,72 @@ def structure_rows(name: str, directory: Path, cache_dir: Path) -> dict[str, Any
                     ]
                 accuracy[setting] = float(np.mean(hits))
             rows[variant][key] = accuracy
-        print(
-            f"[{name}] {variant:26} "
-            + " ".join(f"{100 * v:6.1f}" for v in rows[variant]["uniform"].values())
-            + f"   ({len(source)} patterns, {seconds:.0f} s)",
-            flush=True,
-        )
+        _progress(name, variant, rows[variant], len(source), seconds)
+    for probe, reads in PROBES.items():
+        start = time.perf_counter()
+        read = feature_probe(train, features, TrainingOptions(**COMMON), reads)
+        seconds = time.perf_counter() - start
+        rows[probe] = {"training_patterns": len(train), "fit_seconds": seconds}
+        for key, (labels, records) in sets.items():
+            rows[probe][key] = {
+                setting: float(np.mean([(read(r) == labels).mean() for r in batch]))
+                for setting, batch in records.items()
+            }
+        _progress(name, probe, rows[probe], len(train), seconds)
     return rows
+
+
+def _progress(name: str, variant: str, row: dict[str, Any], patterns: int, seconds: float) -> None:
+    cells = " ".join(f"{100 * v:6.1f}" for v in row["uniform"].values())
+    print(f"[{name}] {variant:26} {cells}   ({patterns} patterns, {seconds:.0f} s)", flush=True)
+
+
+def feature_probe(
+    train: SimulatedResponses,
+    features: LogPowerDecay,
+    options: TrainingOptions,
+    reads: str = "features",
+) -> Callable[[np.ndarray], np.ndarray]:
+    """A classifier of the records, as :data:`PROBE_OPTIONS` say, from what ``reads`` names.
+
+    ``"features"``: all the log-power features; ``"waveform"``: the record itself (the
+    principal components are then the waveform's, fit on the noisy copies). Trained on the
+    noise-aware variant's noisy copies of ``train`` (its noise, its number of copies, its
+    seed), their classes the targets.
+    """
+    from sklearn.decomposition import PCA
+    from sklearn.neural_network import MLPClassifier
+    from sklearn.pipeline import make_pipeline
+    from sklearn.preprocessing import StandardScaler
+
+    reference = float(train.clean.pow(2).mean().sqrt())
+    noise = options.noise(reference, window_samples=features.window_samples, dt=features.dt)
+    generator = torch.Generator().manual_seed(options.seed)
+    responses, labels = noisy_copies(train.clean, train.labels, noise, options.copies, generator)
+
+    def read_features(records: Tensor | np.ndarray) -> np.ndarray:
+        batch = torch.as_tensor(records, dtype=torch.float32)
+        if reads == "waveform":
+            return batch.double().numpy()
+        with torch.no_grad():  # in chunks: the copies of a long record take gigabytes at once
+            parts = [features(chunk).double().numpy() for chunk in batch.split(2048)]
+        return np.concatenate(parts)
+
+    seed = PROBE_OPTIONS["seed"]
+    classifier = make_pipeline(
+        StandardScaler(),
+        PCA(PROBE_OPTIONS["components"], whiten=True, random_state=seed),
+        MLPClassifier(
+            hidden_layer_sizes=PROBE_OPTIONS["hidden"],
+            max_iter=PROBE_OPTIONS["epochs"],
+            random_state=seed,
+        ),
+    ).fit(read_features(responses), labels.numpy())
+
+    def read(records: np.ndarray) -> np.ndarray:
+        return np.asarray(classifier.predict(read_features(records)))
+
+    return read
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:
@@ -180,6 +251,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         "draws": DRAWS,
         "common": COMMON,
         "variants": VARIANTS,
+        "probes": {"rows": PROBES, **PROBE_OPTIONS},
         "versions": report.versions(),
         "wall_seconds": time.perf_counter() - start,
     }
