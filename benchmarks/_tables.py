@@ -34,9 +34,9 @@ __all__ = [
     "reproduction_markdown",
     "scaling_markdown",
     "structures_detail_markdown",
-    "structures_sampling_markdown",
     "structures_options_markdown",
     "structures_markdown",
+    "structures_sampling_markdown",
 ]
 
 _ROWS = (

@@ -160,7 +160,7 @@ def structure_rows(name: str, directory: Path, cache_dir: Path) -> dict[str, Any
         _progress(name, variant, rows[variant], len(source), seconds)
     for probe, reads in PROBES.items():
         start = time.perf_counter()
-        read = feature_probe(train, features, TrainingOptions(**COMMON), reads)
+        read = mlp_probe(train, features, TrainingOptions(**COMMON), reads)
         seconds = time.perf_counter() - start
         rows[probe] = {"training_patterns": len(train), "fit_seconds": seconds}
         for key, (labels, records) in sets.items():
@@ -177,7 +177,7 @@ def _progress(name: str, variant: str, row: dict[str, Any], patterns: int, secon
     print(f"[{name}] {variant:26} {cells}   ({patterns} patterns, {seconds:.0f} s)", flush=True)
 
 
-def feature_probe(
+def mlp_probe(
     train: SimulatedResponses,
     features: LogPowerDecay,
     options: TrainingOptions,

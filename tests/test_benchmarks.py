@@ -80,6 +80,37 @@ def test_the_regulariser_benchmark_renders_as_a_table():
     )
 
 
+@pytest.mark.parametrize("reads", ["features", "waveform"])
+def test_the_first_stage_probe_reads_the_class_of_records_it_was_not_trained_on(reads):
+    import types
+
+    import numpy as np
+    import torch
+
+    from benchmarks.first_stage import COMMON, mlp_probe
+    from torchreal.features import LogPowerDecay
+    from torchreal.training.fitting import TrainingOptions
+
+    # Two classes of a decaying 2 Hz mode: slow decay (class 0) and fast (class 1).
+    t = np.arange(1000) * 0.01
+    rng = np.random.default_rng(0)
+
+    def responses(rates):
+        return np.exp(-np.outer(rates, t)) * np.sin(2 * np.pi * 2.0 * t)
+
+    rates = np.concatenate([rng.uniform(0.1, 0.3, 40), rng.uniform(0.6, 0.9, 40)])
+    labels = np.repeat([0, 1], 40)
+    train = types.SimpleNamespace(
+        clean=torch.from_numpy(responses(rates)).float(), labels=torch.from_numpy(labels)
+    )
+    features = LogPowerDecay(dt=0.01, window=1.0, num_points=64)
+    read = mlp_probe(train, features, TrainingOptions(**COMMON), reads)
+    test = responses(np.array([0.15, 0.25, 0.7, 0.85])).astype(np.float32)
+    assert read(test).tolist() == [0, 0, 1, 1]
+    again = mlp_probe(train, features, TrainingOptions(**COMMON), reads)  # seeded: the same
+    assert np.array_equal(again(test + 1e-3), read(test + 1e-3))
+
+
 # -- benchmarks/structures.py: the suite of structures ---------------------------------------
 
 SUITE_CONFIGS = Path(__file__).resolve().parents[1] / "benchmarks" / "structures"
