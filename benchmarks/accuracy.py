@@ -32,6 +32,8 @@ cases, rounds on 1, sbi trained for at most 30 epochs.
 from __future__ import annotations
 
 import argparse
+import functools
+import hashlib
 import inspect
 import json
 import math
@@ -374,6 +376,31 @@ def peer_method(name: str, peer: Any, train: tuple, note: str, model: TrainedMod
 # -- running ----------------------------------------------------------------------------------
 
 
+def sources_digest(*roots: Path) -> str:
+    """SHA-256 of every ``.py`` file under ``roots``, by its path below its root's parent and
+    its bytes."""
+    digest = hashlib.sha256()
+    for root in roots:
+        for path in sorted(root.rglob("*.py")):
+            digest.update(f"{path.relative_to(root.parent).as_posix()}\0".encode())
+            digest.update(path.read_bytes())
+    return digest.hexdigest()
+
+
+def code_roots() -> tuple[Path, Path]:
+    """The code behind a slow row's predictions: the imported ``torchreal`` and ``benchmarks/``."""
+    import torchreal
+
+    return Path(torchreal.__file__).resolve().parent, Path(__file__).resolve().parent
+
+
+@functools.cache
+def code_digest() -> str:
+    """:func:`sources_digest` of :func:`code_roots`, in the resume key: predictions an older
+    version made are not read back as this one's."""
+    return sources_digest(*code_roots())
+
+
 def _cached_predict(
     method: Method,
     protocol: str,
@@ -385,9 +412,10 @@ def _cached_predict(
     """A slow row's predictions for one setting and the seconds they took, kept in ``cache``
     so that a rerun resumes.
 
-    The file is named by the method, the protocol, the setting, the records' bytes and the
-    model directory's manifest (a retrained model misses), and holds a SHA-256 of everything in
-    it: a file that does not match, or cannot be read, is computed again.
+    The file is named by the method, the protocol, the setting, the records' bytes, the
+    model directory's manifest (a retrained model misses) and the code (:func:`code_digest`:
+    a changed refine misses), and holds a SHA-256 of everything in it: a file that does not
+    match, or cannot be read, is computed again.
     """
 
     def compute() -> tuple[list[Prediction], float]:
@@ -407,6 +435,7 @@ def _cached_predict(
             "setting": np.array(setting.key),
             "records": records,
             "model": np.frombuffer((model_dir / "manifest.json").read_bytes(), dtype=np.uint8),
+            "code": np.array(code_digest()),
         }
     )
     path = cache / f"{method.name}-{key[:32]}.npz"

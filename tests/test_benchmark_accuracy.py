@@ -399,3 +399,59 @@ def test_sbi_peer_learns_a_synthetic_posterior():
     truth = designed.partition.classify(theta[:200])
     assert np.mean(p.argmax(axis=1) == truth) > 0.8
     np.testing.assert_array_equal(npe.predict_proba(x[:200]), p)  # seeded sampling
+
+
+def test_a_slow_rows_predictions_resume_unless_the_code_or_the_file_changed(tmp_path, monkeypatch):
+    from benchmarks import accuracy
+
+    model_dir = tmp_path / "model"
+    model_dir.mkdir()
+    (model_dir / "manifest.json").write_text('{"digest": "one"}')
+    calls = []
+
+    def predict(records, setting):
+        calls.append(len(records))
+        return np.arange(len(records)), None, {"simulations": np.full(len(records), 7.0)}
+
+    method = accuracy.Method("slow", predict, None, cases=3, draws=1)
+    records = np.ones((3, 8), dtype=np.float32)
+
+    def run():
+        parts, _ = accuracy._cached_predict(
+            method, "uniform", SETTING["15"], records, tmp_path / "cache", model_dir
+        )
+        return parts[0][0].tolist(), parts[0][2]["simulations"].tolist()
+
+    assert run() == ([0, 1, 2], [7.0] * 3) and len(calls) == 1
+    assert run() == ([0, 1, 2], [7.0] * 3) and len(calls) == 1  # read back, not computed
+    monkeypatch.setattr(accuracy, "code_digest", lambda: "another version")
+    assert run() == ([0, 1, 2], [7.0] * 3) and len(calls) == 2  # a code change misses
+    monkeypatch.undo()
+    (model_dir / "manifest.json").write_text('{"digest": "two"}')  # a retrained model misses
+    run()
+    assert len(calls) == 3
+    for path in (tmp_path / "cache").glob("*.npz"):
+        path.write_bytes(path.read_bytes()[:40])  # every file cut short: computed again
+    run()
+    assert len(calls) == 4
+
+
+def test_the_code_digest_changes_with_any_source_file(tmp_path):
+    from benchmarks import accuracy
+
+    package = tmp_path / "pkg"
+    (package / "sub").mkdir(parents=True)
+    (package / "a.py").write_text("x = 1\n")
+    (package / "sub" / "b.py").write_text("y = 2\n")
+    first = accuracy.sources_digest(package)
+    (package / "notes.txt").write_text("not code")
+    assert accuracy.sources_digest(package) == first
+    (package / "sub" / "b.py").write_text("y = 3\n")
+    changed = accuracy.sources_digest(package)
+    assert changed != first
+    (package / "sub" / "b.py").rename(package / "b.py")  # the same bytes elsewhere
+    assert accuracy.sources_digest(package) not in (first, changed)
+    roots = accuracy.code_roots()
+    assert [r.name for r in roots] == ["torchreal", "benchmarks"]
+    assert (roots[0] / "inference" / "refinement.py").is_file()  # refine's code among them
+    assert accuracy.code_digest() == accuracy.sources_digest(*roots)
