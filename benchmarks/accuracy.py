@@ -549,6 +549,12 @@ def calibration_summary(outcome: Outcome) -> dict[str, Any] | None:
     }
 
 
+def band_hits(extras: dict[str, NDArray]) -> NDArray[np.bool_]:
+    """``(N, K)``: whether each record's band held each true knot value (refine's extras)."""
+    truth = extras["patterns"]
+    return (extras["band_lower"] <= truth) & (truth <= extras["band_upper"])
+
+
 def refinement_summary(outcome: Outcome, width: NDArray) -> dict[str, Any] | None:
     """Simulations and seconds per record, band coverage and the estimate's error.
 
@@ -559,7 +565,7 @@ def refinement_summary(outcome: Outcome, width: NDArray) -> dict[str, Any] | Non
         return None
     extras = {k: np.concatenate(v) for k, v in outcome.extras.items()}
     truth = extras["patterns"]
-    inside = (extras["band_lower"] <= truth) & (truth <= extras["band_upper"])
+    inside = band_hits(extras)
     keys = dict.fromkeys(extras["setting"].tolist())
     return {
         "knot_coverage": float(inside.mean()),

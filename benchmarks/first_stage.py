@@ -160,7 +160,7 @@ def structure_rows(name: str, directory: Path, cache_dir: Path) -> dict[str, Any
         _progress(name, variant, rows[variant], len(source), seconds)
     for probe, reads in PROBES.items():
         start = time.perf_counter()
-        read = mlp_probe(train, features, TrainingOptions(**COMMON), reads)
+        read = mlp_probe(train, rms, features, TrainingOptions(**COMMON), reads)
         seconds = time.perf_counter() - start
         rows[probe] = {"training_patterns": len(train), "fit_seconds": seconds}
         for key, (labels, records) in sets.items():
@@ -179,6 +179,7 @@ def _progress(name: str, variant: str, row: dict[str, Any], patterns: int, secon
 
 def mlp_probe(
     train: SimulatedResponses,
+    reference_rms: float,
     features: LogPowerDecay,
     options: TrainingOptions,
     reads: str = "features",
@@ -187,16 +188,15 @@ def mlp_probe(
 
     ``"features"``: all the log-power features; ``"waveform"``: the record itself (the
     principal components are then the waveform's, fit on the noisy copies). Trained on the
-    noise-aware variant's noisy copies of ``train`` (its noise, its number of copies, its
-    seed), their classes the targets.
+    noise-aware variant's noisy copies of ``train`` (its noise at ``reference_rms``, the
+    training set's rms; its number of copies, its seed), their classes the targets.
     """
     from sklearn.decomposition import PCA
     from sklearn.neural_network import MLPClassifier
     from sklearn.pipeline import make_pipeline
     from sklearn.preprocessing import StandardScaler
 
-    reference = float(train.clean.pow(2).mean().sqrt())
-    noise = options.noise(reference, window_samples=features.window_samples, dt=features.dt)
+    noise = options.noise(reference_rms, window_samples=features.window_samples, dt=features.dt)
     generator = torch.Generator().manual_seed(options.seed)
     responses, labels = noisy_copies(train.clean, train.labels, noise, options.copies, generator)
 

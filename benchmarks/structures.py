@@ -63,6 +63,7 @@ from benchmarks._peers.records import MORE_SNRS, ROOT_SEED, SETTINGS, draw_recor
 from benchmarks.accuracy import (
     SET_LEVEL,
     Outcome,
+    band_hits,
     is_station,
     load_problem,
     make_peer,
@@ -310,11 +311,13 @@ def sampling(
     }
 
 
-def _band_hits(outcome: Outcome, patterns: NDArray, cases: int) -> NDArray:
-    """``(cases, settings, K)``: whether refine's band held each true knot value, by test case."""
-    extras = {k: np.concatenate(v) for k, v in outcome.extras.items()}
+def _band_hits(extras: dict[str, NDArray], patterns: NDArray, cases: int) -> NDArray:
+    """``(cases, settings, K)``: whether refine's band held each true knot value, by test case.
+
+    ``extras``: refine's, concatenated over the settings.
+    """
     truth = extras["patterns"]
-    hits = (extras["band_lower"] <= truth) & (truth <= extras["band_upper"])
+    hits = band_hits(extras)
     grid = np.zeros((cases, len(SNRS), truth.shape[1]), dtype=bool)
     for n, key in enumerate(SNRS):
         rows = np.flatnonzero(extras["setting"] == key)
@@ -388,16 +391,16 @@ def evaluate(name: str, directory: Path, args: argparse.Namespace) -> dict[str, 
         if row != "refine"
     }
     per_case["bayes-estimate"] = dict(zip(SNRS, bayes, strict=True))
+    extras = {k: np.concatenate(v) for k, v in outcomes["refine"].extras.items()}
     errors = sampling(
         per_case,
         {s: outcomes["refine"].correct["uniform"][s][0, :seen] for s in SNRS},
         {s: paired[i][:, 0] for i, s in enumerate(SNRS)},
-        _band_hits(outcomes["refine"], patterns, seen),
+        _band_hits(extras, patterns, seen),
     )
     space = model.partition.space
     band = refinement_summary(outcomes["refine"], space.upper - space.lower)
     assert band is not None  # refine's results carry a band
-    extras = {k: np.concatenate(v) for k, v in outcomes["refine"].extras.items()}
     band["converged"] = float(extras["converged"].mean()) if "converged" in extras else None
     band["records_per_knot"] = int(extras["patterns"].shape[0])
     return {

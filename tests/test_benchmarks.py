@@ -104,10 +104,11 @@ def test_the_first_stage_probe_reads_the_class_of_records_it_was_not_trained_on(
         clean=torch.from_numpy(responses(rates)).float(), labels=torch.from_numpy(labels)
     )
     features = LogPowerDecay(dt=0.01, window=1.0, num_points=64)
-    read = mlp_probe(train, features, TrainingOptions(**COMMON), reads)
+    rms = float(train.clean.pow(2).mean().sqrt())
+    read = mlp_probe(train, rms, features, TrainingOptions(**COMMON), reads)
     test = responses(np.array([0.15, 0.25, 0.7, 0.85])).astype(np.float32)
     assert read(test).tolist() == [0, 0, 1, 1]
-    again = mlp_probe(train, features, TrainingOptions(**COMMON), reads)  # seeded: the same
+    again = mlp_probe(train, rms, features, TrainingOptions(**COMMON), reads)  # seeded: the same
     assert np.array_equal(again(test + 1e-3), read(test + 1e-3))
 
 
@@ -341,12 +342,16 @@ def test_refines_bands_are_read_back_by_test_case():
         outcome.extras.setdefault("setting", []).append(np.array([key, key]))
         outcome.extras.setdefault("band_lower", []).append(patterns[:2] - 0.5)
         outcome.extras.setdefault("band_upper", []).append(patterns[:2] + [[0.5, -0.1], [1, 1]])
-    hits = _band_hits(outcome, patterns, 2)
+
+    def concatenated():
+        return {k: np.concatenate(v) for k, v in outcome.extras.items()}
+
+    hits = _band_hits(concatenated(), patterns, 2)
     assert hits.shape == (2, len(SNRS), 2)
     assert hits[0, :, 1].sum() == 0 and hits[1].all() and hits[0, :, 0].all()
     outcome.extras["patterns"][2] = patterns[1:]  # another case's record at SNR 30
     with pytest.raises(ValueError, match="SNR 30 are not the first 2 cases"):
-        _band_hits(outcome, patterns, 2)
+        _band_hits(concatenated(), patterns, 2)
 
 
 def test_the_suite_renders_its_aims_with_their_sampling_error():

@@ -1,6 +1,7 @@
 """The first stage with the knot values read off the projection (``model.regression``), on two
 structures and through the job: the grid's exemplars, the classes they give, the checkpoint."""
 
+import functools
 import json
 
 import numpy as np
@@ -44,13 +45,15 @@ def test_the_exemplars_are_the_grid_and_the_clean_records_read_their_class(probl
         regression=2,
         shrinkage={"noise_aware": 1e-3},
     )
-    fitted = fit(
+    fit_here = functools.partial(
+        fit,
         datasets["train"],
         designed.num_classes,
         features=features,
         options=options,
         partition=designed,
     )
+    fitted = fit_here()
     points, classes = grid_exemplars(designed)
     for variant, classifier in fitted.classifiers.items():
         assert isinstance(classifier.regression, PatternRegression), variant
@@ -61,14 +64,7 @@ def test_the_exemplars_are_the_grid_and_the_clean_records_read_their_class(probl
         assert float(moved.abs().max()) < 0.05, variant
         assert float(moved.abs().max()) > 0.0, variant  # but moves them
     # Without LVQ (fit(lvq=False)) the exemplars are the grid exactly.
-    kept = fit(
-        datasets["train"],
-        designed.num_classes,
-        features=features,
-        options=options,
-        partition=designed,
-        lvq=False,
-    )
+    kept = fit_here(lvq=False)
     for variant, classifier in kept.classifiers.items():
         exemplars = classifier.similarity.exemplars.detach().double()
         np.testing.assert_allclose(exemplars.numpy(), points, atol=1e-6, err_msg=variant)
