@@ -634,8 +634,9 @@ def _absent(results: Mapping[str, Any], row: str) -> str:
 def structures_markdown(results: Mapping[str, Any]) -> str:
     """``benchmarks/structures.py``'s JSON, compact: a row per structure, a column per SNR.
 
-    Each cell is the first stage / refine / the Bayes estimate, percent correct; the last
-    column is the share of true knot values inside refine's band, per knot.
+    Each cell is the first stage / the emulated decision (where it ran) / refine / the Bayes
+    estimate, percent correct; the last column is the share of true knot values inside
+    refine's band, per knot.
     """
     snrs = results["snrs"]
     level = f"{100 * results['band_level']:.0f} %"
@@ -643,12 +644,8 @@ def structures_markdown(results: Mapping[str, Any]) -> str:
     lines = [_line(header), _line(["---"] * len(header))]
     for name, entry in results["structures"].items():
         rows = entry["accuracy"]
-        cells = [
-            " / ".join(
-                _cell(rows[row][s], 0) for row in ("first-stage", "refine", "bayes-estimate")
-            )
-            for s in snrs
-        ]
+        shown = [r for r in ("first-stage", "emulated", "refine", "bayes-estimate") if r in rows]
+        cells = [" / ".join(_cell(rows[row][s], 0) for row in shown) for s in snrs]
         coverage = ", ".join(_cell(c, 0) for c in entry["refine"]["knot_coverage_per_knot"])
         lines.append(_line([name, str(entry["num_classes"]), *cells, coverage]))
     note = _absent(results, "sbi-npe")
@@ -680,10 +677,12 @@ def structures_detail_markdown(results: Mapping[str, Any]) -> str:
                     + [_cell(subset[s]) for s in snrs]
                 )
             )
+    emulated = all("emulated_minus_bayes" in e["aims"] for e in results["structures"].values())
     header = [
         "structure",
         "first stage - Bayes, worst",
         "cleaner worse by",
+        *(["emulated - Bayes, worst", "emulated: cleaner worse by"] if emulated else []),
         "refine - Bayes on its records, worst",
         "band holds, per knot %",
         "refine converged %",
@@ -705,6 +704,16 @@ def structures_detail_markdown(results: Mapping[str, Any]) -> str:
                     _cell(min(met["first_stage_minus_bayes"].values()))
                     + mark(met["first_stage_within_3_of_bayes"]),
                     _cell(met["cleaner_worse_by_at_most"]) + mark(met["never_2_worse_on_cleaner"]),
+                    *(
+                        [
+                            _cell(min(met["emulated_minus_bayes"].values()))
+                            + mark(met["emulated_within_3_of_bayes"]),
+                            _cell(met["emulated_cleaner_worse_by_at_most"])
+                            + mark(met["emulated_never_2_worse_on_cleaner"]),
+                        ]
+                        if emulated
+                        else []
+                    ),
                     _cell(min(met["refine_minus_bayes"].values()))
                     + mark(met["refine_within_1_of_bayes"]),
                     coverage + mark(met["coverage_85_95_at_every_knot"]),
@@ -779,6 +788,8 @@ def refine_regulariser_markdown(result: Mapping[str, Any]) -> str:
 _SAMPLED_AIMS = {
     "first_stage_minus_bayes": "first stage - Bayes estimate (aim >= -3)",
     "first_stage_minus_sbi": "first stage - sbi-npe (aim >= 0)",
+    "emulated_minus_bayes": "emulated - Bayes estimate (aim >= -3)",
+    "emulated_minus_sbi": "emulated - sbi-npe (aim >= 0)",
     "refine_minus_bayes": "refine - Bayes on its records (aim >= -1)",
 }
 

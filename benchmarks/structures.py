@@ -62,7 +62,10 @@ from benchmarks._peers.paper import write_json
 from benchmarks._peers.records import MORE_SNRS, ROOT_SEED, SETTINGS, draw_records
 from benchmarks.accuracy import (
     SET_LEVEL,
+    Method,
     Outcome,
+    Prediction,
+    Problem,
     band_hits,
     is_station,
     load_problem,
@@ -78,6 +81,7 @@ from benchmarks.accuracy import (
 from torchreal import train
 from torchreal.evaluation.bayes import linearized_bayes_correct
 from torchreal.inference import refine
+from torchreal.inference.emulated import EmulatedLikelihood
 from torchreal.model import ModelDirectoryError, load_model
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -92,7 +96,7 @@ SUITE = {
 """The suite: ``benchmarks/structures/NAME.yaml`` for each name, and what sets it apart."""
 
 SNRS = ("inf", "100", "30", "15", "7.5")
-ROWS = ("first-stage", "refine", "bayes-estimate", "sbi-npe")
+ROWS = ("first-stage", "emulated", "refine", "bayes-estimate", "sbi-npe")
 QUICK = {
     "data.samples_per_region": 8,
     "data.max_regions": 4,
@@ -195,13 +199,9 @@ def aims(
     """
     first, bayes, fit = rows["first-stage"], rows["bayes-estimate"], rows["refine"]
     against = bayes if paired is None else paired
-    below = {s: first[s] - bayes[s] for s in SNRS}
-    # The most the first stage loses on a cleaner record than on a noisier one.
-    worse = max(
-        [first[SNRS[j]] - first[SNRS[i]] for i in range(len(SNRS)) for j in range(i + 1, len(SNRS))]
-    )
+    below, worse = _reader_aims(first, bayes)
     refined = {s: fit[s] - against[s] for s in SNRS}
-    return {
+    judged = {
         "first_stage_minus_bayes": below,
         "first_stage_within_3_of_bayes": all(v >= -FIRST_STAGE_GAP - 1e-9 for v in below.values()),
         "cleaner_worse_by_at_most": max(worse, 0.0),
@@ -210,6 +210,27 @@ def aims(
         "refine_within_1_of_bayes": all(v >= -REFINE_GAP - 1e-9 for v in refined.values()),
         "coverage_85_95_at_every_knot": all(COVERAGE[0] <= c <= COVERAGE[1] for c in coverage),
     }
+    if "emulated" in rows:  # the first stage's aims, for the emulated decision
+        below, worse = _reader_aims(rows["emulated"], bayes)
+        judged |= {
+            "emulated_minus_bayes": below,
+            "emulated_within_3_of_bayes": all(v >= -FIRST_STAGE_GAP - 1e-9 for v in below.values()),
+            "emulated_cleaner_worse_by_at_most": max(worse, 0.0),
+            "emulated_never_2_worse_on_cleaner": worse <= CLEANER_WORSE + 1e-9,
+        }
+    return judged
+
+
+def _reader_aims(
+    reader: dict[str, float], bayes: dict[str, float]
+) -> tuple[dict[str, float], float]:
+    """A reader's difference from the Bayes estimate per SNR, and the most it loses on a
+    cleaner record than on a noisier one."""
+    below = {s: reader[s] - bayes[s] for s in SNRS}
+    worse = max(
+        reader[SNRS[j]] - reader[SNRS[i]] for i in range(len(SNRS)) for j in range(i + 1, len(SNRS))
+    )
+    return below, worse
 
 
 def paired_difference(first: NDArray, second: NDArray) -> dict[str, float]:
@@ -258,7 +279,8 @@ def sampling(
 
     Args:
         per_case: ``{row: {snr: (cases, records) correct}}`` for ``first-stage``,
-            ``bayes-estimate`` and, where it ran, ``sbi-npe``, on the same test cases.
+            ``bayes-estimate`` and, where they ran, ``emulated`` and ``sbi-npe``, on the same
+            test cases.
         refine_correct: ``{snr: (cases,)}`` refine's records, right or not.
         bayes_on_refine: ``{snr: (cases,)}`` the Bayes decision on exactly those records.
         inside: ``(cases, settings, K)`` whether each of refine's bands holds the true value.
@@ -276,6 +298,15 @@ def sampling(
         gaps["first_stage_minus_sbi"] = {
             s: paired_difference(first[s], per_case["sbi-npe"][s]) for s in SNRS
         }
+    if "emulated" in per_case:
+        emulated = per_case["emulated"]
+        gaps["emulated_minus_bayes"] = {
+            s: paired_difference(emulated[s], per_case["bayes-estimate"][s]) for s in SNRS
+        }
+        if "sbi-npe" in per_case:
+            gaps["emulated_minus_sbi"] = {
+                s: paired_difference(emulated[s], per_case["sbi-npe"][s]) for s in SNRS
+            }
     # Each pair of settings, cleaner minus noisier (the same cases, other noise).
     cleaner = {
         f"{SNRS[i]} - {SNRS[j]}": paired_difference(first[SNRS[i]], first[SNRS[j]])
@@ -291,6 +322,8 @@ def sampling(
         "first_stage_minus_bayes": -FIRST_STAGE_GAP,
         "refine_minus_bayes": -REFINE_GAP,
         "first_stage_minus_sbi": 0.0,
+        "emulated_minus_bayes": -FIRST_STAGE_GAP,
+        "emulated_minus_sbi": 0.0,
     }
     verdicts: dict[str, Any] = {
         name: {s: verdict(e["difference"], e["se"], bounds[name]) for s, e in by_snr.items()}
@@ -351,6 +384,7 @@ def evaluate(name: str, directory: Path, args: argparse.Namespace) -> dict[str, 
     probe = clean[:2].astype(np.float32)
     methods = {
         "first-stage": noise_aware_method(model, None, probe),
+        "emulated": emulated_method(problem, args.draws),
         "refine": refinement_method(
             "torchreal-refine", refine, model, structure, args.refine_records, 1
         ),
@@ -423,6 +457,32 @@ def evaluate(name: str, directory: Path, args: argparse.Namespace) -> dict[str, 
         "notes": notes,
         "seconds": time.perf_counter() - start,
     }
+
+
+def emulated_method(problem: Problem, draws: int) -> Method:
+    """:class:`~torchreal.inference.emulated.EmulatedLikelihood` fit on the model's training
+    simulations (the dichotomy's patterns and their clean responses), the noise std read off
+    each record; a slow row, so that a rerun resumes."""
+    train = problem.data.datasets["train"]
+    start = time.perf_counter()
+    emulated = EmulatedLikelihood.fit(
+        problem.model.partition, np.asarray(train.patterns), train.clean.double().numpy()
+    )
+    seconds = time.perf_counter() - start
+
+    def predict(records: NDArray, setting: Any) -> Prediction:
+        log_masses = emulated.log_masses(records.astype(np.float64))
+        return log_masses.argmax(axis=1), np.exp(log_masses), {}
+
+    return Method(
+        "torchreal-emulated",
+        predict,
+        seconds,
+        "the Bayes decision with the response emulated from the training simulations",
+        cases=len(problem.tests["uniform"][1]),
+        draws=draws,
+        fit_note="a thin-plate spline of the training responses' principal components",
+    )
 
 
 # -- main -------------------------------------------------------------------------------------

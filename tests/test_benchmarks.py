@@ -467,6 +467,12 @@ def test_the_suite_runs_end_to_end_quick(tmp_path):
     for snr, accuracy in entry["accuracy"]["first-stage"].items():  # the same records
         gap = sampled["first_stage_minus_bayes"][snr]["difference"]
         assert gap == pytest.approx(accuracy - entry["accuracy"]["bayes-estimate"][snr])
+    for snr, accuracy in entry["accuracy"]["emulated"].items():  # every record, one gap each
+        gap = sampled["emulated_minus_bayes"][snr]["difference"]
+        assert gap == pytest.approx(accuracy - entry["accuracy"]["bayes-estimate"][snr])
+        assert entry["aims"]["emulated_minus_bayes"][snr] == pytest.approx(gap)
+    assert entry["records"]["emulated"] == entry["records"]["first-stage"]
+    assert ("emulated_minus_sbi" in sampled) == has_sbi
     shares = [c["share"] for c in sampled["coverage_per_knot"]]
     assert shares == pytest.approx(entry["refine"]["knot_coverage_per_knot"])
     assert set(sampled["verdicts"]["refine_minus_bayes"].values()) <= {
