@@ -80,8 +80,8 @@ from benchmarks.accuracy import (
 )
 from torchreal import train
 from torchreal.evaluation.bayes import linearized_bayes_correct
+from torchreal.evaluation.emulated import EmulatedLikelihood
 from torchreal.inference import refine
-from torchreal.inference.emulated import EmulatedLikelihood
 from torchreal.model import ModelDirectoryError, load_model
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -460,7 +460,7 @@ def evaluate(name: str, directory: Path, args: argparse.Namespace) -> dict[str, 
 
 
 def emulated_method(problem: Problem, draws: int) -> Method:
-    """:class:`~torchreal.inference.emulated.EmulatedLikelihood` fit on the model's training
+    """:class:`~torchreal.evaluation.emulated.EmulatedLikelihood` fit on the model's training
     simulations (the dichotomy's patterns and their clean responses), the noise std read off
     each record; a slow row, so that a rerun resumes."""
     train = problem.data.datasets["train"]

@@ -2,7 +2,8 @@
 
 :mod:`~torchreal.evaluation.tables` scores classifiers on test sets (Tables 1 and 2),
 :mod:`~torchreal.evaluation.bayes` estimates the best accuracy any classifier could reach on the
-same records, :mod:`~torchreal.evaluation.figures` draws the job's figures,
+same records (:mod:`~torchreal.evaluation.emulated` makes that decision from the training
+simulations alone), :mod:`~torchreal.evaluation.figures` draws the job's figures,
 :mod:`~torchreal.evaluation.hilbert` is the model-free Hilbert baseline of damping against
 amplitude, :mod:`~torchreal.evaluation.equivalent` gives a curve's equivalent damping ratio
 (and a stiffness curve's frequency), and :mod:`~torchreal.evaluation.misfit` is refine's
@@ -15,6 +16,7 @@ from torchreal.evaluation.bayes import (
     linearized_bayes_correct,
     sampled_bayes_check,
 )
+from torchreal.evaluation.emulated import EmulatedLikelihood
 from torchreal.evaluation.equivalent import (
     equivalent_damping_ratio,
     equivalent_frequency,
@@ -63,6 +65,7 @@ __all__ = [
     "STATION_REFERENCE_RMS",
     "TEST_SETS",
     "BayesCheck",
+    "EmulatedLikelihood",
     "HilbertDamping",
     "accuracy",
     "bayes_estimate",

@@ -5,7 +5,7 @@ from importlib import resources
 import numpy as np
 import pytest
 
-from torchreal.inference.emulated import EmulatedLikelihood
+from torchreal.evaluation.emulated import EmulatedLikelihood
 from torchreal.patterns import Partition, PiecewiseLinearSpace, SplitTree
 from torchreal.sim import StructureDescription
 
@@ -151,3 +151,25 @@ def test_a_published_structure_is_read_from_its_simulations_alone():
     std = 0.1 * float(np.sqrt(np.mean(clean**2)))  # SNR 10
     noisy = clean + std * rng.standard_normal(clean.shape)
     assert np.mean(emulated.predict(noisy) == truth) >= 0.9
+
+
+def test_the_arrays_a_model_directory_keeps_rebuild_the_same_decision():
+    partition = _quarters()
+    patterns = np.random.default_rng(7).random((120, 2))
+    responses = _decay(patterns)
+    fitted = EmulatedLikelihood.fit(partition, patterns, responses, points=1 << 10)
+    arrays = EmulatedLikelihood.compress(partition, patterns, responses)
+    assert sorted(arrays) == ["basis", "components", "mean", "patterns"]
+    assert arrays["components"].shape == (120, fitted.num_components)
+    rebuilt = EmulatedLikelihood.from_arrays(partition, arrays, points=1 << 10)
+    records = _decay(np.random.default_rng(8).random((10, 2)))
+    records += 0.02 * np.random.default_rng(9).standard_normal(records.shape)
+    np.testing.assert_array_equal(rebuilt.log_masses(records), fitted.log_masses(records))
+    with pytest.raises(ValueError, match="the emulator's arrays lack components"):
+        EmulatedLikelihood.from_arrays(
+            partition, {k: v for k, v in arrays.items() if k != "components"}
+        )
+    with pytest.raises(ValueError, match=r"the emulator's basis has shape \[3, 200\]"):
+        EmulatedLikelihood.from_arrays(partition, {**arrays, "basis": arrays["basis"][:3]})
+    with pytest.raises(ValueError, match="the emulator's arrays must be finite"):
+        EmulatedLikelihood.from_arrays(partition, {**arrays, "mean": arrays["mean"] * np.nan})

@@ -27,6 +27,7 @@ well it fits (:func:`~torchreal.inference.realize`'s reject flag does).
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -80,9 +81,12 @@ class EmulatedLikelihood:
     ) -> EmulatedLikelihood:
         """Fit the emulator on simulated ``patterns`` ``(N, K)`` and ``responses`` ``(N, T)``.
 
+        :meth:`compress`, then :meth:`from_arrays`.
+
         Args:
             partition: the classes; ``patterns`` are knot values of its space.
-            patterns: the simulated knot values, N >= K + 2 distinct patterns.
+            patterns: the simulated knot values, N >= k + 2 of them (k the knots of nonzero
+                width).
             responses: their clean responses, sensors concatenated along T.
             points: the dense set's size (a power of two keeps Sobol's balance).
             local_points: the local set's size.
@@ -93,6 +97,29 @@ class EmulatedLikelihood:
         Raises:
             ValueError: shapes that do not match, too few patterns, non-finite values, or
                 options out of range.
+        """
+        arrays = cls.compress(
+            partition, patterns, responses, energy=energy, max_components=max_components
+        )
+        return cls.from_arrays(
+            partition, arrays, points=points, local_points=local_points, seed=seed
+        )
+
+    @staticmethod
+    def compress(
+        partition: Partition,
+        patterns: ArrayLike,
+        responses: ArrayLike,
+        *,
+        energy: float = 1e-7,
+        max_components: int = 96,
+    ) -> dict[str, NDArray[np.float64]]:
+        """What the emulator is built from: the patterns and their responses' components.
+
+        Returns:
+            ``patterns`` ``(N, K)``, the responses' ``mean`` ``(T,)``, their leading principal
+            directions ``basis`` ``(r, T)`` and each response's ``components`` ``(N, r)``:
+            the model directory's ``emulator.npz``.
         """
         theta = np.asarray(patterns, dtype=np.float64)
         x = np.asarray(responses, dtype=np.float64)
@@ -107,33 +134,79 @@ class EmulatedLikelihood:
             )
         if not (np.isfinite(theta).all() and np.isfinite(x).all()):
             raise ValueError("patterns and responses must be finite")
-        for name, value, least in (
-            ("points", points, 2),
-            ("local_points", local_points, 2),
-            ("max_components", max_components, 1),
+        if (
+            isinstance(max_components, bool)
+            or int(max_components) != max_components
+            or max_components < 1
         ):
-            if isinstance(value, bool) or int(value) != value or value < least:
-                raise ValueError(f"{name} must be an integer >= {least}, received {value!r}")
+            raise ValueError(f"max_components must be an integer >= 1, received {max_components!r}")
         if not 0.0 <= energy < 1.0:
             raise ValueError(f"energy must lie in [0, 1), received {energy!r}")
-        width = space.upper - space.lower
-        active = np.flatnonzero(width > 0)
-        if active.size == 0:
-            raise ValueError("the space has no knot of nonzero width: there is nothing to tell")
-        unit = (theta[:, active] - space.lower[active]) / width[active]
-        if theta.shape[0] < active.size + 2:
-            raise ValueError(
-                f"the emulator needs at least {active.size + 2} patterns, received {theta.shape[0]}"
-            )
         mean = x.mean(axis=0)
         _, singular, vt = np.linalg.svd(x - mean, full_matrices=False)
         power = singular**2
         kept = np.cumsum(power) / max(float(power.sum()), np.finfo(float).tiny)
         rank = min(int(np.searchsorted(kept, 1.0 - energy)) + 1, int(max_components), vt.shape[0])
         basis = vt[:rank]
-        components = (x - mean) @ basis.T
+        return {
+            "patterns": theta,
+            "mean": mean,
+            "basis": basis,
+            "components": (x - mean) @ basis.T,
+        }
+
+    @classmethod
+    def from_arrays(
+        cls,
+        partition: Partition,
+        arrays: Mapping[str, NDArray[np.float64]],
+        *,
+        points: int = 1 << 17,
+        local_points: int = 2048,
+        seed: int = 0,
+    ) -> EmulatedLikelihood:
+        """The emulator of :meth:`compress`'s arrays (a model directory's ``emulator.npz``).
+
+        Raises:
+            ValueError: arrays missing, of other shapes, or not finite; too few patterns.
+        """
+        missing = sorted({"patterns", "mean", "basis", "components"} - set(arrays))
+        if missing:
+            raise ValueError(f"the emulator's arrays lack {', '.join(missing)}")
+        theta, mean, basis, components = (
+            np.asarray(arrays[name], dtype=np.float64)
+            for name in ("patterns", "mean", "basis", "components")
+        )
+        space = partition.space
+        n, r = components.shape if components.ndim == 2 else (-1, -1)
+        expected = {
+            "patterns": (theta.shape, (n, space.dim)),
+            "mean": (mean.shape, (mean.size,)),
+            "basis": (basis.shape, (r, mean.size)),
+            "components": (components.shape, (n, r)),
+        }
+        for name, (shape, want) in expected.items():
+            if shape != want or n < 1 or r < 1:
+                raise ValueError(
+                    f"the emulator's {name} has shape {list(shape)}: patterns (N, {space.dim}), "
+                    "mean (T,), basis (r, T) and components (N, r) are expected"
+                )
+        if not all(np.isfinite(a).all() for a in (theta, mean, basis, components)):
+            raise ValueError("the emulator's arrays must be finite")
+        for name, value, least in (("points", points, 2), ("local_points", local_points, 2)):
+            if isinstance(value, bool) or int(value) != value or value < least:
+                raise ValueError(f"{name} must be an integer >= {least}, received {value!r}")
+        width = space.upper - space.lower
+        active = np.flatnonzero(width > 0)
+        if active.size == 0:
+            raise ValueError("the space has no knot of nonzero width: there is nothing to tell")
+        if n < active.size + 2:
+            raise ValueError(
+                f"the emulator needs at least {active.size + 2} patterns, received {n}"
+            )
+        unit = (theta[:, active] - space.lower[active]) / width[active]
         # Each axis by the responses' slope along it, from a linear fit.
-        design = np.column_stack([np.ones(unit.shape[0]), unit])
+        design = np.column_stack([np.ones(n), unit])
         slopes = np.linalg.lstsq(design, components, rcond=None)[0][1:]
         strength = np.linalg.norm(slopes, axis=1)
         scale = np.maximum(strength / max(float(strength.max()), np.finfo(float).tiny), 0.05)
