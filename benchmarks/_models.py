@@ -13,6 +13,7 @@ from pathlib import Path
 
 import torch
 
+from torchreal.evaluation.emulated import EmulatedLikelihood
 from torchreal.features import LogPowerDecay, log_power_features
 from torchreal.nn import RealizationClassifier, fit_classifier
 from torchreal.patterns import Dichotomy, dichotomy
@@ -64,5 +65,8 @@ def write_small_model(
         responses=x,
         labels=labels,
         clean=x,
+        emulator=EmulatedLikelihood.compress(
+            designed.partition, designed.samples, designed.responses
+        ),
     )
     return designed, classifier, structure

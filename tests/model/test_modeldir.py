@@ -18,6 +18,7 @@ from tests._torch_threads import _one_thread  # noqa: F401
 from torchreal.cli import main as cli
 from torchreal.inference import realize
 from torchreal.model import REQUIRED, Calibration, ModelDirectoryError, load_model, save_model
+from torchreal.model.manifest import EMULATOR
 from torchreal.sim import StructureDescription
 
 pytestmark = pytest.mark.filterwarnings("ignore:`torch.jit.:DeprecationWarning")
@@ -36,9 +37,14 @@ def edit_json(directory: Path, name: str, change) -> None:
 def test_the_directory_holds_the_classes_not_the_training_data(written):
     directory = written["dir"]
     names = sorted(p.name for p in directory.iterdir())
-    assert names == sorted([*REQUIRED, "manifest.json"])
+    assert names == sorted([*REQUIRED, EMULATOR, "manifest.json"])
     assert (directory / "partition.json").stat().st_size < 8_000
-    total = sum(p.stat().st_size for p in directory.iterdir())
+    # The emulator keeps the responses' principal components, not the responses: at most 96
+    # of them, fewer where fewer hold all but 1e-7 of their variance.
+    emulator = np.load(directory / EMULATOR, allow_pickle=False)
+    rank = emulator["basis"].shape[0]
+    assert emulator["components"].shape == (64, rank) and rank < 64
+    total = sum(p.stat().st_size for p in directory.iterdir() if p.name != EMULATOR)
     assert total < 1_000_000  # the dichotomy's 64 x 800 responses alone would be 410 kB
     manifest = json.loads((directory / "manifest.json").read_text())
     assert manifest["num_samples"] == NUM_SAMPLES and manifest["num_classes"] == 4
@@ -87,7 +93,7 @@ def test_a_copied_directory_works_elsewhere_with_no_cache(written, tmp_path):
     assert not any(workdir.iterdir())  # it wrote nothing where it ran
 
 
-@pytest.mark.parametrize("name", REQUIRED)
+@pytest.mark.parametrize("name", [*REQUIRED, EMULATOR])
 def test_every_file_is_checked(copy, name):
     path = copy / name
     data = bytearray(path.read_bytes())
@@ -247,3 +253,69 @@ def test_save_refuses_parts_that_disagree(written, tmp_path):
             structure=StructureDescription.station(duration=8.0),
             fingerprint=written["structure"].fingerprint,
         )
+
+
+# -- the emulator -------------------------------------------------------------------------------
+
+
+def _forge_emulator(directory: Path, **arrays) -> None:
+    """Replace emulator.npz with ``arrays`` and reseal the manifest, as a forger would."""
+    path = directory / EMULATOR
+    kept = dict(np.load(path, allow_pickle=False))
+    with open(path, "wb") as file:
+        np.savez(file, **{**kept, **arrays})
+    reseal(directory, EMULATOR)
+
+
+@pytest.mark.parametrize(
+    ("arrays", "message"),
+    [
+        ({"extra": np.zeros(3)}, "holds .*'extra'.*, expected"),
+        ({"mean": np.zeros(799)}, r"mean has shape \[799\], expected \[800\]"),
+        ({"patterns": np.zeros((64, 3))}, r"patterns has shape \[64, 3\], expected \[64, 4\]"),
+        ({"mean": np.full(800, np.nan)}, "mean must be finite float64"),
+        ({"basis": np.array([[object()]], dtype=object)}, "not a readable .npz of arrays"),
+    ],
+)
+def test_a_forged_emulator_is_refused_by_name(copy, arrays, message):
+    _forge_emulator(copy, **arrays)
+    with pytest.raises(ModelDirectoryError, match=f"{EMULATOR}: {message}"):
+        load_model(copy)
+
+
+def test_realize_decides_by_the_emulator_on_request(written, tmp_path, capsys):
+    model = load_model(written["dir"])
+    designed = written["designed"]
+    structure = written["structure"]
+    centres = np.stack([region.centre for region in designed.regions])
+    for c, response in enumerate(structure.simulate(centres)):
+        plain = realize(response, model)
+        assert plain.emulated_class is None and "emulated" not in plain.to_dict()
+        realization = realize(response, model, emulated=True)
+        assert realization.emulated_class == c
+        assert realization.emulated_probabilities.sum() == pytest.approx(1.0)
+        assert realization.class_index == plain.class_index  # the classifier's own, as before
+    record = tmp_path / "record.npy"
+    np.save(record, structure.simulate(centres[1]))
+    argv = ["realize", str(record), "--model", str(written["dir"]), "--emulated"]
+    assert cli([*argv, "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["emulated"]["class_index"] == 1
+    assert cli(argv) == 0
+    assert "emulated decision: class 1 (probability" in capsys.readouterr().out
+
+
+def test_a_model_without_an_emulator_says_so(written, copy, tmp_path, capsys):
+    (copy / EMULATOR).unlink()
+    manifest = json.loads((copy / "manifest.json").read_text())
+    del manifest["files"][EMULATOR]  # a directory written before the emulator
+    (copy / "manifest.json").write_text(json.dumps(manifest))
+    model = load_model(copy)
+    assert model.emulator is None
+    response = written["designed"].responses[0]
+    with pytest.raises(ValueError, match="holds no emulator.npz .* train it again"):
+        realize(response, model, emulated=True)
+    assert realize(response, model).class_index == written["designed"].labels[0]
+    np.save(tmp_path / "record.npy", response)
+    assert cli(["realize", str(tmp_path / "record.npy"), "--model", str(copy), "--emulated"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and "holds no emulator.npz" in err and "Traceback" not in err

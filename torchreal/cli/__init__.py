@@ -4,8 +4,8 @@
   training job (design the classes, train, evaluate, write a model directory); ``torchreal
   train --help`` lists every option.
 - ``torchreal realize RESPONSE --model DIR [--start S] [--stop S] [--detrend KIND] [--plot PNG]
-  [--json] [--refine]``: classify a measured record (trimmed to the model's window from its
-  release, an offset or drift removed on request: :mod:`torchreal.inference.measured`).
+  [--json] [--refine] [--emulated]``: classify a measured record (trimmed to the model's window
+  from its release, an offset or drift removed on request: :mod:`torchreal.inference.measured`).
 - ``torchreal realize DIR_OR_GLOB ... --model DIR [--json] [--jobs N | --scheduler ADDR]``:
   classify many, one line per record (JSON Lines with ``--json``), in parallel, with a progress
   bar; a bad record gets its error line and the others go on.
@@ -116,6 +116,12 @@ def _parser() -> argparse.ArgumentParser:
     )
     realize.add_argument("--plot", metavar="PNG", help="draw the response and the class's band")
     realize.add_argument("--json", action="store_true", help="print the result as JSON")
+    realize.add_argument(
+        "--emulated",
+        action="store_true",
+        help="also decide by the emulator of the model's training responses (the Bayes "
+        "decision with no simulation: its class and probabilities; some seconds to build)",
+    )
     realize.add_argument(
         "--refine",
         action="store_true",
@@ -278,6 +284,12 @@ def _summary(result: dict, response: str, record: str = "", labels: Any = None) 
         "verdict: "
         + ("REJECTED - the response fits no class well" if result["reject"] else "accepted"),
     ]
+    if "emulated" in result:
+        emulated = result["emulated"]
+        lines.append(
+            f"emulated decision: class {emulated['class_index']} "
+            f"(probability {max(emulated['probabilities']):.3f})"
+        )
     read = result.get("estimate")  # the knot values a model with a regression reads
     for part, axes in curves:
         x_label, x_scale, kind, unit = _axes(axes)
@@ -432,6 +444,8 @@ def _realize_many(args: argparse.Namespace) -> int:
 
     if args.plot:
         raise ValueError("--plot draws one record: give a single RESPONSE file")
+    if args.emulated:
+        raise ValueError("--emulated decides one record: give a single RESPONSE file")
     records = find_records(args.response)
     failed = 0
     for result in realize_records(
@@ -505,7 +519,7 @@ def _realize(args: argparse.Namespace) -> int:
         **_record_options(args),
     )
     response = record.values
-    realization = realize(record, model)
+    realization = realize(record, model, emulated=args.emulated)
     result = realization.to_dict()
     labels = model.manifest.get("labels", {})
     refinement = structure = equivalent = None

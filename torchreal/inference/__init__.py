@@ -20,7 +20,12 @@ from torchreal.inference.measured import (
     prepare_record,
 )
 from torchreal.inference.posterior import TruncatedGaussian, laplace_covariance
-from torchreal.inference.realization import Realization, plot_realization, realize
+from torchreal.inference.realization import (
+    Realization,
+    emulated_likelihood,
+    plot_realization,
+    realize,
+)
 from torchreal.inference.records import (
     load_response,
     read_record,
@@ -40,6 +45,7 @@ __all__ = [
     "TruncatedGaussian",
     "find_records",
     "find_release",
+    "emulated_likelihood",
     "equivalent_mode",
     "laplace_covariance",
     "load_record",

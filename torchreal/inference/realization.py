@@ -47,6 +47,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.signal import hilbert
 
 from torchreal._plotting import per_curve, save_figure, subplots
+from torchreal.evaluation.emulated import EmulatedLikelihood
 from torchreal.inference.measured import (
     Detrend,
     MeasuredRecord,
@@ -98,6 +99,10 @@ class Realization:
             unknown's units, clipped to the space (a model trained with
             ``model.regression``: its exemplars are knot values); None for the paper's layers.
             Refine starts from it.
+        emulated_class: the class of most posterior mass under the emulator of the model's
+            training responses (:class:`~torchreal.evaluation.emulated.EmulatedLikelihood`,
+            ``realize(..., emulated=True)``); None when not asked for.
+        emulated_probabilities: ``(C,)`` those posterior masses; None likewise.
     """
 
     class_index: int
@@ -114,6 +119,8 @@ class Realization:
     sizes: tuple[int, ...] | None = None
     """The knots of each curve of an unknown of several, in order; None for one curve."""
     estimate: NDArray[np.float64] | None = None
+    emulated_class: int | None = None
+    emulated_probabilities: NDArray[np.float64] | None = None
 
     @property
     def num_classes(self) -> int:
@@ -146,6 +153,11 @@ class Realization:
             fields["sizes"] = list(self.sizes)
         if self.estimate is not None:
             fields["estimate"] = self.estimate.tolist()
+        if self.emulated_class is not None and self.emulated_probabilities is not None:
+            fields["emulated"] = {
+                "class_index": self.emulated_class,
+                "probabilities": self.emulated_probabilities.tolist(),
+            }
         return fields
 
 
@@ -257,6 +269,7 @@ def realize(
     release: Release = "auto",
     detrend: Detrend = "none",
     source_dt: float | None = None,
+    emulated: bool = False,
 ) -> Realization:
     """Classify one measured response and report its band of damping curves.
 
@@ -280,6 +293,8 @@ def realize(
         release: without ``start``: ``"auto"`` (find it) or ``"first"`` (the first sample).
         detrend: remove ``"offset"`` or ``"linear"`` drift; default ``"none"``.
         source_dt: the sampling interval of a record without time stamps, s.
+        emulated: also decide by the emulator of the model's training responses
+            (:func:`emulated_likelihood`): ``emulated_class`` and ``emulated_probabilities``.
 
     Returns:
         Realization: the class, its torque band at the knots, scores, probabilities, confidence,
@@ -289,9 +304,11 @@ def realize(
     Raises:
         FileNotFoundError: a missing response file or model file.
         ValueError: a bad response (format, sampling, length, non-finite values, scale; a
-            record read from a file is named) or model.
+            record read from a file is named) or model; ``emulated`` with a model directory
+            that holds no ``emulator.npz``.
     """
     model = as_model(model_dir)
+    emulator = emulated_likelihood(model) if emulated else None
     record = as_record(
         response,
         model,
@@ -301,7 +318,8 @@ def realize(
         detrend=detrend,
         source_dt=source_dt,
     )
-    x = torch.from_numpy(_as_response(record, model.calibration)).to(model.dtype)[None]
+    values = _as_response(record, model.calibration)
+    x = torch.from_numpy(values).to(model.dtype)[None]
     with torch.no_grad():
         try:
             winner = int(model.program(x)[0])
@@ -321,6 +339,7 @@ def realize(
         space = model.partition.space
         unit = np.clip(embedded.numpy(), 0.0, 1.0)
         estimate = space.lower + unit * (space.upper - space.lower)
+    masses = None if emulator is None else np.exp(emulator.log_masses(values[None])[0])
     return Realization(
         class_index=class_index,
         knots=np.array(model.partition.space.knots),
@@ -335,7 +354,36 @@ def realize(
         record=record if isinstance(record, MeasuredRecord) else None,
         sizes=None if model.partition.space.num_curves == 1 else model.partition.space.sizes,
         estimate=estimate,
+        emulated_class=None if masses is None else int(masses.argmax()),
+        emulated_probabilities=masses,
     )
+
+
+_EMULATORS: dict[tuple[str, str], EmulatedLikelihood] = {}
+
+
+def emulated_likelihood(model: str | os.PathLike[str] | TrainedModel) -> EmulatedLikelihood:
+    """The emulated Bayes decision of a model directory, built from its ``emulator.npz``.
+
+    Built once per process and model (the last two are kept: each holds its dense set, about
+    100 MB at 96 components), in some seconds.
+
+    Raises:
+        ValueError: the directory holds no ``emulator.npz`` (trained before torchreal wrote
+            one): train it again.
+    """
+    model = as_model(model)
+    if model.emulator is None:
+        raise ValueError(
+            f"the model directory {str(model.directory)!r} holds no emulator.npz (trained "
+            "before torchreal wrote one): train it again for the emulated decision"
+        )
+    key = (str(model.directory), model.digest)
+    if key not in _EMULATORS:
+        while len(_EMULATORS) >= 2:
+            _EMULATORS.pop(next(iter(_EMULATORS)))
+        _EMULATORS[key] = EmulatedLikelihood.from_arrays(model.partition, model.emulator)
+    return _EMULATORS[key]
 
 
 def plot_realization(

@@ -14,15 +14,18 @@ one classifier: the same exemplars and labels, and on probe records made from th
 
 from __future__ import annotations
 
+import io
 import math
 import os
 import re
 import warnings
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import mujoco
+import numpy as np
 import torch
 from torch import Tensor, nn
 
@@ -31,6 +34,7 @@ from torchreal.model.archive import input_spec, load_program, output_count
 from torchreal.model.calibration import Calibration
 from torchreal.model.manifest import (
     CALIBRATION,
+    EMULATOR,
     PARTITION,
     PROGRAM,
     SCORES_PROGRAM,
@@ -65,6 +69,10 @@ class TrainedModel:
         digest: the SHA-256 of its ``manifest.json`` in hex, which pins every file (the
             manifest holds their SHA-256): ``load_model(path, expect_digest=digest)`` loads this
             model and no other.
+        emulator: ``emulator.npz``'s arrays (``patterns`` ``(N, K)``, ``mean`` ``(T,)``,
+            ``basis`` ``(r, T)``, ``components`` ``(N, r)``), from which
+            :class:`~torchreal.evaluation.emulated.EmulatedLikelihood` is built; None where the
+            directory has none (written before it, or saved without one).
     """
 
     program: nn.Module
@@ -76,6 +84,7 @@ class TrainedModel:
     manifest: dict[str, Any] = field(repr=False)
     directory: Path
     digest: str = ""
+    emulator: dict[str, np.ndarray] | None = field(default=None, repr=False)
 
     @property
     def num_samples(self) -> int:
@@ -223,9 +232,48 @@ def load_model(
         manifest=manifest,
         directory=directory,
         digest=digest,
+        emulator=_emulator(contents[EMULATOR], manifest) if EMULATOR in contents else None,
     )
     _check_one_classifier(model, weights)
     return model
+
+
+_EMULATOR_ARRAYS = ("patterns", "mean", "basis", "components")
+
+
+def _emulator(data: bytes, manifest: dict[str, Any]) -> dict[str, np.ndarray]:
+    """``emulator.npz``'s arrays from its verified bytes, checked.
+
+    No pickled object; the four arrays of finite float64, in shapes that agree with one another
+    and with the manifest.
+    """
+    try:
+        with np.load(io.BytesIO(data), allow_pickle=False) as file:
+            arrays = {name: file[name] for name in file.files}
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as error:
+        raise ModelDirectoryError(f"{EMULATOR}: not a readable .npz of arrays ({error})") from None
+    if sorted(arrays) != sorted(_EMULATOR_ARRAYS):
+        raise ModelDirectoryError(
+            f"{EMULATOR}: holds {sorted(arrays)}, expected {sorted(_EMULATOR_ARRAYS)}"
+        )
+    patterns, mean, basis, components = (arrays[name] for name in _EMULATOR_ARRAYS)
+    for name in _EMULATOR_ARRAYS:
+        if arrays[name].dtype != np.float64 or not np.isfinite(arrays[name]).all():
+            raise ModelDirectoryError(f"{EMULATOR}: {name} must be finite float64")
+    n, r = components.shape if components.ndim == 2 else (-1, -1)
+    shapes = {
+        "patterns": (patterns.shape, (n, manifest["num_knots"])),
+        "mean": (mean.shape, (manifest["num_samples"],)),
+        "basis": (basis.shape, (r, manifest["num_samples"])),
+        "components": (components.shape, (n, r)),
+    }
+    for name, (shape, expected) in shapes.items():
+        if shape != expected or n < 1 or r < 1:
+            raise ModelDirectoryError(
+                f"{EMULATOR}: {name} has shape {list(shape)}, expected {list(expected)} "
+                "(patterns (N, knots), mean (T,), basis (r, T), components (N, r))"
+            )
+    return arrays
 
 
 def probe_records(calibration: Calibration, count: int = 8) -> Tensor:

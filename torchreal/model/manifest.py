@@ -31,6 +31,7 @@ from torchreal._io import atomic_write
 
 __all__ = [
     "CALIBRATION",
+    "EMULATOR",
     "FORMAT",
     "MANIFEST",
     "MAX_JSON_BYTES",
@@ -66,6 +67,9 @@ PARTITION = "partition.json"
 CALIBRATION = "calibration.json"
 STRUCTURE = "structure.json"
 REQUIRED = (PROGRAM, SCORES_PROGRAM, SCRIPT, PARTITION, CALIBRATION, STRUCTURE)
+EMULATOR = "emulator.npz"
+"""Optional: the training patterns and their responses' principal components, from which
+:class:`~torchreal.evaluation.emulated.EmulatedLikelihood` is built (no pickled object)."""
 
 MAX_JSON_BYTES = 16 << 20
 """The largest JSON file a model directory may hold, bytes (its MJCF text is the bulk)."""

@@ -28,7 +28,7 @@ import os
 import re
 import secrets
 import shutil
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Any
@@ -38,11 +38,13 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from torchreal._io import save_npz
 from torchreal.model.archive import ScoresAndFeatures, export_program, save_script
 from torchreal.model.calibration import Calibration
 from torchreal.model.load import load_model
 from torchreal.model.manifest import (
     CALIBRATION,
+    EMULATOR,
     FORMAT,
     MANIFEST,
     PARTITION,
@@ -80,6 +82,7 @@ def save_model(
     others: dict[str, RealizationClassifier] | None = None,
     probe: Tensor | None = None,
     info: dict[str, Any] | None = None,
+    emulator: Mapping[str, np.ndarray] | None = None,
 ) -> Path:
     """Write a model directory, then load it back and check that it answers as ``classifier``.
 
@@ -97,6 +100,9 @@ def save_model(
         others: other variants, written as ``model_<name>.pt`` (TorchScript).
         probe: (N, T) responses on which the written programs must agree with ``classifier``.
         info: extra JSON-ready fields for the manifest (the variant's name, say).
+        emulator: the arrays of
+            :meth:`~torchreal.evaluation.emulated.EmulatedLikelihood.compress`, written as
+            ``emulator.npz``; None: none written.
 
     Returns:
         Path: ``directory``.
@@ -114,7 +120,8 @@ def save_model(
         _recover(target)
         out = _new_directory_beside(target)
         try:
-            _write(out, classifier, partition, calibration, structure, fingerprint, others, info)
+            parts = (partition, calibration, structure, fingerprint, others, info, emulator)
+            _write(out, classifier, *parts)
             _check_round_trip(out, classifier, probe)
             if target.is_dir():
                 _keep_others(target, out)
@@ -179,7 +186,8 @@ def _new_directory_beside(target: Path) -> Path:
 
 def _model_file(name: str) -> bool:
     """Whether a directory entry's name is one a model directory's writer owns."""
-    return name in (MANIFEST, *REQUIRED) or (name.startswith("model_") and name.endswith(".pt"))
+    owned = (MANIFEST, *REQUIRED, EMULATOR)
+    return name in owned or (name.startswith("model_") and name.endswith(".pt"))
 
 
 def _keep_others(old: Path, new: Path) -> None:
@@ -219,6 +227,7 @@ def _write(
     fingerprint: str,
     others: dict[str, RealizationClassifier] | None,
     info: dict[str, Any] | None,
+    emulator: Mapping[str, np.ndarray] | None = None,
 ) -> None:
     """Write the model directory's files into the empty directory ``out``, the manifest last."""
     classifier = classifier.cpu().eval()
@@ -246,6 +255,9 @@ def _write(
     write_json(out / CALIBRATION, calibration.to_dict())
     structure.save(out / STRUCTURE)
     written += [PARTITION, CALIBRATION, STRUCTURE]
+    if emulator is not None:
+        save_npz(out / EMULATOR, **emulator)
+        written.append(EMULATOR)
     manifest = {
         "format": FORMAT,
         "torchreal_version": _version(),

@@ -13,6 +13,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch
 
 from torchreal.evaluation.misfit import MISFIT_FALSE_ALARM, misfit_threshold
@@ -97,6 +98,7 @@ def ship_classifier(
     probe: torch.Tensor | None = None,
     others: Mapping[str, RealizationClassifier] | None = None,
     info: Mapping[str, Any] | None = None,
+    emulator: Mapping[str, np.ndarray] | None = None,
 ) -> Path:
     """Calibrate ``classifier`` on labelled responses and write its model directory.
 
@@ -116,6 +118,9 @@ def ship_classifier(
             default ``responses``.
         others: other variants, written as ``model_<name>.pt``.
         info: extra manifest fields.
+        emulator: the arrays of
+            :meth:`~torchreal.evaluation.emulated.EmulatedLikelihood.compress`, written as
+            ``emulator.npz``; None: none.
 
     Returns:
         Path: ``directory``.
@@ -141,4 +146,5 @@ def ship_classifier(
         others=dict(others or {}),
         probe=responses if probe is None else probe,
         info={"labels": axes[0] if len(axes) == 1 else axes, **(info or {})},
+        emulator=emulator,
     )

@@ -25,6 +25,7 @@ from torchreal.evaluation import (
     paper_tables,
     proportional_floors,
 )
+from torchreal.evaluation.emulated import EmulatedLikelihood
 from torchreal.evaluation.figures import write_figures
 from torchreal.nn import RealizationClassifier
 from torchreal.patterns import Dichotomy
@@ -152,6 +153,10 @@ def write_report(
         others={v: classifiers[v] for v in order[1:]},
         # What the noise-aware copies held (the nuisances' ranges too), beside the model.
         info={"variant": recommended, "training_noise": dict(training_noise or {})},
+        # The training patterns' responses, from which the emulated decision is built.
+        emulator=EmulatedLikelihood.compress(
+            dichotomy.partition, np.asarray(train.patterns), train.clean.double().cpu().numpy()
+        ),
     )
     _write_json(out / "results.json", results)
     if plots:
