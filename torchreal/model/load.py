@@ -84,7 +84,7 @@ class TrainedModel:
     manifest: dict[str, Any] = field(repr=False)
     directory: Path
     digest: str = ""
-    emulator: dict[str, np.ndarray] | None = field(default=None, repr=False)
+    emulator: dict[str, np.ndarray] | None = field(default=None, repr=False, compare=False)
 
     @property
     def num_samples(self) -> int:
