@@ -2,7 +2,7 @@
 
     python benchmarks/structures.py [--quick] [--json PATH] [--structures NAME ...]
         [--draws N] [--refine-records N] [--output-dir DIR] [--cache-dir DIR]
-        [--set KEY=VALUE ...]
+        [--set KEY=VALUE ...] [--plot PNG] [--replot JSON --plot PNG]
 
 Every structure of :data:`SUITE` is trained by the training job (:func:`torchreal.train`) from
 its small config ``benchmarks/structures/NAME.yaml`` (192 samples per region, at most 8 classes,
@@ -79,6 +79,7 @@ from benchmarks.accuracy import (
     window_samples,
 )
 from torchreal import train
+from torchreal._plotting import save_figure, subplots
 from torchreal.evaluation.bayes import linearized_bayes_correct
 from torchreal.evaluation.emulated import EmulatedLikelihood
 from torchreal.inference import refine
@@ -500,6 +501,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="a smaller run: see the docstring")
     parser.add_argument("--json", type=Path, help="write the results here")
+    parser.add_argument("--plot", type=Path, help="draw percent correct against the SNR here")
+    parser.add_argument(
+        "--replot",
+        type=Path,
+        metavar="JSON",
+        help="only draw --plot from an earlier run's JSON (nothing is trained or evaluated)",
+    )
     parser.add_argument(
         "--structures",
         nargs="+",
@@ -542,6 +550,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
             parser.error(f"--{flag} must be at least 1, received {getattr(args, name)}")
     if args.output_dir is None:
         args.output_dir = ROOT / "outputs" / ("structures-quick" if args.quick else "structures")
+    if args.replot is not None and args.plot is None:
+        parser.error("--replot draws --plot: give --plot PATH")
     args.resume = args.resume or args.output_dir / "refine"
     args.set = dict(args.set)
     return args
@@ -549,6 +559,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:
     args = parse_args(argv)
+    if args.replot is not None:
+        result = json.loads(args.replot.read_text())
+        print(f"wrote {plot_structures(result, args.plot)}")
+        return result
     torch.set_num_threads(1)
     start = time.perf_counter()
     structures = {}
@@ -575,7 +589,37 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     if args.json:
         write_json(args.json, result)
         print(f"wrote {args.json}")
+    if args.plot:
+        print(f"wrote {plot_structures(result, args.plot)}")
     return result
+
+
+def plot_structures(result: dict[str, Any], path: Path) -> Path:
+    """Percent correct against the SNR, a panel per structure, a line per row.
+
+    Refine's line is dotted: it saw the first ``refine_records`` cases only (first draw).
+    """
+    names = list(result["structures"])
+    figure, axes = subplots(1, len(names), figsize=(3.2 * len(names), 3.6), squeeze=False)
+    snrs = result["snrs"]
+    for ax, name in zip(axes[0], names, strict=True):
+        rows = result["structures"][name]["accuracy"]
+        for n, row in enumerate(result["rows"]):
+            if row not in rows:
+                continue
+            style = {"bayes-estimate": "--", "refine": ":"}.get(row, "-")
+            values = [100 * rows[row][s] for s in snrs]
+            label = f"refine ({result['refine_records']} cases)" if row == "refine" else row
+            ax.plot(range(len(snrs)), values, style, marker="o", color=f"C{n}", label=label)
+        ax.set_xticks(range(len(snrs)), [f"{s}" for s in snrs])
+        ax.set_title(name, fontsize=10)
+        ax.set_xlabel("SNR")
+        ax.grid(alpha=0.3)
+    axes[0, 0].set_ylabel("percent correct")
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    figure.legend(handles, labels, fontsize=8, loc="lower center", ncol=len(labels))
+    figure.tight_layout(rect=(0, 0.08, 1, 1))
+    return save_figure(figure, path)
 
 
 def structures_table(result: dict[str, Any]) -> str:

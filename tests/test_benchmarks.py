@@ -489,3 +489,16 @@ def test_the_suites_stamp_names_its_config_inside_the_checkout():
     stamp = _stamp(CONFIGS / "slider.yaml", {"data.max_regions": 4})
     assert stamp["config"] == "benchmarks/structures/slider.yaml"
     assert stamp["data.max_regions"] == 4 and len(stamp["sha256"]) == 64
+
+
+def test_the_suites_figure_is_drawn_from_its_json(tmp_path, capsys):
+    from benchmarks import structures
+
+    committed = Path(__file__).resolve().parents[1] / "results" / "structures.json"
+    result = structures.main(["--replot", str(committed), "--plot", str(tmp_path / "s.png")])
+    assert (tmp_path / "s.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert set(result["structures"]) == set(structures.SUITE)
+    with pytest.raises(SystemExit) as exit_info:
+        structures.main(["--replot", str(committed)])
+    assert exit_info.value.code == 2
+    assert "--replot draws --plot" in capsys.readouterr().err
