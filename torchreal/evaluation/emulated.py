@@ -8,12 +8,12 @@ box, which the simulator gives one run at a time. :class:`EmulatedLikelihood` in
 interpolates the responses the dichotomy has already simulated, with no simulation once fit:
 
 - the responses on their leading principal components (all but ``energy`` of their variance,
-  at most ``max_components``): a record's part outside them is the same for every pattern and
-  drops out of the decision;
+  at most ``max_components``): every emulated response lies in their span, so a record's part
+  outside it is the same for every pattern and drops out of the decision;
 - the components as a thin-plate-spline interpolant of the knot values in unit coordinates
   (:class:`scipy.interpolate.RBFInterpolator`), each knot's axis scaled by how strongly the
-  responses follow it (a linear fit's slope, relative to the strongest), so that a spline
-  that is isotropic in the scaled box bends least where the response changes least;
+  responses follow it (a linear fit's slope, relative to the strongest), so that the spline,
+  isotropic in the scaled box, is smoothest along a knot the responses barely follow;
 - the posterior on a dense Sobol set of ``points`` in the box, each class's mass summed;
   where that posterior is sharper than the set (an effective sample size under
   :data:`LOCAL_BELOW`), on ``local_points`` about its best point instead, in a box of
@@ -44,15 +44,17 @@ LOCAL_BELOW = 64.0
 """The effective sample size of the dense set's weights below which the decision is local."""
 LOCAL_REACH = 2.0
 """The local box's half-width, in spacings of the dense set (``points ** (-1 / K)``)."""
-_CHUNK = 4096  # emulated points, or records, at once
+_CHUNK = 4096  # dense points emulated at once
+_RECORDS = 64  # records decided at once: (64, points) distances
 
 
 @dataclass(frozen=True, eq=False)
 class EmulatedLikelihood:
     """The Bayes decision with the response emulated from simulated patterns (module docstring).
 
-    Build it with :meth:`fit`. ``predict(records)`` gives the classes, ``log_masses(records)``
-    the log posterior mass of each class.
+    Build it with :meth:`fit`, or with :meth:`from_arrays` from :meth:`compress`'s arrays (a
+    model directory's ``emulator.npz``). ``predict(records)`` gives the classes,
+    ``log_masses(records)`` the log posterior mass of each class.
     """
 
     partition: Partition
@@ -265,7 +267,10 @@ class EmulatedLikelihood:
         if noise_std is not None and not (math.isfinite(noise_std) and noise_std >= 0):
             raise ValueError(f"noise_std must be finite and >= 0, received {noise_std!r}")
         return np.concatenate(
-            [self._log_masses(y[i : i + 64], noise_std) for i in range(0, y.shape[0], 64)]
+            [
+                self._log_masses(y[i : i + _RECORDS], noise_std)
+                for i in range(0, y.shape[0], _RECORDS)
+            ]
         )
 
     def predict(self, records: ArrayLike, noise_std: float | None = None) -> NDArray[np.int64]:
