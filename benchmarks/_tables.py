@@ -166,7 +166,9 @@ def protocols_markdown(runs: Mapping[str, Mapping[str, Any]]) -> str:
 def _cell(value: Any, digits: int = 1, scale: float = 100.0) -> str:
     if value is None or (isinstance(value, float) and math.isnan(value)):
         return "-"
-    return f"{scale * value:.{digits}f}"
+    text = f"{scale * value:.{digits}f}"
+    # A value that rounds to zero reads 0, not -0.
+    return text[1:] if text.startswith("-") and float(text) == 0 else text
 
 
 def accuracy_markdown(results: Mapping[str, Any], *, matched: str | None = None) -> str:
