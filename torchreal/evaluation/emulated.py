@@ -12,8 +12,9 @@ interpolates the responses the dichotomy has already simulated, with no simulati
   outside it is the same for every pattern and drops out of the decision;
 - the components as a thin-plate-spline interpolant of the knot values in unit coordinates
   (:class:`scipy.interpolate.RBFInterpolator`), each knot's axis scaled by how strongly the
-  responses follow it (a linear fit's slope, relative to the strongest), so that the spline,
-  isotropic in the scaled box, is smoothest along a knot the responses barely follow;
+  responses follow it (a linear fit's slope, relative to the strongest), so that two patterns
+  that differ only in a knot the responses barely follow are as near one another for the
+  spline as their responses are;
 - the posterior on a dense Sobol set of ``points`` in the box, each class's mass summed;
   where that posterior is sharper than the set (an effective sample size under
   :data:`LOCAL_BELOW`), on ``local_points`` about its best point instead, in a box of
