@@ -37,6 +37,7 @@ from scipy.interpolate import RBFInterpolator
 from scipy.special import logsumexp
 from scipy.stats import qmc
 
+from torchreal.model.manifest import EMULATOR_ARRAYS, emulator_mismatch
 from torchreal.patterns import Partition, PiecewiseLinearSpace
 
 __all__ = ["LOCAL_BELOW", "LOCAL_REACH", "EmulatedLikelihood"]
@@ -173,27 +174,21 @@ class EmulatedLikelihood:
         Raises:
             ValueError: arrays missing, of other shapes, or not finite; too few patterns.
         """
-        missing = sorted({"patterns", "mean", "basis", "components"} - set(arrays))
+        missing = sorted(set(EMULATOR_ARRAYS) - set(arrays))
         if missing:
             raise ValueError(f"the emulator's arrays lack {', '.join(missing)}")
-        theta, mean, basis, components = (
-            np.asarray(arrays[name], dtype=np.float64)
-            for name in ("patterns", "mean", "basis", "components")
-        )
         space = partition.space
-        n, r = components.shape if components.ndim == 2 else (-1, -1)
-        expected = {
-            "patterns": (theta.shape, (n, space.dim)),
-            "mean": (mean.shape, (mean.size,)),
-            "basis": (basis.shape, (r, mean.size)),
-            "components": (components.shape, (n, r)),
-        }
-        for name, (shape, want) in expected.items():
-            if shape != want or n < 1 or r < 1:
-                raise ValueError(
-                    f"the emulator's {name} has shape {list(shape)}: patterns (N, {space.dim}), "
-                    "mean (T,), basis (r, T) and components (N, r) are expected"
-                )
+        mismatch = emulator_mismatch(arrays, space.dim)
+        if mismatch is not None:
+            name, shape, expected = mismatch
+            raise ValueError(
+                f"the emulator's {name} has shape {shape}, expected {expected}: patterns "
+                f"(N, {space.dim}), mean (T,), basis (r, T) and components (N, r)"
+            )
+        theta, mean, basis, components = (
+            np.asarray(arrays[name], dtype=np.float64) for name in EMULATOR_ARRAYS
+        )
+        n = theta.shape[0]
         if not all(np.isfinite(a).all() for a in (theta, mean, basis, components)):
             raise ValueError("the emulator's arrays must be finite")
         for name, value, least in (("points", points, 2), ("local_points", local_points, 2)):
@@ -281,11 +276,11 @@ class EmulatedLikelihood:
     def _log_masses(self, y: NDArray[np.float64], noise_std: float | None) -> NDArray[np.float64]:
         centred = y - self.mean
         projected = centred @ self.basis.T
-        outside = np.maximum((centred**2).sum(axis=1) - (projected**2).sum(axis=1), 0.0)
+        inside = (projected**2).sum(axis=1)
+        outside = np.maximum((centred**2).sum(axis=1) - inside, 0.0)
         squared = (self.components**2).sum(axis=1)
         distance = np.maximum(
-            squared[None] - 2.0 * projected @ self.components.T + (projected**2).sum(1)[:, None],
-            0.0,
+            squared[None] - 2.0 * projected @ self.components.T + inside[:, None], 0.0
         )
         samples = y.shape[1]
         floor = 1e-12 * max(float(np.mean(y**2)), np.finfo(float).tiny)

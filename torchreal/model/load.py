@@ -35,12 +35,14 @@ from torchreal.model.calibration import Calibration
 from torchreal.model.manifest import (
     CALIBRATION,
     EMULATOR,
+    EMULATOR_ARRAYS,
     PARTITION,
     PROGRAM,
     SCORES_PROGRAM,
     STRUCTURE,
     ModelDirectoryError,
     agree,
+    emulator_mismatch,
     parse_json,
     verified_contents,
 )
@@ -238,41 +240,31 @@ def load_model(
     return model
 
 
-_EMULATOR_ARRAYS = ("patterns", "mean", "basis", "components")
-
-
 def _emulator(data: bytes, manifest: dict[str, Any]) -> dict[str, np.ndarray]:
     """``emulator.npz``'s arrays from its verified bytes, checked.
 
     No pickled object; the four arrays of finite float64, in shapes that agree with one another
-    and with the manifest.
+    and with the manifest (:func:`~torchreal.model.manifest.emulator_mismatch`).
     """
     try:
         with np.load(io.BytesIO(data), allow_pickle=False) as file:
             arrays = {name: file[name] for name in file.files}
     except (OSError, ValueError, EOFError, zipfile.BadZipFile) as error:
         raise ModelDirectoryError(f"{EMULATOR}: not a readable .npz of arrays ({error})") from None
-    if sorted(arrays) != sorted(_EMULATOR_ARRAYS):
+    if sorted(arrays) != sorted(EMULATOR_ARRAYS):
         raise ModelDirectoryError(
-            f"{EMULATOR}: holds {sorted(arrays)}, expected {sorted(_EMULATOR_ARRAYS)}"
+            f"{EMULATOR}: holds {sorted(arrays)}, expected {sorted(EMULATOR_ARRAYS)}"
         )
-    patterns, mean, basis, components = (arrays[name] for name in _EMULATOR_ARRAYS)
-    for name in _EMULATOR_ARRAYS:
+    for name in EMULATOR_ARRAYS:
         if arrays[name].dtype != np.float64 or not np.isfinite(arrays[name]).all():
             raise ModelDirectoryError(f"{EMULATOR}: {name} must be finite float64")
-    n, r = components.shape if components.ndim == 2 else (-1, -1)
-    shapes = {
-        "patterns": (patterns.shape, (n, manifest["num_knots"])),
-        "mean": (mean.shape, (manifest["num_samples"],)),
-        "basis": (basis.shape, (r, manifest["num_samples"])),
-        "components": (components.shape, (n, r)),
-    }
-    for name, (shape, expected) in shapes.items():
-        if shape != expected or n < 1 or r < 1:
-            raise ModelDirectoryError(
-                f"{EMULATOR}: {name} has shape {list(shape)}, expected {list(expected)} "
-                "(patterns (N, knots), mean (T,), basis (r, T), components (N, r))"
-            )
+    mismatch = emulator_mismatch(arrays, manifest["num_knots"], manifest["num_samples"])
+    if mismatch is not None:
+        name, shape, expected = mismatch
+        raise ModelDirectoryError(
+            f"{EMULATOR}: {name} has shape {shape}, expected {expected} "
+            "(patterns (N, knots), mean (T,), basis (r, T), components (N, r))"
+        )
     return arrays
 
 

@@ -24,14 +24,18 @@ import math
 import os
 import re
 import stat
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from torchreal._io import atomic_write
 
 __all__ = [
     "CALIBRATION",
     "EMULATOR",
+    "EMULATOR_ARRAYS",
     "FORMAT",
     "MANIFEST",
     "MAX_JSON_BYTES",
@@ -45,6 +49,7 @@ __all__ = [
     "STRUCTURE",
     "ModelDirectoryError",
     "agree",
+    "emulator_mismatch",
     "manifest_digest",
     "manifest_field",
     "parse_json",
@@ -70,6 +75,8 @@ REQUIRED = (PROGRAM, SCORES_PROGRAM, SCRIPT, PARTITION, CALIBRATION, STRUCTURE)
 EMULATOR = "emulator.npz"
 """Optional: the training patterns and their responses' principal components, from which
 :class:`~torchreal.evaluation.emulated.EmulatedLikelihood` is built (no pickled object)."""
+EMULATOR_ARRAYS = ("patterns", "mean", "basis", "components")
+"""The arrays of :data:`EMULATOR`, in the order :func:`emulator_mismatch` reads them."""
 
 MAX_JSON_BYTES = 16 << 20
 """The largest JSON file a model directory may hold, bytes (its MJCF text is the bulk)."""
@@ -103,6 +110,25 @@ def write_json(path: Path, data: Any) -> Path:
     """Write ``data`` as indented JSON with sorted keys, atomically."""
     text = json.dumps(data, indent=1, sort_keys=True)
     return atomic_write(path, lambda file: file.write(text.encode()))
+
+
+def emulator_mismatch(
+    arrays: Mapping[str, Any], knots: int, samples: int | None = None
+) -> tuple[str, list[int], list[int]] | None:
+    """The first of the emulator's arrays whose shape disagrees, ``(name, shape, expected)``.
+
+    ``patterns`` ``(N, knots)``, ``mean`` ``(T,)``, ``basis`` ``(r, T)`` and ``components``
+    ``(N, r)`` with N, r >= 1; T is ``samples`` where given (a manifest's), else the mean's.
+    None where every shape agrees.
+    """
+    shapes = [tuple(np.shape(arrays[name])) for name in EMULATOR_ARRAYS]
+    n, r = shapes[3] if len(shapes[3]) == 2 else (-1, -1)
+    t = samples if samples is not None else (shapes[1][0] if len(shapes[1]) == 1 else -1)
+    expected = [(n, knots), (t,), (r, t), (n, r)]
+    for name, shape, want in zip(EMULATOR_ARRAYS, shapes, expected, strict=True):
+        if shape != want or n < 1 or r < 1:
+            return name, list(shape), list(want)
+    return None
 
 
 def _refuse_constant(name: str) -> Any:
