@@ -33,6 +33,8 @@ DEFAULT_RIDGE = 1e-6
 of structures up to 2.4 points on clean records (``benchmarks/first_stage.py``,
 ``results/first_stage.json``)."""
 
+_BLOCK_VALUES = 1 << 23  # monomial factors expanded at once in a fit (64 MiB of float64)
+
 
 class FeatureCentring(nn.Module):
     """The features less their training mean, ahead of the projection that a regression reads.
@@ -179,14 +181,23 @@ class PatternRegression(nn.Module):
         spread = data.std(dim=0, correction=0)
         self.scale = torch.where(spread > 0, spread, torch.ones_like(spread))
         self.terms = self.terms.to(projected.device)
-        a = self.expand(data)
-        gram = a.T @ a
+        # The normal equations summed over blocks of rows: the monomials of a large training
+        # set (P of them per sample) need not be held at once.
+        terms = self.terms.shape[0]
+        rows = max(1, _BLOCK_VALUES // (terms * self.degree))
+        gram = data.new_zeros(terms, terms)
+        moments = data.new_zeros(terms, self.out_features)
+        goals = targets.double()
+        for start in range(0, data.shape[0], rows):
+            a = self.expand(data[start : start + rows])
+            gram += a.T @ a
+            moments += a.T @ goals[start : start + rows]
         gram += (
             ridge
             * gram.diagonal().mean()
             * torch.eye(gram.shape[0], dtype=gram.dtype, device=gram.device)
         )
-        self.weight = torch.linalg.solve(gram, a.T @ targets.double()).T.contiguous()
+        self.weight = torch.linalg.solve(gram, moments).T.contiguous()
         self.mean, self.scale, self.weight = (
             self.mean.to(dtype),
             self.scale.to(dtype),
