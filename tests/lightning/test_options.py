@@ -36,6 +36,8 @@ BAD = [
     ("--model.recommended", "best", "model.recommended must be one of"),
     ("--model.seed", "-1", "model.seed must be at least 0"),
     ("--model.fisher_cells", "0", "model.fisher_cells must be at least 1"),
+    ("--model.waveform_components", "-1", "model.waveform_components must be at least 0"),
+    ("--model.waveform_components", "2.5", "waveform_components"),  # the parser's type check
     ("--repeats", "-1", "repeats must be at least 1"),
     ("--data.num_test", "3.5", "num_test"),  # the parser's own type check
     # Lightning's -1 is an endless run; the job trains a fixed number of epochs

@@ -6,5 +6,12 @@ from torchreal.features.log_power_decay import (
     log_power_features,
     sample_indices,
 )
+from torchreal.features.waveform import WaveformComponents
 
-__all__ = ["LogPowerDecay", "log_power_decay", "log_power_features", "sample_indices"]
+__all__ = [
+    "LogPowerDecay",
+    "log_power_decay",
+    "log_power_features",
+    "sample_indices",
+    "WaveformComponents",
+]

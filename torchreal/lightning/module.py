@@ -25,7 +25,7 @@ from torch import Tensor
 from torchreal._config import choice, integer, number, numbers
 from torchreal.data import GaussianNoise, RandomNoise
 from torchreal.data.augment import augment_ranges
-from torchreal.features import LogPowerDecay
+from torchreal.features import LogPowerDecay, WaveformComponents
 from torchreal.nn import (
     FeatureCentring,
     FisherProjection,
@@ -85,6 +85,10 @@ class RealizationModule(L.LightningModule):
             (``exemplars_per_class`` unused); ``None`` (the default, the paper's layers alone):
             none.
         regression_ridge: its relative ridge.
+        waveform_components: r > 0 appends each record's r leading waveform components (the
+            clean training responses' principal directions,
+            :class:`~torchreal.features.WaveformComponents`) to its log-power features ahead of
+            the projection; 0 (the default, the paper's features): none.
     """
 
     def __init__(
@@ -105,6 +109,7 @@ class RealizationModule(L.LightningModule):
         fisher_cells: int | None = None,
         regression: int | None = None,
         regression_ridge: float = DEFAULT_RIDGE,
+        waveform_components: int = 0,
     ) -> None:
         super().__init__()
         self.save_hyperparameters()
@@ -145,6 +150,9 @@ class RealizationModule(L.LightningModule):
             ),
             regression=None if regression is None else integer("model.regression", regression),
             regression_ridge=number("model.regression_ridge", regression_ridge, positive=False),
+            waveform_components=integer(
+                "model.waveform_components", waveform_components, minimum=0
+            ),
         )
         self.automatic_optimization = False
         self.shrinkage = dict(self.settings.shrinkage)
@@ -203,6 +211,7 @@ class RealizationModule(L.LightningModule):
             copies=h.copies,
             seed=h.seed,
             subclasses=subclasses,
+            waveform_components=h.waveform_components,
             **(regression or {}),
         )
         for variant, classifier in fitted.items():
@@ -372,8 +381,14 @@ class RealizationModule(L.LightningModule):
                     degree=terms.shape[1],
                 )
                 centring = FeatureCentring(torch.zeros(weight.shape[1]))
+            waveform = None
+            basis = state.get(prefix + "waveform.basis")
+            if basis is not None:
+                waveform = WaveformComponents(
+                    torch.zeros(basis.shape[1]), torch.zeros_like(basis), 1.0
+                )
             self.classifiers[variant] = RealizationClassifier(
-                features, projection, similarity, MaxNet(), regression, centring
+                features, projection, similarity, MaxNet(), regression, centring, waveform
             )
 
 

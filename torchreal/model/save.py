@@ -39,6 +39,7 @@ import torch
 from torch import Tensor
 
 from torchreal._io import save_npz
+from torchreal.features import WaveformComponents
 from torchreal.model.archive import ScoresAndFeatures, export_program, save_script
 from torchreal.model.calibration import Calibration
 from torchreal.model.load import load_model
@@ -272,6 +273,8 @@ def _write(
             name: getattr(classifier.features, name)
             for name in ("window", "left", "right", "num_points", "floor")
         },
+        # The waveform components appended to those features ahead of the projection.
+        "waveform_components": _waveform_components(classifier),
         "embedding": _embedding(classifier),
         "structure_fingerprint": fingerprint,
         **(info or {}),
@@ -281,6 +284,12 @@ def _write(
         },
     }
     write_json(out / MANIFEST, manifest)
+
+
+def _waveform_components(classifier: RealizationClassifier) -> int:
+    """How many waveform components the classifier appends to its log-power features."""
+    waveform = classifier.waveform
+    return waveform.num_components if isinstance(waveform, WaveformComponents) else 0
 
 
 def _embedding(classifier: RealizationClassifier) -> dict[str, Any]:

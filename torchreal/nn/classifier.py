@@ -9,6 +9,7 @@ from torch import Tensor, nn
 
 from torchreal._checks import _check_dtype
 from torchreal.features.log_power_decay import LogPowerDecay
+from torchreal.features.waveform import NoWaveform, WaveformComponents
 from torchreal.nn.fisher import FisherProjection
 from torchreal.nn.hamming import HammingSimilarity
 from torchreal.nn.maxnet import MaxNet
@@ -42,6 +43,9 @@ class RealizationClassifier(nn.Module):
             coordinates. ``None`` (the paper's form): the exemplars are in the Fisher space.
         centring: with ``regression``, the features' training mean taken off ahead of the
             projection (float32 rounding; :class:`~torchreal.nn.FeatureCentring`); default none.
+        waveform: optional, the record's leading waveform components appended to its
+            log-power features ahead of the projection
+            (:class:`~torchreal.features.WaveformComponents`); ``None``: the paper's features.
 
     The input contract: responses in the dtype of the weights, of ``features.num_samples``
     samples every ``features.dt`` seconds (the record the model was fitted on;
@@ -65,11 +69,21 @@ class RealizationClassifier(nn.Module):
         maxnet: MaxNet,
         regression: PatternRegression | None = None,
         centring: FeatureCentring | None = None,
+        waveform: WaveformComponents | None = None,
     ) -> None:
         super().__init__()
-        if projection.in_features != features.num_points:
+        width, source = features.num_points, "features.num_points"
+        if waveform is not None:
+            if features.num_samples is not None and waveform.mean.shape[0] != features.num_samples:
+                raise ValueError(
+                    f"waveform components must be of records of features.num_samples = "
+                    f"{features.num_samples} samples, received {waveform.mean.shape[0]}"
+                )
+            width += waveform.num_components
+            source = "features.num_points + waveform.num_components"
+        if projection.in_features != width:
             raise ValueError(
-                f"projection.in_features must equal features.num_points = {features.num_points}, "
+                f"projection.in_features must equal {source} = {width}, "
                 f"received {projection.in_features} (is the projection fitted?)"
             )
         embedded, stage = projection.num_components, "projection.num_components"
@@ -87,16 +101,14 @@ class RealizationClassifier(nn.Module):
             )
         self.features = features
         self.projection = projection
-        if centring is not None and (
-            regression is None or centring.mean.shape[0] != features.num_points
-        ):
+        if centring is not None and (regression is None or centring.mean.shape[0] != width):
             raise ValueError(
-                f"centring goes with a regression, and its mean must have features.num_points = "
-                f"{features.num_points} values"
+                f"centring goes with a regression, and its mean must have {source} = {width} values"
             )
         # nn.Identity without one: the same code path scripts and exports either way.
         self.centring: nn.Module = nn.Identity() if centring is None else centring
         self.regression: nn.Module = nn.Identity() if regression is None else regression
+        self.waveform: nn.Module = NoWaveform() if waveform is None else waveform
         self.similarity = similarity
         self.maxnet = maxnet
         self.num_classes = similarity.num_classes
@@ -113,7 +125,8 @@ class RealizationClassifier(nn.Module):
                 non-finite values.
         """
         _check_dtype(responses, self.projection.weight.dtype, "responses")
-        return self.regression(self.projection(self.centring(self.features(responses))))
+        extracted = self.waveform(responses, self.features(responses))
+        return self.regression(self.projection(self.centring(extracted)))
 
     @torch.jit.export
     def exemplar_similarities(self, responses: Tensor) -> Tensor:

@@ -8,6 +8,7 @@ import torch
 from torch import Tensor
 
 from torchreal.features.log_power_decay import LogPowerDecay, _deprecated_window
+from torchreal.features.waveform import WaveformComponents
 from torchreal.nn.classifier import RealizationClassifier
 from torchreal.nn.exemplars import init_exemplars
 from torchreal.nn.fisher import FisherProjection
@@ -34,6 +35,7 @@ def fit_classifier(
     grid: tuple[Tensor, Tensor] | None = None,
     degree: int = 3,
     ridge: float = DEFAULT_RIDGE,
+    waveform: WaveformComponents | None = None,
 ) -> RealizationClassifier:
     """A classifier ready for LVQ training, fit to responses (N, T) with classes (N,).
 
@@ -76,6 +78,10 @@ def fit_classifier(
         grid: with ``targets``, ``(points (E, K), classes (E,) int64)``, the exemplars.
         degree: the regression's polynomial degree.
         ridge: the regression's relative ridge.
+        waveform: the record's waveform components to append to its features
+            (:class:`~torchreal.features.WaveformComponents`, fit on the clean training
+            responses); the projection is then fit on both. ``None``: the
+            log-power features alone, the paper's.
 
     Raises:
         ValueError: ``subclasses`` of another shape than ``labels``, or a subclass that holds
@@ -95,6 +101,9 @@ def fit_classifier(
             f"received shape {list(responses.shape)}"
         )
     extracted = features(responses)
+    if waveform is not None:
+        waveform = copy.deepcopy(waveform)
+        extracted = waveform(responses, extracted)
     fit_labels, fit_classes, parents = labels, num_classes, None
     if subclasses is not None:
         parents = _subclass_parents(subclasses, labels)
@@ -113,7 +122,7 @@ def fit_classifier(
         )
         similarity = HammingSimilarity(exemplars, exemplar_labels, num_classes=num_classes)
         return RealizationClassifier(
-            features, projection, similarity, MaxNet(), regression, centring
+            features, projection, similarity, MaxNet(), regression, centring, waveform
         )
     exemplars, exemplar_labels = init_exemplars(
         projection(extracted),
@@ -126,7 +135,7 @@ def fit_classifier(
     if parents is not None:
         exemplar_labels = parents[exemplar_labels]
     similarity = HammingSimilarity(exemplars, exemplar_labels, num_classes=num_classes)
-    return RealizationClassifier(features, projection, similarity, MaxNet())
+    return RealizationClassifier(features, projection, similarity, MaxNet(), waveform=waveform)
 
 
 def _regression(

@@ -87,6 +87,10 @@ class TrainingOptions:
             layer: the knot values read off the projected features, the exemplars on the grid
             of :func:`~torchreal.patterns.grid_exemplars` (``exemplars_per_class`` unused).
         regression_ridge: its relative ridge.
+        waveform_components: r > 0 appends each record's r leading waveform components (the
+            clean training responses' principal directions,
+            :class:`~torchreal.features.WaveformComponents`) to its log-power features ahead
+            of the projection; 0, the paper's features alone.
     """
 
     exemplars_per_class: int = 4
@@ -107,6 +111,7 @@ class TrainingOptions:
     fisher_cells: int | None = None
     regression: int | None = None
     regression_ridge: float = DEFAULT_RIDGE
+    waveform_components: int = 0
 
     def __post_init__(self) -> None:
         if self.recommended not in VARIANTS:
@@ -118,6 +123,9 @@ class TrainingOptions:
         for name in ("exemplars_per_class", "copies", "epochs", "batch_size"):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"{name} must be at least 1, received {getattr(self, name)!r}")
+        count = self.waveform_components
+        if isinstance(count, bool) or int(count) != count or count < 0:
+            raise ValueError(f"waveform_components must be an integer >= 0, received {count!r}")
         cells = self.fisher_cells
         if cells is not None and (isinstance(cells, bool) or int(cells) != cells or cells < 1):
             raise ValueError(f"fisher_cells must be None or an integer >= 1, received {cells!r}")
@@ -312,6 +320,7 @@ def fit(
         copies=options.copies,
         seed=options.seed,
         subclasses=options.subclasses(partition, train.patterns),
+        waveform_components=options.waveform_components,
         **options.regression_inputs(partition, train.patterns),
     )
     if lvq:

@@ -17,7 +17,7 @@ from torch import Tensor
 
 from torchreal.data.augment import RecordAugmentation
 from torchreal.data.noise import GaussianNoise, NoiseTransform, ProportionalNoise, RandomNoise
-from torchreal.features import LogPowerDecay
+from torchreal.features import LogPowerDecay, WaveformComponents
 from torchreal.nn import RealizationClassifier, fit_classifier
 from torchreal.nn.regression import DEFAULT_RIDGE
 
@@ -118,6 +118,7 @@ def fit_variants(
     grid: tuple[Tensor, Tensor] | None = None,
     degree: int = 3,
     ridge: float = DEFAULT_RIDGE,
+    waveform_components: int = 0,
 ) -> dict[str, RealizationClassifier]:
     """Fit both variants' projections and initial exemplars on the training set.
 
@@ -141,6 +142,10 @@ def fit_variants(
             (:func:`~torchreal.patterns.grid_exemplars`).
         degree: the regression's degree.
         ridge: its relative ridge.
+        waveform_components: r > 0 appends the records' r leading waveform components, the
+            clean training responses' principal directions
+            (:class:`~torchreal.features.WaveformComponents`), to both variants' features;
+            0, the paper's log-power features alone.
 
     Returns:
         ``{"noise_aware": classifier, "faithful": classifier}``, ready for LVQ training.
@@ -148,6 +153,9 @@ def fit_variants(
     shrinkage = {**DEFAULT_SHRINKAGE, **(shrinkage or {})}
     responses = responses.to(torch.float32)
     generator = torch.Generator().manual_seed(seed)
+    waveform = None
+    if waveform_components:
+        waveform = WaveformComponents.fit(responses, waveform_components)
     classifiers = {}
     for variant in VARIANTS:
         sub, aim = subclasses, targets
@@ -174,5 +182,6 @@ def fit_variants(
             grid=grid,
             degree=degree,
             ridge=ridge,
+            waveform=waveform,
         )
     return classifiers
