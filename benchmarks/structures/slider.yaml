@@ -28,7 +28,9 @@ data:
   cache_dir: outputs/cache
 model:
   fisher_cells: 1                # the projection fit on the cells of the cuts (issue 16)
-  num_components: 10             # its ten leading directions
+  num_components: 16             # its sixteen leading directions
+  waveform_components: 32        # the record's 32 leading waveform components beside its
+                                 # log-power features (issue 16)
   regression: 3                  # the knot values read off them, a cubic (issue 16)
   lr: 0.005                      # LVQ from the grid exemplars, which are exact already
   shrinkage: {noise_aware: 1.0e-5}
