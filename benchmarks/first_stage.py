@@ -11,12 +11,18 @@ the suite's noise, copies, shrinkage and 8 LVQ epochs, and one lever changed at 
   the cells' means, LVQ at 0.05 (the suite's first stage before ``model.regression``);
 - ``regression, ridge 1e-3``: the knot values read off the projection's ten leading
   directions, a cubic, with the ridge first tried;
-- ``regression``: the same at the default ridge (1e-6), the suite's configuration;
+- ``regression``: the same at the default ridge (1e-6), the suite's configuration before
+  ``model.waveform_components``;
 - ``regression, 64 per class``: the same on the first 64 training patterns of every class
   (the suite's earlier size, on the same classes);
-- ``regression, no LVQ``: the suite's configuration with its exemplars as fit, the grid of
+- ``regression, no LVQ``: that configuration with its exemplars as fit, the grid of
   :func:`torchreal.patterns.grid_exemplars` on which the nearest exemplar is the partition's
   class of the knot values read (what LVQ's 8 epochs add, or take away);
+- ``regression, 16 directions``: the regression on the projection's sixteen leading
+  directions;
+- ``regression, waveform``: the same with the record's 32 leading waveform components beside
+  its 256 log-power features (:class:`~torchreal.features.WaveformComponents`), the suite's
+  configuration;
 - ``MLP on all 256 features`` and ``MLP on the waveform``: not first stages but probes of
   what the records hold for a reader trained on these simulations: scikit-learn's
   ``MLPClassifier`` (two hidden layers of 256, at most 200 epochs) decides the class from all
@@ -82,6 +88,13 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "regression": {"num_components": 10, "regression": 3, "lr": 0.005},
     "regression, 64 per class": {"num_components": 10, "regression": 3, "lr": 0.005},
     "regression, no LVQ": {"num_components": 10, "regression": 3, "lr": 0.005},
+    "regression, 16 directions": {"num_components": 16, "regression": 3, "lr": 0.005},
+    "regression, waveform": {
+        "num_components": 16,
+        "regression": 3,
+        "lr": 0.005,
+        "waveform_components": 32,
+    },
 }
 SMALL = 64
 PROBES = {"MLP on all 256 features": "features", "MLP on the waveform": "waveform"}
