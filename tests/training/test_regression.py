@@ -9,24 +9,12 @@ import pytest
 import torch
 
 from tests.lightning.test_training import TINY
-from tests.training._problems import STRUCTURES, structure_problem
 from torchreal.lightning import RealizationModule
 from torchreal.lightning.job import main
 from torchreal.nn import PatternRegression
 from torchreal.patterns import grid_exemplars
 from torchreal.training import TrainingOptions
 from torchreal.training.fitting import fit
-
-
-@pytest.fixture(scope="module", params=sorted(STRUCTURES))
-def problem(request, tmp_path_factory):
-    return structure_problem(
-        request.param,
-        tmp_path_factory.mktemp("cache"),
-        samples_per_region=16,
-        max_regions=4,
-        num_test=24,
-    )
 
 
 def _accuracy(classifier, dataset):

@@ -7,7 +7,6 @@ import pytest
 import torch
 
 from tests.lightning.test_training import TINY
-from tests.training._problems import STRUCTURES, structure_problem
 from tests.training.test_regression import REGRESSION
 from torchreal.features import WaveformComponents
 from torchreal.features.waveform import NoWaveform
@@ -15,17 +14,6 @@ from torchreal.lightning import RealizationModule
 from torchreal.lightning.job import main
 from torchreal.training import TrainingOptions
 from torchreal.training.fitting import fit
-
-
-@pytest.fixture(scope="module", params=sorted(STRUCTURES))
-def problem(request, tmp_path_factory):
-    return structure_problem(
-        request.param,
-        tmp_path_factory.mktemp("cache"),
-        samples_per_region=16,
-        max_regions=4,
-        num_test=24,
-    )
 
 
 def test_both_variants_read_the_clean_responses_components(problem):

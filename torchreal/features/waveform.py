@@ -90,9 +90,9 @@ class WaveformComponents(nn.Module):
         data = responses.double()
         mean = data.mean(dim=0)
         _, values, directions = torch.linalg.svd(data - mean, full_matrices=False)
-        kept = int((values > values[0] * 1e-12).sum()) if float(values[0]) > 0 else 0
-        if kept == 0:
+        if float(values[0]) == 0.0:
             raise ValueError("responses must vary: every response is the same")
+        kept = int((values > values[0] * 1e-12).sum())
         rows = min(int(num_components), kept)
         rms = float(data.pow(2).mean().sqrt())
         dtype = responses.dtype
