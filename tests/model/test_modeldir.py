@@ -304,6 +304,30 @@ def test_realize_decides_by_the_emulator_on_request(written, tmp_path, capsys):
     assert "emulated decision: class 1 (probability" in capsys.readouterr().out
 
 
+def test_many_records_are_decided_by_the_emulator_on_request(written, tmp_path, capsys):
+    from torchreal.inference import find_records, realize_records
+
+    model = load_model(written["dir"])
+    centres = np.stack([region.centre for region in written["designed"].regions])
+    folder = tmp_path / "records"
+    folder.mkdir()
+    for c, response in enumerate(written["structure"].simulate(centres[:3])):
+        np.save(folder / f"record_{c}.npy", response)
+    names = find_records([str(folder)])
+    lines = list(realize_records(names, str(written["dir"]), emulated=True))
+    for c, (name, line) in enumerate(zip(names, lines, strict=True)):
+        single = realize(name, model, emulated=True).to_dict()
+        assert line["emulated"] == single["emulated"] and line["emulated"]["class_index"] == c
+    plain = list(realize_records(names, str(written["dir"])))
+    assert all("emulated" not in line for line in plain)
+    argv = ["realize", str(folder), "--model", str(written["dir"]), "--emulated", "--quiet"]
+    assert cli([*argv, "--json"]) == 0
+    printed = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
+    assert [line["emulated"]["class_index"] for line in printed] == [0, 1, 2]
+    assert cli(argv) == 0
+    assert "record_2.npy: class " in capsys.readouterr().out.splitlines()[2]
+
+
 def test_a_model_without_an_emulator_says_so(written, copy, tmp_path, capsys):
     (copy / EMULATOR).unlink()
     manifest = json.loads((copy / "manifest.json").read_text())
@@ -319,3 +343,9 @@ def test_a_model_without_an_emulator_says_so(written, copy, tmp_path, capsys):
     assert cli(["realize", str(tmp_path / "record.npy"), "--model", str(copy), "--emulated"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("error: ") and "holds no emulator.npz" in err and "Traceback" not in err
+    # Many records: refused once, before any record is realized.
+    many = ["realize", str(tmp_path / "*.npy"), "--model", str(copy), "--emulated", "--json"]
+    assert cli(many) == 2
+    captured = capsys.readouterr()
+    assert captured.out == "" and captured.err.startswith("error: ")
+    assert "holds no emulator.npz" in captured.err and "Traceback" not in captured.err

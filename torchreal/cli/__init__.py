@@ -6,7 +6,8 @@
 - ``torchreal realize RESPONSE --model DIR [--start S] [--stop S] [--detrend KIND] [--plot PNG]
   [--json] [--refine] [--emulated]``: classify a measured record (trimmed to the model's window
   from its release, an offset or drift removed on request: :mod:`torchreal.inference.measured`).
-- ``torchreal realize DIR_OR_GLOB ... --model DIR [--json] [--jobs N | --scheduler ADDR]``:
+- ``torchreal realize DIR_OR_GLOB ... --model DIR [--json] [--refine] [--emulated] [--jobs N |
+  --scheduler ADDR]``:
   classify many, one line per record (JSON Lines with ``--json``), in parallel, with a progress
   bar; a bad record gets its error line and the others go on.
 - ``torchreal simulate --model DIR --output CSV [--class C | --pattern V,...] [--snr S]``:
@@ -429,6 +430,9 @@ def _one_line(result: dict) -> str:
         f"(confidence {result['confidence']:.3f}), "
         + ("REJECTED" if result["reject"] else "accepted")
     )
+    emulated = result.get("emulated")
+    if emulated is not None:
+        line += f"; emulated class {emulated['class_index']}"
     refined = result.get("refined")
     if refined is not None:
         line += (
@@ -444,8 +448,6 @@ def _realize_many(args: argparse.Namespace) -> int:
 
     if args.plot:
         raise ValueError("--plot draws one record: give a single RESPONSE file")
-    if args.emulated:
-        raise ValueError("--emulated decides one record: give a single RESPONSE file")
     records = find_records(args.response)
     failed = 0
     for result in realize_records(
@@ -462,6 +464,7 @@ def _realize_many(args: argparse.Namespace) -> int:
         scheduler=args.scheduler,  # None: DASK_SCHEDULER_ADDRESS when set
         progress=not args.quiet,
         expect_digest=args.expect_digest,
+        emulated=args.emulated,
         **_record_options(args),
     ):
         failed += "error" in result

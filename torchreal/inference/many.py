@@ -33,7 +33,7 @@ import torch
 from torchreal._progress import progress_bar
 from torchreal.inference.amplitude import refined_fields
 from torchreal.inference.measured import Detrend, MeasuredRecord, Release, load_record
-from torchreal.inference.realization import realize, sensor_count
+from torchreal.inference.realization import emulated_likelihood, realize, sensor_count
 from torchreal.inference.refinement import refine
 from torchreal.model import MANIFEST, ModelDirectoryError, TrainedModel, load_model
 from torchreal.sim import Structure
@@ -206,7 +206,7 @@ def _realize_one(
             "model": source.path,
             "model_digest": source.digest,
         }
-        result |= realize(response, model).to_dict()
+        result |= realize(response, model, emulated=options.get("emulated", False)).to_dict()
         if options["refine"] and structure is not None:
             # Its own rollout buffers: a worker may run several tasks in threads at once.
             own = structure.detached()
@@ -260,6 +260,7 @@ def realize_records(
     detrend: Detrend = "none",
     nuisance: bool | Sequence[str] = False,
     objective: str = "time",
+    emulated: bool = False,
 ) -> Iterator[dict[str, Any]]:
     """Realize each record with the model in ``model_dir``; one dict per record, in order.
 
@@ -286,6 +287,9 @@ def realize_records(
         nuisance: refine fits each record's gain, offset, time shift and frequency scale
             too, or the nuisances named (:func:`~torchreal.inference.refine`'s ``nuisance``).
         objective: what refine fits, ``"time"`` or ``"envelope"`` (refine's ``objective``).
+        emulated: also decide each record by the emulator of the model's training responses
+            (``emulated``; :func:`~torchreal.inference.realize`'s ``emulated``), built once
+            per process.
 
     Yields:
         ``{"response": name, "model": model_dir, "model_digest": digest, ...}`` with the fields of
@@ -294,7 +298,8 @@ def realize_records(
 
     Raises:
         FileNotFoundError, ModelDirectoryError: the model directory (nothing is realized).
-        ValueError: ``jobs`` below 1.
+        ValueError: ``jobs`` below 1, or ``emulated`` with a model directory that holds no
+            ``emulator.npz`` (nothing is realized).
     """
     if int(jobs) != jobs or jobs < 1:
         raise ValueError(f"jobs must be a positive integer, received {jobs!r}")
@@ -305,6 +310,7 @@ def realize_records(
         "max_simulations": max_simulations,
         "nuisance": nuisance if isinstance(nuisance, bool) else list(nuisance),
         "objective": objective,
+        "emulated": bool(emulated),
     }
     reading: dict[str, Any] = {
         "source_dt": source_dt,
@@ -315,6 +321,8 @@ def realize_records(
     }
     # A bad model directory stops everything, before any cluster.
     model = load_model(model_dir, expect_digest=expect_digest)
+    if emulated:
+        emulated_likelihood(model)  # no emulator.npz: refused here, not once per record
     client: Any = None
     bar = progress_bar(progress, total=len(records), desc="realize", unit="record")
     pool: ProcessPoolExecutor | None = None
