@@ -88,6 +88,10 @@ BLOCKS = {
     },
     "docs/own-structure.md": {
         "appendage": ("results/appendage.json", lambda r: markdown_tables(r, paper=False)),
+        "appendage-waveform": (
+            "results/appendage_waveform.json",
+            lambda r: markdown_tables(r, paper=False),
+        ),
     },
     "docs/benchmarks.md": {
         "accuracy-matched": (
