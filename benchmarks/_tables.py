@@ -428,8 +428,9 @@ ROBUSTNESS_HEADLINE = (
 def robustness_markdown(results: Mapping[str, Any], *, conditions: Any = None) -> str:
     """``benchmarks/robustness.py``'s JSON: percent correct per condition and structure.
 
-    Each cell reads first stage / refine / refine with the nuisances (and, where the JSON
-    holds it, refine with the frequency scale in the stiffness group's place); the last row
+    Each cell reads first stage / refine / refine with the nuisances (where the JSON holds
+    them, the emulated decision after the first stage, and refine with the frequency scale in
+    the stiffness group's place after the nuisances); the last row
     gives the misfit test (with the nuisances) at its calibrated threshold: the false alarms on
     well-specified records and the share of another structure's records detected.
 
@@ -442,10 +443,14 @@ def robustness_markdown(results: Mapping[str, Any], *, conditions: Any = None) -
     rows = conditions or list(next(iter(structures.values()))["conditions"])
     first = next(iter(structures.values()))["conditions"][rows[0]]
     keys: tuple[str, ...] = ("first_stage", "refine", "refine_nuisance")
-    title = "first / refine / + nuisances"
+    titles = ["first", "refine", "+ nuisances"]
     if "refine_frequency" in first:
         keys += ("refine_frequency",)
-        title = "first / refine / + group / + frequency"
+        titles[2:] = ["+ group", "+ frequency"]
+    if "emulated" in first:
+        keys = (keys[0], "emulated", *keys[1:])
+        titles.insert(1, "emulated")
+    title = " / ".join(titles)
     header = ["condition", *(f"{name}: {title}" for name in names)]
     lines = [_line(header), _line(["---"] * len(header))]
     for condition in rows:

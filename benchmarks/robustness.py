@@ -13,8 +13,10 @@ patterns, one exemplar each, as ``benchmarks/hilbert.py`` builds one), and the s
 - ``trigger +d s``: the record starts d = 0.05 or 0.1 s after the release;
 - ``pink noise``: noise of power density ``1 / f`` at SNR 30 and 15 instead of white.
 
-Each condition is scored for the first stage (the class of the true pattern) and for refine,
-without and with the record's nuisances (its class, how often its misfit test fires, its
+Each condition is scored for the first stage (the class of the true pattern), for the
+emulated Bayes decision of the model directory's ``emulator.npz`` (``realize(...,
+emulated=True)``: no simulation per record, white noise assumed) and for refine, without and
+with the record's nuisances (its class, how often its misfit test fires, its
 median misfit ratio, how often it ran out of its simulation budget: a fit that did not
 converge is no misfit verdict). The model's config names every joint with a spring as its
 model-error group (``model_error: {stiffness: [...]}``), so ``nuisance=True`` fits the gain,
@@ -38,7 +40,7 @@ earlier run's JSON instead of running the table again.
         [--json results/robustness.json] [--plot results/robustness.png]
     python benchmarks/robustness.py --extend results/robustness.json --json ...
 
-About 25 minutes on one core with the defaults (24 measured, 19 of them the station's);
+About 22 minutes on one core with the defaults (22 measured, 17 of them the station's);
 ``--records 2 --aim-records 2`` for a quick look.
 """
 
@@ -163,16 +165,18 @@ def _refined(fits: list[Any], truth: list[int]) -> dict[str, Any]:
 def _score(model: Any, patterns: np.ndarray, responses: np.ndarray, record: Record, seed: int):
     rng = np.random.default_rng(seed)
     truth = model.partition.classify(patterns)
-    first, fits, nuisance, frequency, kept, refused = [], [], [], [], [], 0
+    first, emulated, fits, nuisance, frequency, kept, refused = [], [], [], [], [], [], 0
     for pattern_class, clean in zip(truth, responses, strict=True):
         values, options = record(clean, rng)
         try:
-            answer = realize(values, model, **options)
+            answer = realize(values, model, emulated=True, **options)
         except ValueError:
             refused += 1
             first.append(False)
+            emulated.append(False)
             continue
         first.append(answer.class_index == pattern_class)
+        emulated.append(answer.emulated_class == pattern_class)
         kept.append(int(pattern_class))
         fits.append(refine(values, model, **options))
         nuisance.append(refine(values, model, nuisance=True, **options))
@@ -182,6 +186,7 @@ def _score(model: Any, patterns: np.ndarray, responses: np.ndarray, record: Reco
     share = len(kept) / len(truth)  # a refused record counts as wrong
     return {
         "first_stage": float(np.mean(first)),
+        "emulated": float(np.mean(emulated)),
         "refine": plain["accuracy"] * share,
         "refine_nuisance": fitted["accuracy"] * share,
         "misfit_rate": plain["misfit_rate"],
@@ -336,6 +341,7 @@ def plot_results(output: dict[str, Any], path: Path) -> Path:
         y = np.arange(len(conditions))
         series = [
             ("first_stage", "first stage"),
+            ("emulated", "emulated decision"),
             ("refine", "refine"),
             ("refine_nuisance", "refine + nuisances (stiffness group)"),
             ("refine_frequency", "refine + nuisances (frequency scale)"),

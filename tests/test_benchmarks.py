@@ -429,7 +429,7 @@ def test_the_robustness_results_render_with_their_aims():
     table = robustness_markdown(results, conditions=ROBUSTNESS_HEADLINE)
     assert len(table.splitlines()) == 2 + len(ROBUSTNESS_HEADLINE) + 1
     station = results["structures"]["station"]["conditions"]["stiffness +2 %"]
-    keys = ("first_stage", "refine", "refine_nuisance", "refine_frequency")
+    keys = ("first_stage", "emulated", "refine", "refine_nuisance", "refine_frequency")
     cells = " / ".join(f"{100 * station[k]:.0f}" for k in keys)
     assert f"| stiffness +2 % | {cells} |" in table
 
@@ -443,6 +443,7 @@ def test_the_robustness_benchmark_runs_end_to_end(tmp_path):
     assert robustness.main([*argv, "--plot", str(plot)]) == 0
     results = __import__("json").loads(output.read_text())["structures"]["station"]
     assert set(results["conditions"]) >= {"stiffness +2 %", "trigger +0.1 s", "pink noise, SNR 15"}
+    assert 0.0 <= results["conditions"]["stiffness +2 %"]["emulated"] <= 1.0
     assert results["misfit"]["refine_nuisance"]["curve"]["threshold"][0] == 0.9
     assert plot.stat().st_size > 0
 
