@@ -355,7 +355,7 @@ def plot_results(output: dict[str, Any], path: Path) -> Path:
         bars.set_yticks(y, conditions, fontsize=7)
         bars.invert_yaxis()
         bars.set(xlabel="percent correct", xlim=(0, 100), title=f"{name}: the class")
-        bars.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2)
+        bars.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=3)
         misfit = result["misfit"]
         for key, style in (("refine", "--"), ("refine_nuisance", "-")):
             curve = misfit[key]["curve"]
@@ -377,7 +377,7 @@ def plot_results(output: dict[str, Any], path: Path) -> Path:
         curves.set(
             xlabel="misfit threshold",
             ylabel="percent of records flagged",
-            title=f"{name}: the misfit test (grey: the calibrated 1 % threshold)",
+            title=f"{name}: the misfit test (grey: its 1 % threshold)",
         )
         curves.legend(fontsize=7)
     fig.tight_layout()
