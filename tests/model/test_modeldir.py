@@ -325,7 +325,7 @@ def test_many_records_are_decided_by_the_emulator_on_request(written, tmp_path, 
     printed = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
     assert [line["emulated"]["class_index"] for line in printed] == [0, 1, 2]
     assert cli(argv) == 0
-    assert "record_2.npy: class " in capsys.readouterr().out.splitlines()[2]
+    assert capsys.readouterr().out.splitlines()[2].endswith("; emulated class 2")
 
 
 def test_a_model_without_an_emulator_says_so(written, copy, tmp_path, capsys):

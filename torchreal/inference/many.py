@@ -33,7 +33,7 @@ import torch
 from torchreal._progress import progress_bar
 from torchreal.inference.amplitude import refined_fields
 from torchreal.inference.measured import Detrend, MeasuredRecord, Release, load_record
-from torchreal.inference.realization import emulated_likelihood, realize, sensor_count
+from torchreal.inference.realization import realize, require_emulator, sensor_count
 from torchreal.inference.refinement import refine
 from torchreal.model import MANIFEST, ModelDirectoryError, TrainedModel, load_model
 from torchreal.sim import Structure
@@ -322,7 +322,7 @@ def realize_records(
     # A bad model directory stops everything, before any cluster.
     model = load_model(model_dir, expect_digest=expect_digest)
     if emulated:
-        emulated_likelihood(model)  # no emulator.npz: refused here, not once per record
+        require_emulator(model)  # refused here, not once per record
     client: Any = None
     bar = progress_bar(progress, total=len(records), desc="realize", unit="record")
     pool: ProcessPoolExecutor | None = None

@@ -362,6 +362,21 @@ def realize(
 _EMULATORS: dict[tuple[str, str], EmulatedLikelihood] = {}
 
 
+def require_emulator(model: TrainedModel) -> dict[str, np.ndarray]:
+    """``emulator.npz``'s arrays, without building the emulator; refused where there are none.
+
+    Raises:
+        ValueError: the directory holds no ``emulator.npz`` (trained before torchreal wrote
+            one): train it again.
+    """
+    if model.emulator is None:
+        raise ValueError(
+            f"the model directory {str(model.directory)!r} holds no emulator.npz (trained "
+            "before torchreal wrote one): train it again for the emulated decision"
+        )
+    return model.emulator
+
+
 def emulated_likelihood(model: str | os.PathLike[str] | TrainedModel) -> EmulatedLikelihood:
     """The emulated Bayes decision of a model directory, built from its ``emulator.npz``.
 
@@ -373,16 +388,12 @@ def emulated_likelihood(model: str | os.PathLike[str] | TrainedModel) -> Emulate
             one): train it again.
     """
     model = as_model(model)
-    if model.emulator is None:
-        raise ValueError(
-            f"the model directory {str(model.directory)!r} holds no emulator.npz (trained "
-            "before torchreal wrote one): train it again for the emulated decision"
-        )
+    arrays = require_emulator(model)
     key = (str(model.directory), model.digest)
     if key not in _EMULATORS:
         while len(_EMULATORS) >= 2:
             _EMULATORS.pop(next(iter(_EMULATORS)))
-        _EMULATORS[key] = EmulatedLikelihood.from_arrays(model.partition, model.emulator)
+        _EMULATORS[key] = EmulatedLikelihood.from_arrays(model.partition, arrays)
     return _EMULATORS[key]
 
 
