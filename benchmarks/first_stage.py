@@ -23,6 +23,8 @@ the suite's noise, copies, shrinkage and 8 LVQ epochs, and one lever changed at 
 - ``regression, waveform``: the same with the record's 32 leading waveform components beside
   its 256 log-power features (:class:`~torchreal.features.WaveformComponents`), the suite's
   configuration;
+- ``regression, waveform, 10 directions``: the components on ten directions, as measured on
+  the packaged appendage (``results/appendage_waveform.json``);
 - ``MLP on all 256 features`` and ``MLP on the waveform``: not first stages but probes of
   what the records hold for a reader trained on these simulations: scikit-learn's
   ``MLPClassifier`` (two hidden layers of 256, at most 200 epochs) decides the class from all
@@ -31,10 +33,12 @@ the suite's noise, copies, shrinkage and 8 LVQ epochs, and one lever changed at 
   does better than the regression on ten Fisher directions, the gap to the Bayes estimate
   (which weighs each record against the simulator itself) is not the regression's alone.
 
-Each is scored on the validation set (the protocol's ``val``: where the choices were made)
-and on the uniform test set (the suite's cases), clean and at SNR 100, 30, 15 and 7.5 (white
-noise at the training set's rms over the SNR), 3 draws a case from one ``SeedSequence``.
-About 10 minutes for the five structures on one core.
+Each is scored on the validation set (the protocol's ``val``: where the choices were made),
+on the uniform test set (the suite's cases) and on the smooth curves (``smooth``: curves of
+another form than the model's piecewise-linear one, classed by their values at the knots),
+clean and at SNR 100, 30, 15 and 7.5 (white noise at the training set's rms over the SNR), 3
+draws a case from one ``SeedSequence`` (a stream per set: adding a set leaves the others'
+draws as they were). About 15 minutes for the five structures on one core.
 """
 
 from __future__ import annotations
@@ -68,7 +72,7 @@ from torchreal.training.variants import noisy_copies
 
 ROOT = Path(__file__).resolve().parents[1]
 SUITE = ("station", "appendage", "slider", "pendulum", "beam")
-SETS = ("val", "uniform")
+SETS = ("val", "uniform", "smooth")
 DRAWS = 3
 # The suite's training options (benchmarks/structures/*.yaml) besides the lever.
 COMMON: dict[str, Any] = {
@@ -91,6 +95,12 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "regression, 16 directions": {"num_components": 16, "regression": 3, "lr": 0.005},
     "regression, waveform": {
         "num_components": 16,
+        "regression": 3,
+        "lr": 0.005,
+        "waveform_components": 32,
+    },
+    "regression, waveform, 10 directions": {
+        "num_components": 10,
         "regression": 3,
         "lr": 0.005,
         "waveform_components": 32,

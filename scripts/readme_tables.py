@@ -106,6 +106,10 @@ BLOCKS = {
         "structures-sampling": ("results/structures.json", structures_sampling_markdown),
         "bayes-check-appendage": ("results/bayes_check_appendage.json", bayes_check_markdown),
         "first-stage-levers": ("results/first_stage.json", first_stage_markdown),
+        "first-stage-levers-smooth": (
+            "results/first_stage.json",
+            lambda r: first_stage_markdown(r, "smooth"),
+        ),
         "refine-regulariser": ("results/refine_regulariser.json", refine_regulariser_markdown),
         "robustness-all": ("results/robustness.json", robustness_markdown),
         "robustness-aims": ("results/robustness.json", robustness_aims_markdown),
