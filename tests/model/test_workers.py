@@ -136,12 +136,18 @@ def test_realize_on_a_cluster_ignores_a_planted_copy(written, tmp_path, monkeypa
     planted = plant_forgery(written["dir"], Path(tempfile.gettempdir()))
     record = tmp_path / "record.npy"
     np.save(record, written["designed"].responses[0])
-    here = list(many.realize_records([str(record)], str(written["dir"])))
-    on_cluster = list(many.realize_records([str(record)], str(written["dir"]), scheduler="local:1"))
+    # The emulated decision too: the emulator's arrays travel with the model's bytes.
+    here = list(many.realize_records([str(record)], str(written["dir"]), emulated=True))
+    on_cluster = list(
+        many.realize_records([str(record)], str(written["dir"]), scheduler="local:1", emulated=True)
+    )
     assert "error" not in here[0] and on_cluster[0].keys() == here[0].keys()
     assert on_cluster[0]["class_index"] == here[0]["class_index"]
     probabilities = np.array(on_cluster[0]["probabilities"])
     np.testing.assert_allclose(probabilities, here[0]["probabilities"], rtol=1e-4, atol=1e-9)
+    emulated = on_cluster[0]["emulated"]
+    assert emulated["class_index"] == here[0]["emulated"]["class_index"]
+    np.testing.assert_allclose(emulated["probabilities"], here[0]["emulated"]["probabilities"])
     # The forgery's (temperature 123) would differ far beyond that.
     forged = list(many.realize_records([str(record)], str(planted)))
     assert not np.allclose(forged[0]["probabilities"], probabilities, rtol=1e-2, atol=1e-3)
