@@ -81,30 +81,17 @@ COMMON: dict[str, Any] = {
     "epochs": 8,
     "fisher_cells": 1,
 }
+# The regression on ten directions (the suite's first stage before the waveform components).
+REGRESSION: dict[str, Any] = {"num_components": 10, "regression": 3, "lr": 0.005}
 VARIANTS: dict[str, dict[str, Any]] = {
     "paper layers": {"exemplars_per_class": 2, "lr": 0.05},
-    "regression, ridge 1e-3": {
-        "num_components": 10,
-        "regression": 3,
-        "lr": 0.005,
-        "regression_ridge": 1e-3,
-    },
-    "regression": {"num_components": 10, "regression": 3, "lr": 0.005},
-    "regression, 64 per class": {"num_components": 10, "regression": 3, "lr": 0.005},
-    "regression, no LVQ": {"num_components": 10, "regression": 3, "lr": 0.005},
-    "regression, 16 directions": {"num_components": 16, "regression": 3, "lr": 0.005},
-    "regression, waveform": {
-        "num_components": 16,
-        "regression": 3,
-        "lr": 0.005,
-        "waveform_components": 32,
-    },
-    "regression, waveform, 10 directions": {
-        "num_components": 10,
-        "regression": 3,
-        "lr": 0.005,
-        "waveform_components": 32,
-    },
+    "regression, ridge 1e-3": {**REGRESSION, "regression_ridge": 1e-3},
+    "regression": REGRESSION,
+    "regression, 64 per class": REGRESSION,
+    "regression, no LVQ": REGRESSION,
+    "regression, 16 directions": {**REGRESSION, "num_components": 16},
+    "regression, waveform": {**REGRESSION, "num_components": 16, "waveform_components": 32},
+    "regression, waveform, 10 directions": {**REGRESSION, "waveform_components": 32},
 }
 SMALL = 64
 PROBES = {"MLP on all 256 features": "features", "MLP on the waveform": "waveform"}

@@ -206,7 +206,7 @@ def _realize_one(
             "model": source.path,
             "model_digest": source.digest,
         }
-        result |= realize(response, model, emulated=options.get("emulated", False)).to_dict()
+        result |= realize(response, model, emulated=options["emulated"]).to_dict()
         if options["refine"] and structure is not None:
             # Its own rollout buffers: a worker may run several tasks in threads at once.
             own = structure.detached()
