@@ -180,10 +180,28 @@ def test_another_structures_floor_is_as_far_below_its_rms():
     assert np.std(late) == pytest.approx(floor, rel=0.05)
 
 
+def test_the_smooth_curves_draw_from_a_stream_of_their_own():
+    clean = _clean()
+    options = {"draws": 2, "reference_rms": 1e-3, "window_samples": 136}  # 1.47 Hz records
+    patterns, labels = np.zeros((3, 4)), np.arange(3)
+    setting = (SETTING["15"],)
+    drawn = {
+        protocol: draw_records(protocol, patterns, labels, clean, setting, **options).records["15"]
+        for protocol in ("uniform", "centre", "smooth")
+    }
+    # The stream after the training copies' (child 2): the others' draws are as they were.
+    s = SETTINGS.index(SETTING["15"])
+    expected = clean + 1e-3 / 15 * stream(3, s, 0).standard_normal(clean.shape)
+    np.testing.assert_allclose(drawn["smooth"][0], expected.astype(np.float32), rtol=1e-6)
+    np.testing.assert_array_equal(drawn["uniform"], _records(["15"], draws=2).records["15"])
+    assert not np.allclose(drawn["smooth"], drawn["uniform"])
+    assert not np.allclose(drawn["smooth"], drawn["centre"])
+
+
 def test_test_records_refuse_an_unknown_protocol():
     with pytest.raises(ValueError, match="protocol"):
         draw_records(
-            "smooth",
+            "diagonal",
             np.zeros((1, 4)),
             np.arange(1),
             _clean(1),

@@ -1,7 +1,8 @@
 """The noisy records every method classifies, and the peers' noisy training copies.
 
 Every record comes from one root ``numpy.random.SeedSequence(2026)``: child ``p`` of the root
-is protocol ``p`` (0 uniform, 1 centre; child 2 is the peers' training copies), its child ``s``
+is protocol ``p`` (0 uniform, 1 centre; child 2 is the peers' training copies; 3 the smooth
+curves, a test set of another form than the model's, :data:`OTHER_FORMS`), its child ``s``
 the setting of index ``s`` in :data:`SETTINGS`, and that one's child ``d`` the ``d``-th draw.
 No two (protocol, setting, draw) share a stream, and a draw does not depend on how many cases,
 settings or draws a run takes: a quick run's records are the first ones of the full run's.
@@ -21,6 +22,7 @@ from torchreal.evaluation import proportional_floors
 
 __all__ = [
     "PROTOCOLS",
+    "OTHER_FORMS",
     "ROOT_SEED",
     "SETTINGS",
     "MORE_SNRS",
@@ -35,6 +37,9 @@ __all__ = [
 ROOT_SEED = 2026
 PROTOCOLS = ("uniform", "centre")
 _TRAINING_CHILD = len(PROTOCOLS)
+OTHER_FORMS = ("smooth",)
+"""Test sets of curves of another form than the model's (the job's ``smooth`` set): their
+streams follow the training copies', so that adding one leaves every other draw as it was."""
 
 
 @dataclass(frozen=True)
@@ -157,7 +162,8 @@ def draw_records(
     """Draw every noisy record of one protocol once, each from its own stream.
 
     Args:
-        protocol: one of :data:`PROTOCOLS` (its index picks the root's child).
+        protocol: one of :data:`PROTOCOLS` or :data:`OTHER_FORMS` (its index picks the root's
+            child).
         patterns: (n, K) test patterns.
         labels: (n,) their classes.
         clean: (n, T) their clean responses.
@@ -168,12 +174,16 @@ def draw_records(
         station: the records are the station's: Table 2's floors as the settings give them
             (another structure's are scaled to its ``reference_rms``).
     """
-    if protocol not in PROTOCOLS:
-        raise ValueError(f"protocol must be one of {PROTOCOLS}, received {protocol!r}")
+    if protocol not in PROTOCOLS + OTHER_FORMS:
+        known = PROTOCOLS + OTHER_FORMS
+        raise ValueError(f"protocol must be one of {known}, received {protocol!r}")
     unknown = [s.key for s in settings if s not in _STREAMS]
     if unknown:
         raise ValueError(f"settings must be taken from SETTINGS or MORE_SNRS, received {unknown}")
-    p = PROTOCOLS.index(protocol)
+    if protocol in PROTOCOLS:
+        p = PROTOCOLS.index(protocol)
+    else:
+        p = _TRAINING_CHILD + 1 + OTHER_FORMS.index(protocol)
     clean = np.asarray(clean, dtype=np.float64)
     records = {}
     for setting in settings:
