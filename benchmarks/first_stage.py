@@ -25,6 +25,9 @@ the suite's noise, copies, shrinkage and 8 LVQ epochs, and one lever changed at 
   configuration;
 - ``regression, waveform, 10 directions``: the components on ten directions, as measured on
   the packaged appendage (``results/appendage_waveform.json``);
+- ``regression, waveform, SNR 7.5 alone``: the suite's configuration trained on 8 noisy copies
+  of each pattern at SNR 7.5 and no other (a specialist: how much of the gap at SNR 7.5 is
+  the noise-aware fit's spread over cleaner records);
 - ``MLP on all 256 features`` and ``MLP on the waveform``: not first stages but probes of
   what the records hold for a reader trained on these simulations: scikit-learn's
   ``MLPClassifier`` (two hidden layers of 256, at most 200 epochs) decides the class from all
@@ -38,7 +41,7 @@ on the uniform test set (the suite's cases) and on the smooth curves (``smooth``
 another form than the model's piecewise-linear one, classed by their values at the knots),
 clean and at SNR 100, 30, 15 and 7.5 (white noise at the training set's rms over the SNR), 3
 draws a case from one ``SeedSequence`` (a stream per set: adding a set leaves the others'
-draws as they were). About 15 minutes for the five structures on one core.
+draws as they were). About 17 minutes for the five structures on one core.
 """
 
 from __future__ import annotations
@@ -92,6 +95,13 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "regression, 16 directions": {**REGRESSION, "num_components": 16},
     "regression, waveform": {**REGRESSION, "num_components": 16, "waveform_components": 32},
     "regression, waveform, 10 directions": {**REGRESSION, "waveform_components": 32},
+    "regression, waveform, SNR 7.5 alone": {
+        **REGRESSION,
+        "num_components": 16,
+        "waveform_components": 32,
+        "train_snrs": (7.5,),
+        "copies": 8,
+    },
 }
 SMALL = 64
 PROBES = {"MLP on all 256 features": "features", "MLP on the waveform": "waveform"}
