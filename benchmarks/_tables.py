@@ -37,6 +37,7 @@ __all__ = [
     "structures_options_markdown",
     "structures_markdown",
     "structures_sampling_markdown",
+    "structures_smooth_markdown",
 ]
 
 _ROWS = (
@@ -659,6 +660,26 @@ def structures_markdown(results: Mapping[str, Any]) -> str:
     return "\n".join(lines) + (f"\n\n{note}" if note else "")
 
 
+def structures_smooth_markdown(results: Mapping[str, Any]) -> str:
+    """``benchmarks/structures.py``'s smooth curves: a row per structure and reader.
+
+    Percent correct per SNR of the smooth test curves (curves of another form than the
+    model's), with the records each reader saw; the Bayes estimate has no such row.
+    """
+    snrs = results["snrs"]
+    header = ["structure, row", "records", *(f"SNR {s}" for s in snrs)]
+    lines = [_line(header), _line(["---"] * len(header))]
+    for name, entry in results["structures"].items():
+        smooth = entry["smooth"]
+        for row in results["rows"]:
+            values = smooth["accuracy"].get(row)
+            if values is None:
+                continue
+            cells = [_cell(values[s]) for s in snrs]
+            lines.append(_line([f"{name}, {row}", str(smooth["records"][row]), *cells]))
+    return "\n".join(lines)
+
+
 def structures_detail_markdown(results: Mapping[str, Any]) -> str:
     """``benchmarks/structures.py``'s JSON in full: every row, then each structure's aims."""
     snrs = results["snrs"]
@@ -829,6 +850,15 @@ def structures_sampling_markdown(results: Mapping[str, Any]) -> str:
             ]
             lines.append(_line([f"{name}, {label}", *cells]))
         widest = max(widest, len(sampled["coverage_per_knot"]))
+    pooled = results.get("pooled")  # a JSON from before the pooled differences has none
+    for key, label in _SAMPLED_AIMS.items():
+        if pooled is None or key not in pooled:
+            continue
+        by_snr, verdicts = pooled[key], pooled["verdicts"][key]
+        cells = [
+            cell(by_snr[s]["difference"], by_snr[s]["se"], pooled["z"], verdicts[s]) for s in snrs
+        ]
+        lines.append(_line([f"mean of {len(pooled['structures'])}, {label}", *cells]))
     header = ["structure", *(f"knot {k + 1}" for k in range(widest))]
     lines += ["", _line(header), _line(["---"] * len(header))]
     for name, entry in results["structures"].items():

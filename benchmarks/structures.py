@@ -25,12 +25,20 @@ one ``SeedSequence``, a stream per setting and draw) at SNR inf, 100, 30, 15 and
   (``benchmarks/_peers/npe.py``), when sbi is importable; otherwise the row is absent and the
   JSON's ``notes`` say why.
 
+Every row but the Bayes estimate also reads the job's smooth test curves (``smooth``: curves of
+another form than the model's, each labelled by the class of its values at the knots) under the
+same settings, each record from its own stream (the uniform records are as they were), into the
+JSON's ``smooth``. The Bayes estimate is of records of the model's own form, so it has no
+smooth row.
+
 The JSON also holds each structure's aims (the first stage within 3 points of the Bayes
 estimate, never more than 2 points worse on a cleaner record than on a noisier one, refine
 within 1 point of the Bayes estimate, the band's coverage 85-95 % at every knot), met or not,
 and under ``sampling`` each of those differences with its standard error, the test cases the
 sampling units (:func:`paired_difference`), and a verdict: met, missed by less than
-:data:`SAMPLING_Z` standard errors (within sampling error), or missed.
+:data:`SAMPLING_Z` standard errors (within sampling error), or missed; under ``pooled`` the
+same differences averaged over the structures run (:func:`pooled_sampling`), so that a gap of
+one sign on every structure, within each one's error, is judged on them all.
 ``--set KEY=VALUE`` passes a job option to every training (``--set
 model.train_snrs=[.inf,300,100,30,15,10,7.5]``; give another ``--output-dir``). ``--quick``: 8
 samples per region, at most 4 classes, 16 test cases, 3 epochs, 2 draws, refine on 2 records.
@@ -109,6 +117,14 @@ CLEANER_WORSE = 0.02
 REFINE_GAP = 0.01
 COVERAGE = (0.85, 0.95)
 SAMPLING_Z = 1.96  # an aim missed by less than this many standard errors: within sampling error
+GAP_BOUNDS = {
+    "first_stage_minus_bayes": -FIRST_STAGE_GAP,
+    "refine_minus_bayes": -REFINE_GAP,
+    "first_stage_minus_sbi": 0.0,
+    "emulated_minus_bayes": -FIRST_STAGE_GAP,
+    "emulated_minus_sbi": 0.0,
+}
+"""The least each of :func:`sampling`'s differences may be, as a fraction: its aim."""
 _STAMP = "suite.json"  # beside a model the suite trained: the config and options it came from
 
 
@@ -319,15 +335,8 @@ def sampling(
         # A share is its difference from none: the same cluster error over the cases.
         share = paired_difference(inside[:, :, k], np.zeros(inside.shape[:2]))
         coverage.append({"share": share["difference"], "se": share["se"]})
-    bounds = {
-        "first_stage_minus_bayes": -FIRST_STAGE_GAP,
-        "refine_minus_bayes": -REFINE_GAP,
-        "first_stage_minus_sbi": 0.0,
-        "emulated_minus_bayes": -FIRST_STAGE_GAP,
-        "emulated_minus_sbi": 0.0,
-    }
     verdicts: dict[str, Any] = {
-        name: {s: verdict(e["difference"], e["se"], bounds[name]) for s, e in by_snr.items()}
+        name: {s: verdict(e["difference"], e["se"], GAP_BOUNDS[name]) for s, e in by_snr.items()}
         for name, by_snr in gaps.items()
     }
     verdicts["cleaner_minus_noisier"] = {
@@ -343,6 +352,36 @@ def sampling(
         "coverage_per_knot": coverage,
         "verdicts": verdicts,
     }
+
+
+def pooled_sampling(structures: dict[str, Any]) -> dict[str, Any]:
+    """Each aim's difference averaged over the structures, with its standard error and verdict.
+
+    The structures' records are drawn independently, so the mean of ``n`` differences has the
+    standard error ``sqrt(sum se^2) / n``. An aim a structure cannot tell from met may still be
+    missed by the suite as a whole: a gap of the same sign on every structure.
+
+    Args:
+        structures: ``{name: entry}`` of this run, each with its ``sampling``.
+    """
+    sampled = [entry["sampling"] for entry in structures.values()]
+    gaps: dict[str, Any] = {}
+    for name in GAP_BOUNDS:
+        if not all(name in s for s in sampled):
+            continue
+        gaps[name] = {}
+        for snr in SNRS:
+            differences = [s[name][snr]["difference"] for s in sampled]
+            errors = [s[name][snr]["se"] for s in sampled]
+            gaps[name][snr] = {
+                "difference": float(np.mean(differences)),
+                "se": float(np.sqrt(np.sum(np.square(errors))) / len(sampled)),
+            }
+    verdicts = {
+        name: {s: verdict(e["difference"], e["se"], GAP_BOUNDS[name]) for s, e in by_snr.items()}
+        for name, by_snr in gaps.items()
+    }
+    return {"z": SAMPLING_Z, "structures": list(structures), **gaps, "verdicts": verdicts}
 
 
 def _band_hits(extras: dict[str, NDArray], patterns: NDArray, cases: int) -> NDArray:
@@ -382,6 +421,18 @@ def evaluate(name: str, directory: Path, args: argparse.Namespace) -> dict[str, 
             station=is_station(model),
         )
     }
+    smooth = problem.data.datasets["smooth"]
+    other = draw_records(
+        "smooth",
+        np.asarray(smooth.patterns),
+        smooth.labels.numpy(),
+        smooth.clean.double().numpy(),
+        settings,
+        draws=args.draws,
+        reference_rms=problem.reference_rms,
+        window_samples=window_samples(model),
+        station=is_station(model),
+    )
     probe = clean[:2].astype(np.float32)
     methods = {
         "first-stage": noise_aware_method(model, None, probe),
@@ -397,9 +448,11 @@ def evaluate(name: str, directory: Path, args: argparse.Namespace) -> dict[str, 
         peer, note = make_peer("sbi-npe", problem, args.sbi_epochs)
         methods["sbi-npe"] = peer_method("sbi-npe", peer, peer_training_set(problem), note, model)
     outcomes: dict[str, Outcome] = {}
+    smooth_outcomes: dict[str, Outcome] = {}  # apart: the curves have other knots than the model
     for row, method in methods.items():
         print(f"[{name}] {row}")
         outcomes[row] = run_method(method, tests, args.resume / name, directory)
+        smooth_outcomes[row] = run_method(method, {"smooth": other}, args.resume / name, directory)
     accuracy = {row: o.accuracy("uniform") for row, o in outcomes.items()}
     print(f"[{name}] bayes-estimate")
     stds = [0.0 if s.clean else problem.reference_rms / s.snr for s in settings]
@@ -454,6 +507,10 @@ def evaluate(name: str, directory: Path, args: argparse.Namespace) -> dict[str, 
         "bayes_on_refine_records": bayes_on_refine,
         "refine": band,
         "aims": aims(accuracy, band["knot_coverage_per_knot"], bayes_on_refine),
+        "smooth": {
+            "accuracy": {row: o.accuracy("smooth") for row, o in smooth_outcomes.items()},
+            "records": {row: o.records("smooth") for row, o in smooth_outcomes.items()},
+        },
         "sampling": errors,
         "notes": notes,
         "seconds": time.perf_counter() - start,
@@ -580,6 +637,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         "draws": args.draws,
         "refine_records": args.refine_records,
         "refine_draws": 1,
+        "pooled": pooled_sampling(structures),
         "training_options": args.set,
         "quick": args.quick,
         "seed": ROOT_SEED,

@@ -254,6 +254,46 @@ def test_the_suite_json_renders_as_its_tables():
     assert "| slider, bayes-estimate on refine's records | 40 | 97.5 | 97.5 |" in detail
 
 
+def test_the_suites_smooth_curves_render_as_their_table():
+    from benchmarks._tables import structures_smooth_markdown
+    from benchmarks.structures import ROWS, SNRS
+
+    smooth = {
+        "accuracy": {
+            "first-stage": dict(zip(SNRS, [0.75, 0.7, 0.7, 0.65, 0.6], strict=True)),
+            "refine": dict.fromkeys(SNRS, 0.8125),
+        },
+        "records": {"first-stage": 416, "refine": 40},
+    }
+    results = {"structures": {"beam": {"smooth": smooth}}, "snrs": list(SNRS), "rows": list(ROWS)}
+    table = structures_smooth_markdown(results).splitlines()
+    assert (
+        table[0] == "| structure, row | records | SNR inf | SNR 100 | SNR 30 | SNR 15 | SNR 7.5 |"
+    )
+    assert table[2] == "| beam, first-stage | 416 | 75.0 | 70.0 | 70.0 | 65.0 | 60.0 |"
+    assert table[3] == "| beam, refine | 40 | 81.2 | 81.2 | 81.2 | 81.2 | 81.2 |"
+    assert len(table) == 4  # no row for a reader that did not run, none for the Bayes estimate
+
+
+def test_a_gap_of_one_sign_on_every_structure_is_judged_on_their_mean():
+    from benchmarks.structures import SNRS, pooled_sampling
+
+    def entry(difference):
+        gap = dict.fromkeys(SNRS, {"difference": difference, "se": 0.015})
+        return {"sampling": {"first_stage_minus_bayes": gap, "refine_minus_bayes": gap}}
+
+    # Each structure 4.5 points below the Bayes estimate: within its error (1.96 * 1.5 points).
+    structures = {name: entry(-0.045) for name in ("a", "b", "c", "d")}
+    pooled = pooled_sampling(structures)
+    mean = pooled["first_stage_minus_bayes"]["7.5"]
+    assert mean["difference"] == pytest.approx(-0.045)
+    assert mean["se"] == pytest.approx(0.0075)  # sqrt(4 * 0.015^2) / 4
+    assert pooled["verdicts"]["first_stage_minus_bayes"]["7.5"] == "missed"
+    assert "emulated_minus_bayes" not in pooled  # no structure has it
+    structures = {name: entry(-0.02) for name in ("a", "b")}
+    assert pooled_sampling(structures)["verdicts"]["first_stage_minus_bayes"]["inf"] == "met"
+
+
 def test_a_paired_difference_takes_the_test_cases_as_its_sampling_units():
     import numpy as np
 
@@ -372,6 +412,15 @@ def test_the_suite_renders_its_aims_with_their_sampling_error():
     assert "sbi-npe" not in "\n".join(table)  # no sbi row where sbi did not run
     assert table[-3:-1] == ["| structure | knot 1 | knot 2 |", "| --- | --- | --- |"]
     assert table[-1].startswith("| pendulum | 100 ± 0 (missed) | 91 ± ")
+    assert not any(line.startswith("| mean of") for line in table)  # a JSON without "pooled"
+    from benchmarks.structures import pooled_sampling
+
+    results["structures"]["beam"] = {"sampling": _sampled_entry()}
+    results["pooled"] = pooled_sampling(results["structures"])
+    table = structures_sampling_markdown(results).splitlines()
+    mean = "| mean of 2, first stage - Bayes estimate (aim >= -3) |" + " -33.3 ± 0.0 (missed) |" * 5
+    assert mean in table
+    assert table.index(mean) < table.index("| structure | knot 1 | knot 2 |")
 
 
 def test_the_suite_runs_with_other_training_options_render_side_by_side():
@@ -481,6 +530,14 @@ def test_the_suite_runs_end_to_end_quick(tmp_path):
         "within sampling error",
         "missed",
     }
+    smooth = entry["smooth"]  # the smooth curves: every reader, as many records as on uniform
+    assert set(smooth["accuracy"]) == set(entry["accuracy"]) - {"bayes-estimate"}
+    assert smooth["records"] == entry["records"]
+    assert all(0.0 <= a <= 1.0 for row in smooth["accuracy"].values() for a in row.values())
+    pooled = json.loads(output.read_text())["pooled"]
+    assert pooled["structures"] == ["slider"]  # one structure: its own differences
+    for snr, gap in sampled["first_stage_minus_bayes"].items():
+        assert pooled["first_stage_minus_bayes"][snr] == pytest.approx(gap)
 
 
 def test_the_suites_stamp_names_its_config_inside_the_checkout():
