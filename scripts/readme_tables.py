@@ -44,6 +44,7 @@ from benchmarks._tables import (  # noqa: E402
     structures_markdown,
     structures_options_markdown,
     structures_sampling_markdown,
+    structures_smooth_markdown,
 )
 
 PROTOCOLS = {
@@ -104,6 +105,7 @@ BLOCKS = {
         "refinement": ("results/refinement.json", refinement_markdown),
         "structures-detail": ("results/structures.json", structures_detail_markdown),
         "structures-sampling": ("results/structures.json", structures_sampling_markdown),
+        "structures-smooth": ("results/structures.json", structures_smooth_markdown),
         "bayes-check-appendage": ("results/bayes_check_appendage.json", bayes_check_markdown),
         "first-stage-levers": ("results/first_stage.json", first_stage_markdown),
         "first-stage-levers-smooth": (
