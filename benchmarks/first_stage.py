@@ -41,7 +41,7 @@ on the uniform test set (the suite's cases) and on the smooth curves (``smooth``
 another form than the model's piecewise-linear one, classed by their values at the knots),
 clean and at SNR 100, 30, 15 and 7.5 (white noise at the training set's rms over the SNR), 3
 draws a case from one ``SeedSequence`` (a stream per set: adding a set leaves the others'
-draws as they were). About 17 minutes for the five structures on one core.
+draws as they were). About 10 to 13 minutes for the five structures on one core.
 """
 
 from __future__ import annotations
