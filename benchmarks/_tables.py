@@ -670,14 +670,22 @@ def structures_smooth_markdown(results: Mapping[str, Any]) -> str:
     header = ["structure, row", "records", *(f"SNR {s}" for s in snrs)]
     lines = [_line(header), _line(["---"] * len(header))]
     for name, entry in results["structures"].items():
-        smooth = entry["smooth"]
-        for row in results["rows"]:
-            values = smooth["accuracy"].get(row)
-            if values is None:
-                continue
-            cells = [_cell(values[s]) for s in snrs]
-            lines.append(_line([f"{name}, {row}", str(smooth["records"][row]), *cells]))
+        lines += _reader_lines(name, entry["smooth"], results["rows"], snrs)
     return "\n".join(lines)
+
+
+def _reader_lines(
+    name: str, entry: Mapping[str, Any], rows: list[str], snrs: list[str]
+) -> list[str]:
+    """One line per row of ``entry["accuracy"]`` that ran: records seen, percent per SNR."""
+    lines = []
+    for row in rows:
+        values = entry["accuracy"].get(row)
+        if values is None:
+            continue
+        records = entry["records"].get(row, "-")
+        lines.append(_line([f"{name}, {row}", str(records), *(_cell(values[s]) for s in snrs)]))
+    return lines
 
 
 def structures_detail_markdown(results: Mapping[str, Any]) -> str:
@@ -686,12 +694,7 @@ def structures_detail_markdown(results: Mapping[str, Any]) -> str:
     header = ["structure, row", "records", *(f"SNR {s}" for s in snrs)]
     lines = [_line(header), _line(["---"] * len(header))]
     for name, entry in results["structures"].items():
-        for row in results["rows"]:
-            values = entry["accuracy"].get(row)
-            if values is None:
-                continue
-            records = entry["records"].get(row, "-")
-            lines.append(_line([f"{name}, {row}", str(records), *(_cell(values[s]) for s in snrs)]))
+        lines += _reader_lines(name, entry, results["rows"], snrs)
         for label, key in (
             ("first-stage", "first_stage_on_refine_records"),
             ("bayes-estimate", "bayes_on_refine_records"),
@@ -835,11 +838,8 @@ def structures_sampling_markdown(results: Mapping[str, Any]) -> str:
     def cell(value: float, se: float, z: float, verdict: str, digits: int = 1) -> str:
         return f"{_cell(value, digits)} ± {_cell(z * se, digits)}{marks[verdict]}"
 
-    header = ["structure, aim", *(f"SNR {s}" for s in snrs)]
-    lines = [_line(header), _line(["---"] * len(header))]
-    widest = 0
-    for name, entry in results["structures"].items():
-        sampled = entry["sampling"]
+    def aim_lines(name: str, sampled: Mapping[str, Any]) -> list[str]:
+        out = []
         for key, label in _SAMPLED_AIMS.items():
             if key not in sampled:
                 continue
@@ -848,17 +848,18 @@ def structures_sampling_markdown(results: Mapping[str, Any]) -> str:
                 cell(by_snr[s]["difference"], by_snr[s]["se"], sampled["z"], verdicts[s])
                 for s in snrs
             ]
-            lines.append(_line([f"{name}, {label}", *cells]))
-        widest = max(widest, len(sampled["coverage_per_knot"]))
+            out.append(_line([f"{name}, {label}", *cells]))
+        return out
+
+    header = ["structure, aim", *(f"SNR {s}" for s in snrs)]
+    lines = [_line(header), _line(["---"] * len(header))]
+    widest = 0
+    for name, entry in results["structures"].items():
+        lines += aim_lines(name, entry["sampling"])
+        widest = max(widest, len(entry["sampling"]["coverage_per_knot"]))
     pooled = results.get("pooled")  # a JSON from before the pooled differences has none
-    for key, label in _SAMPLED_AIMS.items():
-        if pooled is None or key not in pooled:
-            continue
-        by_snr, verdicts = pooled[key], pooled["verdicts"][key]
-        cells = [
-            cell(by_snr[s]["difference"], by_snr[s]["se"], pooled["z"], verdicts[s]) for s in snrs
-        ]
-        lines.append(_line([f"mean of {len(pooled['structures'])}, {label}", *cells]))
+    if pooled is not None:
+        lines += aim_lines(f"mean of {len(pooled['structures'])}", pooled)
     header = ["structure", *(f"knot {k + 1}" for k in range(widest))]
     lines += ["", _line(header), _line(["---"] * len(header))]
     for name, entry in results["structures"].items():

@@ -335,10 +335,7 @@ def sampling(
         # A share is its difference from none: the same cluster error over the cases.
         share = paired_difference(inside[:, :, k], np.zeros(inside.shape[:2]))
         coverage.append({"share": share["difference"], "se": share["se"]})
-    verdicts: dict[str, Any] = {
-        name: {s: verdict(e["difference"], e["se"], GAP_BOUNDS[name]) for s, e in by_snr.items()}
-        for name, by_snr in gaps.items()
-    }
+    verdicts: dict[str, Any] = _gap_verdicts(gaps)
     verdicts["cleaner_minus_noisier"] = {
         k: verdict(e["difference"], e["se"], -CLEANER_WORSE) for k, e in cleaner.items()
     }
@@ -377,11 +374,20 @@ def pooled_sampling(structures: dict[str, Any]) -> dict[str, Any]:
                 "difference": float(np.mean(differences)),
                 "se": float(np.sqrt(np.sum(np.square(errors))) / len(sampled)),
             }
-    verdicts = {
+    return {
+        "z": SAMPLING_Z,
+        "structures": list(structures),
+        **gaps,
+        "verdicts": _gap_verdicts(gaps),
+    }
+
+
+def _gap_verdicts(gaps: dict[str, dict[str, dict[str, float]]]) -> dict[str, dict[str, str]]:
+    """:func:`verdict` of every difference in ``gaps`` against its aim in :data:`GAP_BOUNDS`."""
+    return {
         name: {s: verdict(e["difference"], e["se"], GAP_BOUNDS[name]) for s, e in by_snr.items()}
         for name, by_snr in gaps.items()
     }
-    return {"z": SAMPLING_Z, "structures": list(structures), **gaps, "verdicts": verdicts}
 
 
 def _band_hits(extras: dict[str, NDArray], patterns: NDArray, cases: int) -> NDArray:

@@ -40,6 +40,10 @@ _TRAINING_CHILD = len(PROTOCOLS)
 OTHER_FORMS = ("smooth",)
 """Test sets of curves of another form than the model's (the job's ``smooth`` set): their
 streams follow the training copies', so that adding one leaves every other draw as it was."""
+_CHILDREN = {
+    **{protocol: p for p, protocol in enumerate(PROTOCOLS)},
+    **{form: _TRAINING_CHILD + 1 + f for f, form in enumerate(OTHER_FORMS)},
+}  # each test set's child of the root
 
 
 @dataclass(frozen=True)
@@ -174,16 +178,13 @@ def draw_records(
         station: the records are the station's: Table 2's floors as the settings give them
             (another structure's are scaled to its ``reference_rms``).
     """
-    if protocol not in PROTOCOLS + OTHER_FORMS:
-        known = PROTOCOLS + OTHER_FORMS
+    if protocol not in _CHILDREN:
+        known = tuple(_CHILDREN)
         raise ValueError(f"protocol must be one of {known}, received {protocol!r}")
     unknown = [s.key for s in settings if s not in _STREAMS]
     if unknown:
         raise ValueError(f"settings must be taken from SETTINGS or MORE_SNRS, received {unknown}")
-    if protocol in PROTOCOLS:
-        p = PROTOCOLS.index(protocol)
-    else:
-        p = _TRAINING_CHILD + 1 + OTHER_FORMS.index(protocol)
+    p = _CHILDREN[protocol]
     clean = np.asarray(clean, dtype=np.float64)
     records = {}
     for setting in settings:
